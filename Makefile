@@ -1,0 +1,31 @@
+# Two entry points (see README): `make paper` and `make test`. Each creates .venv when
+# missing (or when pyproject.toml changed) and is safe to run again.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+OUT    ?= results/paper
+
+.PHONY: paper test setup lint typecheck unit clean
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "dynrl needs Python >= 3.11")'
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+## The paper's experiment end to end.
+paper: $(STAMP)
+	$(BIN)/dynrl run --config configs/pd.yaml --out $(OUT)/pd
+
+## ruff, mypy and pytest.
+test: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+	$(BIN)/pytest
+
+clean:
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

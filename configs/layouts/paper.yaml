@@ -1,0 +1,1 @@
+../../dynrl_cli/layouts/paper.yaml

@@ -1,0 +1,21 @@
+"""dynrl: reinforcement learning in environments that change while the agent learns."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("dynrl")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0+unknown"
+
+
+def _register() -> None:
+    import gymnasium
+
+    if "dynrl/DynamicPathPlanning-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="dynrl/DynamicPathPlanning-v0",
+            entry_point="dynrl_cli.env:DynamicPathPlanningEnv",
+        )
+
+
+_register()

@@ -1,0 +1,84 @@
+"""Tabular Q-learning with Boltzmann selection (SPEC section 2), as compiled kernels.
+
+The functions act on one state's row of Q-values (shape (A,)) so the batch engine can
+call them for any slot and state; they are also the reference implementation used by
+the tests.
+
+Equations:
+    pi(a|s) = exp(Q(s,a)/tau) / sum_b exp(Q(s,b)/tau)                  (paper eq. 2)
+    H(s)    = -(1/log|A|) sum_a pi(a|s) log pi(a|s)                     (paper eq. 4)
+    Q(s,a) += alpha (r + gamma max_b Q(s',b) - Q(s,a)); target r if terminal (eq. 1)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True)
+def boltzmann_probs(q: np.ndarray, tau: float) -> np.ndarray:
+    """Boltzmann policy of one state, computed stably (the max is subtracted)."""
+    m = q.max()
+    e = np.exp((q - m) / tau)
+    return e / e.sum()
+
+
+@nb.njit(cache=True)
+def boltzmann_sample(q: np.ndarray, tau: float, u: float) -> int:
+    """Action drawn from the Boltzmann policy with the uniform draw ``u`` in [0, 1)."""
+    n = q.shape[0]
+    m = q[0]
+    for a in range(1, n):
+        if q[a] > m:
+            m = q[a]
+    z = 0.0
+    for a in range(n):
+        z += math.exp((q[a] - m) / tau)
+    thresh = u * z
+    c = 0.0
+    for a in range(n):
+        c += math.exp((q[a] - m) / tau)
+        if thresh < c:
+            return a
+    return n - 1
+
+
+@nb.njit(cache=True)
+def policy_entropy(q: np.ndarray, tau: float) -> float:
+    """Normalised entropy in [0, 1] of the Boltzmann policy of one state (eq. 4)."""
+    n = q.shape[0]
+    m = q[0]
+    for a in range(1, n):
+        if q[a] > m:
+            m = q[a]
+    z = 0.0
+    for a in range(n):
+        z += math.exp((q[a] - m) / tau)
+    logz = math.log(z)
+    h = 0.0
+    for a in range(n):
+        x = (q[a] - m) / tau
+        p = math.exp(x) / z
+        if p > 0.0:
+            h -= p * (x - logz)
+    h /= math.log(n)
+    return min(1.0, max(0.0, h))
+
+
+@nb.njit(cache=True)
+def q_update(q_s: np.ndarray, a: int, r: float, q_next_max: float, terminal: bool,
+             alpha: float, gamma: float) -> None:
+    """In-place Q-learning update of ``q_s[a]`` (eq. 1); the target is r when terminal."""
+    target = r if terminal else r + gamma * q_next_max
+    q_s[a] += alpha * (target - q_s[a])
+
+
+@nb.njit(cache=True)
+def reset_to_mean(q_s: np.ndarray) -> None:
+    """The paper's reaction to a detection: every Q(s, .) becomes the mean of Q(s, .)."""
+    m = q_s.mean()
+    for a in range(q_s.shape[0]):
+        q_s[a] = m

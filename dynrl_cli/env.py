@@ -1,0 +1,153 @@
+"""The dynamic path-planning room as a Gymnasium environment (one run, batch of one).
+
+It uses the same pieces as the batch engine: the free-move test and exact integration
+of :mod:`dynrl_cli.experiment.kernel`, and Pymunk through
+:class:`dynrl_cli.world.physics.BatchPhysics` for moves that touch a wall. The changing
+wall follows its schedule over the episodes counted across ``reset`` calls.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dynrl_cli.experiment import kernel as K
+from dynrl_cli.world.layout import load_layout, validate_layout
+from dynrl_cli.world.physics import BatchPhysics
+from dynrl_cli.world.schedule import KINDS, wall_progress
+
+DEFAULT_LAYOUT = Path(__file__).parent / "layouts" / "paper.yaml"
+
+
+class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
+    """A 50 mm disc crosses a walled room to a goal while one wall slowly extends.
+
+    ## Action space
+    ``Discrete(8)``: move ``step_mm`` in direction ``action * 45`` degrees (0 = +x,
+    counter-clockwise), plus Gaussian heading noise of std ``heading_noise_rad``.
+
+    ## Observation space
+    ``Box(0, [width, height], (2,), float64)``: the agent centre (x, y) in mm.
+
+    ## Reward
+    ``10`` on the step whose end position lies in the goal area, else ``0``.
+
+    ## Starting state
+    The layout's start point (default (450, 50)).
+
+    ## Episode end
+    Terminated when the agent centre is inside the goal area; truncated after
+    ``max_steps`` steps.
+
+    ## Arguments
+    ``layout`` (path to a layout YAML; default: the paper room),
+    ``change_start_episode`` (1500), ``change_duration_episodes`` (175),
+    ``change_kind`` ("extend" or "none"), ``heading_noise_rad`` (0.1),
+    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (2).
+
+    ``info`` holds ``episode`` (0-based, counted across resets), ``wall_end_x``,
+    ``state`` (the 20 x 20 grid cell of the centre) and ``steps`` (in this episode).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, layout: str | Path | None = None, change_start_episode: int = 1500,
+                 change_duration_episodes: int = 175, change_kind: str = "extend",
+                 heading_noise_rad: float = 0.1, max_steps: int = 20_000,
+                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = 2,
+                 render_mode: str | None = None) -> None:
+        if change_kind not in KINDS:
+            raise ValueError(f"change_kind must be one of {sorted(KINDS)}, got {change_kind!r}")
+        if change_start_episode < 0 or change_duration_episodes < 0:
+            raise ValueError("change_start_episode and change_duration_episodes must be >= 0")
+        if heading_noise_rad < 0:
+            raise ValueError("heading_noise_rad must be >= 0")
+        if max_steps < 1:
+            raise ValueError("max_steps must be >= 1")
+        self.layout = load_layout(layout or DEFAULT_LAYOUT)
+        validate_layout(self.layout, agent_radius_mm)
+        self.change_start = int(change_start_episode)
+        self.change_duration = int(change_duration_episodes)
+        self.change_kind = KINDS[change_kind]
+        self.sigma = float(heading_noise_rad)
+        self.max_steps = int(max_steps)
+        self.step_mm = float(step_mm)
+        self.substeps = int(substeps)
+        self.render_mode = render_mode
+        lay = self.layout
+        self.physics = BatchPhysics(lay, 1, agent_radius_mm, substeps)
+        g = np.zeros(K.N_G)
+        g[K.G_W], g[K.G_H] = lay.room.width, lay.room.height
+        g[K.G_NX], g[K.G_NY] = lay.grid.nx, lay.grid.ny
+        gl = lay.goal
+        g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
+        g[K.G_RADIUS], g[K.G_MARGIN] = agent_radius_mm, 1e-6
+        self._g = g
+        self._segs = lay.fixed_segments()
+        self.action_space = spaces.Discrete(8)
+        self.observation_space = spaces.Box(
+            low=np.zeros(2), high=np.array([lay.room.width, lay.room.height]), dtype=np.float64)
+        self._episode = -1
+        self._pos = np.array(lay.start, dtype=np.float64)
+        self._steps = 0
+        self._wall = lay.changing_segment(0.0)
+
+    def _wall_at(self, episode: int) -> np.ndarray:
+        p = wall_progress(self.change_kind, episode, self.change_start, self.change_duration)
+        return self.layout.changing_segment(float(p))
+
+    def _info(self) -> dict[str, Any]:
+        return {"episode": self._episode, "wall_end_x": float(self._wall[2]),
+                "state": int(K.cell_of(self._g, self._pos[0], self._pos[1])),
+                "steps": self._steps}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._episode = -1
+        self._episode += 1
+        if options and "episode" in options:
+            self._episode = int(options["episode"])
+        self._wall = self._wall_at(self._episode)
+        self.physics.set_changing_wall(0, self._wall)
+        self.physics.reset_slot(0, self.layout.start)
+        self._pos = np.array(self.layout.start, dtype=np.float64)
+        self._steps = 0
+        return self._pos.copy(), self._info()
+
+    def step(self, action: np.int64 | int) -> tuple[np.ndarray, SupportsFloat, bool, bool,
+                                                   dict[str, Any]]:
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an int in 0..7, got {action!r}")
+        if self._episode < 0:
+            raise RuntimeError("call reset() before step()")
+        theta = int(action) * (math.pi / 4) + self.sigma * float(self.np_random.standard_normal())
+        dx, dy = self.step_mm * math.cos(theta), self.step_mm * math.sin(theta)
+        x, y = float(self._pos[0]), float(self._pos[1])
+        if K.move_is_free(self._g, self._segs, self._wall, x, y, dx, dy):
+            vx, vy = dx / self.substeps, dy / self.substeps
+            for _ in range(self.substeps):
+                x = x + vx * 1.0
+                y = y + vy * 1.0
+            self._pos = np.array([x, y])
+        else:
+            self._pos = self.physics.move(self._pos[None, :], np.array([[dx, dy]]))[0]
+        self._steps += 1
+        gl = self.layout.goal
+        terminated = bool(gl.x_min <= self._pos[0] <= gl.x_max
+                          and gl.y_min <= self._pos[1] <= gl.y_max)
+        truncated = (not terminated) and self._steps >= self.max_steps
+        return self._pos.copy(), 10.0 if terminated else 0.0, terminated, truncated, self._info()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from dynrl_cli.world.render import render_rgb
+
+        return render_rgb(self.layout, self._wall, self._pos, self.physics.radius)

@@ -1,0 +1,305 @@
+"""The lockstep batch engine: up to 31 runs share one Pymunk space and one compiled kernel.
+
+:class:`Engine` keeps a queue of :class:`RunSpec` and a set of slots. Each round the
+kernel advances every slot until it needs Pymunk; then one batched Pymunk call resolves
+the contacts of all waiting slots at once. A slot whose run has finished is refilled
+from the queue, so batches stay full until the queue is empty.
+
+Every run draws its random numbers from its own streams, seeded by
+``SeedSequence(seed)`` (one child stream for action selection, one for heading noise),
+in fixed blocks; nothing a run computes depends on which other runs share its batch.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dynrl_cli.agents.detector import FEED_LATEST, FEED_MEAN, N_DF, N_DI, SIGNAL_EMA, SIGNAL_SMA
+from dynrl_cli.experiment import kernel as K
+from dynrl_cli.world.layout import Layout
+from dynrl_cli.world.physics import MAX_SLOTS, BatchPhysics
+from dynrl_cli.world.schedule import KINDS
+
+RNG_BLOCK = 4096
+N_ACTIONS = 8
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """What all runs of one engine share: the room and the agent's body."""
+
+    layout: Layout
+    step_mm: float = 25.0
+    radius_mm: float = 25.0
+    substeps: int = 2
+    collision_slop_mm: float = 0.01
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that makes one run, besides its world. ``key`` identifies it."""
+
+    key: str
+    seed: int
+    episodes: int = 5000
+    max_steps: int = 20_000
+    method: str = "PD"
+    alpha: float = 0.1
+    tau: float = 0.1
+    gamma: float = 0.9
+    q_init: float = 5.0
+    theta_t: int = 5
+    theta_m: float = 0.01
+    ema_short: int = 12
+    ema_long: int = 26
+    signal: int = 9
+    signal_kind: str = "sma"
+    feed: str = "latest"
+    reset_history: bool = False
+    change_kind: str = "extend"
+    change_start: int = 1500
+    change_duration: int = 175
+    heading_noise_rad: float = 0.1
+    reward: float = 10.0
+    snapshot_episodes: tuple[int, ...] = ()
+
+
+@dataclass
+class RunResult:
+    """Per-episode records of one finished run, plus its snapshots."""
+
+    spec: RunSpec
+    steps: np.ndarray  # (E,) int64
+    detections: np.ndarray  # (E,) int64
+    truncated: np.ndarray  # (E,) bool
+    wall_end_x: np.ndarray  # (E,) float64
+    entropy: np.ndarray  # (E,) float64, mean policy entropy of the visited states
+    snapshot_episodes: tuple[int, ...] = ()
+    snapshot_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (K, S, A)
+    snapshot_detections: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (K, S)
+    wall_time_s: float = 0.0
+
+
+def run_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The two random streams of a run: action selection, heading noise."""
+    a, b = np.random.SeedSequence(seed).spawn(2)
+    return np.random.Generator(np.random.PCG64(a)), np.random.Generator(np.random.PCG64(b))
+
+
+class Engine:
+    """Runs many :class:`RunSpec` in one world, ``n_slots`` at a time.
+
+    Example:
+        >>> eng = Engine(WorldSpec(layout), n_slots=31)          # doctest: +SKIP
+        >>> for res in eng.run(specs): ...                        # doctest: +SKIP
+    """
+
+    def __init__(self, world: WorldSpec, n_slots: int = MAX_SLOTS, max_episodes: int = 1,
+                 max_snapshots: int = 0) -> None:
+        if not 1 <= n_slots <= MAX_SLOTS:
+            raise ValueError(f"n_slots must be in 1..{MAX_SLOTS}")
+        self.world = world
+        lay = world.layout
+        self.n_slots = B = n_slots
+        S = lay.n_states
+        A = N_ACTIONS
+        self.physics = BatchPhysics(lay, B, world.radius_mm, world.substeps,
+                                    world.collision_slop_mm)
+        g = np.zeros(K.N_G)
+        g[K.G_W], g[K.G_H] = lay.room.width, lay.room.height
+        g[K.G_NX], g[K.G_NY] = lay.grid.nx, lay.grid.ny
+        gl = lay.goal
+        g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
+        g[K.G_SX], g[K.G_SY] = lay.start
+        g[K.G_STEP], g[K.G_RADIUS], g[K.G_SUBSTEPS] = world.step_mm, world.radius_mm, world.substeps
+        cw = lay.changing_wall
+        g[K.G_CFX], g[K.G_CFY] = cw.fixed_end
+        g[K.G_C0X], g[K.G_C0Y] = cw.free_end
+        g[K.G_C1X], g[K.G_C1Y] = cw.final_free_end
+        g[K.G_MARGIN] = 1e-6
+        self.g = g
+        self.segs = lay.fixed_segments()
+        self.si = np.zeros((B, K.N_SI), dtype=np.int64)
+        self.si[:, K.SI_STATUS] = K.EMPTY
+        self.sf = np.zeros((B, K.N_SF))
+        self.pi = np.zeros((B, K.N_PI), dtype=np.int64)
+        self.pf = np.zeros((B, K.N_PF))
+        self.Q = np.zeros((B, S, A))
+        self.dfl = np.zeros((B, S, N_DF))
+        self.dint = np.zeros((B, S, N_DI), dtype=np.int64)
+        self.ring = np.zeros((B, S, 64))
+        self.det_count = np.zeros((B, S), dtype=np.int64)
+        self.vis_flag = np.zeros((B, S), dtype=np.int8)
+        self.vis_list = np.zeros((B, S), dtype=np.int64)
+        self.unif = np.zeros((B, RNG_BLOCK))
+        self.norm = np.zeros((B, RNG_BLOCK))
+        self._alloc_records(max_episodes, max_snapshots)
+        self._rngs: list[tuple[np.random.Generator, np.random.Generator] | None] = [None] * B
+        self._specs: list[RunSpec | None] = [None] * B
+        self._t0 = [0.0] * B
+
+    def _alloc_records(self, max_episodes: int, max_snapshots: int) -> None:
+        B, S, A = self.Q.shape
+        self.rec_i = np.zeros((B, max_episodes, K.N_RI), dtype=np.int64)
+        self.rec_f = np.zeros((B, max_episodes, K.N_RF))
+        self.snap_eps = np.full((B, max(1, max_snapshots)), -1, dtype=np.int64)
+        self.snap_q = np.zeros((B, max(1, max_snapshots), S, A))
+        self.snap_det = np.zeros((B, max(1, max_snapshots), S), dtype=np.int64)
+
+    def _load(self, b: int, spec: RunSpec) -> None:
+        si, sf, pi, pf = self.si, self.sf, self.pi, self.pf
+        si[b] = 0
+        si[b, K.SI_N_EPISODES] = spec.episodes
+        si[b, K.SI_MAX_STEPS] = spec.max_steps
+        si[b, K.SI_STATUS] = K.RUNNING
+        sf[b] = 0.0
+        sf[b, K.SF_X], sf[b, K.SF_Y] = self.world.layout.start
+        sf[b, K.SF_W0:K.SF_W3 + 1] = np.nan
+        pf[b, K.PF_ALPHA], pf[b, K.PF_TAU], pf[b, K.PF_GAMMA] = spec.alpha, spec.tau, spec.gamma
+        pf[b, K.PF_QINIT], pf[b, K.PF_THETA_M] = spec.q_init, spec.theta_m
+        pf[b, K.PF_KS] = 2.0 / (spec.ema_short + 1.0)
+        pf[b, K.PF_KL] = 2.0 / (spec.ema_long + 1.0)
+        pf[b, K.PF_SIGMA], pf[b, K.PF_REWARD] = spec.heading_noise_rad, spec.reward
+        pi[b, K.PI_METHOD] = K.METHOD_PD if spec.method == "PD" else K.METHOD_QL
+        pi[b, K.PI_THETA_T], pi[b, K.PI_SIGLEN] = spec.theta_t, spec.signal
+        pi[b, K.PI_SIGKIND] = SIGNAL_SMA if spec.signal_kind == "sma" else SIGNAL_EMA
+        pi[b, K.PI_FEED] = FEED_LATEST if spec.feed == "latest" else FEED_MEAN
+        pi[b, K.PI_RESET] = int(spec.reset_history)
+        pi[b, K.PI_CHANGE_KIND] = KINDS[spec.change_kind]
+        pi[b, K.PI_CHANGE_START], pi[b, K.PI_CHANGE_DUR] = spec.change_start, spec.change_duration
+        self.Q[b] = spec.q_init
+        self.dfl[b] = 0.0
+        self.dint[b] = 0
+        self.ring[b] = 0.0
+        self.det_count[b] = 0
+        self.vis_flag[b] = 0
+        n_snap = len(spec.snapshot_episodes)
+        if self.rec_i.shape[1] < spec.episodes or self.snap_eps.shape[1] < n_snap:
+            raise ValueError("engine records too small for this run")
+        self.rec_i[b] = 0
+        self.rec_f[b] = 0.0
+        self.snap_eps[b] = -1
+        self.snap_eps[b, : len(spec.snapshot_episodes)] = sorted(spec.snapshot_episodes)
+        K.set_wall(self.g, si, sf, pi, b)
+        self.physics.reset_slot(b, self.world.layout.start)
+        self._rngs[b] = run_streams(spec.seed)
+        self._refill(b)
+        self._specs[b] = spec
+        self._t0[b] = time.perf_counter()
+
+    def _refill(self, b: int) -> None:
+        rngs = self._rngs[b]
+        assert rngs is not None
+        self.unif[b] = rngs[0].random(RNG_BLOCK)
+        self.norm[b] = rngs[1].standard_normal(RNG_BLOCK)
+        self.si[b, K.SI_CURSOR] = 0
+
+    def _harvest(self, b: int) -> RunResult:
+        spec = self._specs[b]
+        assert spec is not None
+        E = spec.episodes
+        n_snap = len(spec.snapshot_episodes)
+        res = RunResult(
+            spec=spec,
+            steps=self.rec_i[b, :E, K.RI_STEPS].copy(),
+            detections=self.rec_i[b, :E, K.RI_DET].copy(),
+            truncated=self.rec_i[b, :E, K.RI_TRUNC].astype(bool),
+            wall_end_x=self.rec_f[b, :E, K.RF_WALL].copy(),
+            entropy=self.rec_f[b, :E, K.RF_ENTROPY].copy(),
+            snapshot_episodes=tuple(sorted(spec.snapshot_episodes)),
+            snapshot_q=self.snap_q[b, :n_snap].copy(),
+            snapshot_detections=self.snap_det[b, :n_snap].copy(),
+            wall_time_s=time.perf_counter() - self._t0[b],
+        )
+        self._specs[b] = None
+        self.si[b, K.SI_STATUS] = K.EMPTY
+        self.physics.reset_slot(b, self.physics.park_position(b))
+        return res
+
+    def run(self, specs: Iterable[RunSpec],
+            on_progress: Callable[[int, int, int], None] | None = None,
+            progress_every_s: float = 0.2) -> Iterator[RunResult]:
+        """Run every spec; yield each :class:`RunResult` as soon as its run finishes.
+
+        ``on_progress(steps, episodes, runs)`` is called about every ``progress_every_s``
+        seconds with the agent steps, episodes and runs finished since the last call.
+        """
+        queue = deque(specs)
+        need_e = max((s.episodes for s in queue), default=1)
+        need_k = max((len(s.snapshot_episodes) for s in queue), default=0)
+        if need_e > self.rec_i.shape[1] or need_k > self.snap_eps.shape[1]:
+            self._alloc_records(max(need_e, self.rec_i.shape[1]),
+                                max(need_k, self.snap_eps.shape[1]))
+        si, sf = self.si, self.sf
+        B = self.n_slots
+        for b in range(B):
+            if queue and si[b, K.SI_STATUS] == K.EMPTY:
+                self._load(b, queue.popleft())
+        phys = self.physics
+        args = (self.g, self.segs, si, sf, self.pi, self.pf, self.Q, self.dfl, self.dint,
+                self.ring, self.det_count, self.vis_flag, self.vis_list, self.unif, self.norm,
+                self.rec_i, self.rec_f, self.snap_eps, self.snap_q, self.snap_det)
+        advance = K.advance
+        pos = np.zeros((B, 2))
+        disp = np.zeros((B, 2))
+        park = np.array([phys.park_position(b) for b in range(B)])
+        status = si[:, K.SI_STATUS]
+        pending_steps = 0
+        done_since = 0
+        eps_harvested = 0
+        eps_reported = 0
+        last = time.perf_counter()
+
+        def report() -> None:
+            nonlocal pending_steps, done_since, eps_reported, last
+            assert on_progress is not None
+            active = (status != K.EMPTY)
+            eps_now = eps_harvested + int(si[active, K.SI_EPISODE].sum())
+            on_progress(pending_steps, eps_now - eps_reported, done_since)
+            eps_reported = eps_now
+            pending_steps = 0
+            done_since = 0
+            last = time.perf_counter()
+
+        while True:
+            pending_steps += int(advance(*args))
+            if (status == K.NEED_RNG).any():
+                for slot in np.flatnonzero(status == K.NEED_RNG).tolist():
+                    self._refill(slot)
+                    si[slot, K.SI_STATUS] = K.RUNNING
+                continue
+            if (status == K.DONE).any():
+                for slot in np.flatnonzero(status == K.DONE).tolist():
+                    res = self._harvest(slot)
+                    eps_harvested += len(res.steps)
+                    done_since += 1
+                    yield res
+                    if queue:
+                        self._load(slot, queue.popleft())
+                continue
+            wait = status == K.WAIT_PHYS
+            if not wait.any():
+                break
+            dirty = si[:, K.SI_WALL_DIRTY]
+            if dirty.any():
+                for slot in np.flatnonzero(dirty).tolist():
+                    phys.set_changing_wall(slot, sf[slot, K.SF_W0:K.SF_W3 + 1])
+                dirty[:] = 0
+            pos[:] = sf[:, K.SF_X:K.SF_Y + 1]
+            disp[:] = sf[:, K.SF_DX:K.SF_DY + 1]
+            idle = ~wait
+            if idle.any():
+                pos[idle] = park[idle]
+                disp[idle] = 0.0
+            new = phys.move(pos, disp)
+            sf[:, K.SF_NX:K.SF_NY + 1] = new
+            status[wait] = K.PHYS_DONE
+            if on_progress is not None and time.perf_counter() - last >= progress_every_s:
+                report()
+        if on_progress is not None:
+            report()

@@ -1,0 +1,243 @@
+"""The compiled heart of the batch engine: agent, detector and bookkeeping of every slot.
+
+:func:`advance` moves each slot on by as many agent steps as it can without Python:
+it finishes a move whose contact Pymunk has just resolved, then keeps choosing actions
+and moving through every move that cannot touch a wall (computed exactly as Pymunk
+would: the same ``substeps`` additions of ``d / substeps``), until the slot needs
+Pymunk (status WAIT_PHYS), fresh random numbers (NEED_RNG), or has finished its run
+(DONE). Slots never interact, so a run's trajectory does not depend on its neighbours.
+
+All state lives in arrays indexed by slot; the column constants below name them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from dynrl_cli.agents.detector import macd_update
+from dynrl_cli.agents.qlearning import boltzmann_sample, policy_entropy, q_update, reset_to_mean
+from dynrl_cli.world.geometry import segment_segment_distance
+from dynrl_cli.world.schedule import wall_progress
+
+# slot status
+RUNNING, WAIT_PHYS, PHYS_DONE, NEED_RNG, DONE, EMPTY = 0, 1, 2, 3, 4, 5
+
+# slot int state
+(SI_STATUS, SI_EPISODE, SI_STEP, SI_DET_EP, SI_CURSOR, SI_NVIS, SI_PEND_S, SI_PEND_A,
+ SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL) = range(13)
+N_SI = 13
+# slot float state
+SF_X, SF_Y, SF_DX, SF_DY, SF_NX, SF_NY, SF_W0, SF_W1, SF_W2, SF_W3 = range(10)
+N_SF = 10
+# per-slot float parameters
+PF_ALPHA, PF_TAU, PF_GAMMA, PF_QINIT, PF_THETA_M, PF_KS, PF_KL, PF_SIGMA, PF_REWARD = range(9)
+N_PF = 9
+# per-slot int parameters
+(PI_METHOD, PI_THETA_T, PI_SIGLEN, PI_SIGKIND, PI_FEED, PI_RESET, PI_CHANGE_KIND,
+ PI_CHANGE_START, PI_CHANGE_DUR) = range(9)
+N_PI = 9
+# shared geometry
+(G_W, G_H, G_NX, G_NY, G_GX0, G_GY0, G_GX1, G_GY1, G_SX, G_SY, G_STEP, G_RADIUS,
+ G_SUBSTEPS, G_CFX, G_CFY, G_C0X, G_C0Y, G_C1X, G_C1Y, G_MARGIN) = range(20)
+N_G = 20
+# records
+RI_STEPS, RI_DET, RI_TRUNC = 0, 1, 2
+N_RI = 3
+RF_WALL, RF_ENTROPY = 0, 1
+N_RF = 2
+
+METHOD_QL, METHOD_PD = 0, 1
+
+
+@nb.njit(cache=True, inline="always")
+def _cell(g: np.ndarray, x: float, y: float) -> int:
+    nx = int(g[G_NX])
+    ny = int(g[G_NY])
+    i = int(x * nx / g[G_W])
+    j = int(y * ny / g[G_H])
+    i = 0 if i < 0 else (nx - 1 if i >= nx else i)
+    j = 0 if j < 0 else (ny - 1 if j >= ny else j)
+    return j * nx + i
+
+
+@nb.njit(cache=True)
+def cell_of(g: np.ndarray, x: float, y: float) -> int:
+    """State index (row-major from the bottom-left cell) of the point (x, y)."""
+    return _cell(g, x, y)
+
+
+@nb.njit(cache=True)
+def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y: float,
+                 dx: float, dy: float) -> bool:
+    """True when no point of the move (x, y) -> (x + dx, y + dy) comes within the
+    agent's radius (plus a margin) of any wall, so Pymunk would find no contact."""
+    lim = g[G_RADIUS] + g[G_MARGIN]
+    ex = x + dx
+    ey = y + dy
+    for i in range(segs.shape[0]):
+        if segment_segment_distance(x, y, ex, ey, segs[i, 0], segs[i, 1], segs[i, 2],
+                                    segs[i, 3]) <= lim:
+            return False
+    return segment_segment_distance(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3]) > lim
+
+
+@nb.njit(cache=True)
+def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: int) -> None:
+    """Put slot b's changing wall where the schedule wants it in its current episode."""
+    p = wall_progress(pi[b, PI_CHANGE_KIND], si[b, SI_EPISODE], pi[b, PI_CHANGE_START],
+                      pi[b, PI_CHANGE_DUR])
+    x2 = g[G_C0X] + p * (g[G_C1X] - g[G_C0X])
+    y2 = g[G_C0Y] + p * (g[G_C1Y] - g[G_C0Y])
+    if (sf[b, SF_W0] != g[G_CFX] or sf[b, SF_W1] != g[G_CFY] or sf[b, SF_W2] != x2
+            or sf[b, SF_W3] != y2):
+        sf[b, SF_W0] = g[G_CFX]
+        sf[b, SF_W1] = g[G_CFY]
+        sf[b, SF_W2] = x2
+        sf[b, SF_W3] = y2
+        si[b, SI_WALL_DIRTY] = 1
+
+
+@nb.njit(cache=True)
+def _end_episode(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, pf: np.ndarray,
+                 Q: np.ndarray, det_count: np.ndarray, vis_flag: np.ndarray, vis_list: np.ndarray,
+                 rec_i: np.ndarray, rec_f: np.ndarray, snap_eps: np.ndarray, snap_q: np.ndarray,
+                 snap_det: np.ndarray, b: int, reached: bool) -> None:
+    e = si[b, SI_EPISODE]
+    rec_i[b, e, RI_STEPS] = si[b, SI_STEP]
+    rec_i[b, e, RI_DET] = si[b, SI_DET_EP]
+    rec_i[b, e, RI_TRUNC] = 0 if reached else 1
+    rec_f[b, e, RF_WALL] = sf[b, SF_W2]
+    nv = si[b, SI_NVIS]
+    hsum = 0.0
+    tau = pf[b, PF_TAU]
+    for k in range(nv):
+        s = vis_list[b, k]
+        hsum += policy_entropy(Q[b, s], tau)
+        vis_flag[b, s] = 0
+    rec_f[b, e, RF_ENTROPY] = hsum / nv if nv > 0 else np.nan
+    si[b, SI_NVIS] = 0
+    k = si[b, SI_SNAP_NEXT]
+    if k < snap_eps.shape[1] and snap_eps[b, k] == e:
+        snap_q[b, k] = Q[b]
+        snap_det[b, k] = det_count[b]
+        si[b, SI_SNAP_NEXT] = k + 1
+    e += 1
+    si[b, SI_EPISODE] = e
+    if e >= si[b, SI_N_EPISODES]:
+        si[b, SI_STATUS] = DONE
+        return
+    si[b, SI_STEP] = 0
+    si[b, SI_DET_EP] = 0
+    sf[b, SF_X] = g[G_SX]
+    sf[b, SF_Y] = g[G_SY]
+    set_wall(g, si, sf, pi, b)
+
+
+@nb.njit(cache=True)
+def _finish_move(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, pf: np.ndarray,
+                 Q: np.ndarray, dfl: np.ndarray, dint: np.ndarray, ring: np.ndarray,
+                 det_count: np.ndarray, vis_flag: np.ndarray, vis_list: np.ndarray,
+                 rec_i: np.ndarray, rec_f: np.ndarray, snap_eps: np.ndarray, snap_q: np.ndarray,
+                 snap_det: np.ndarray, b: int, nx: float, ny: float) -> None:
+    s = si[b, SI_PEND_S]
+    a = si[b, SI_PEND_A]
+    q_s = Q[b, s]
+    qmax = q_s[0]
+    for i in range(1, q_s.shape[0]):
+        if q_s[i] > qmax:
+            qmax = q_s[i]
+    greedy = q_s[a] >= qmax
+    reached = g[G_GX0] <= nx <= g[G_GX1] and g[G_GY0] <= ny <= g[G_GY1]
+    r = pf[b, PF_REWARD] if reached else 0.0
+    s2 = _cell(g, nx, ny)
+    q2 = Q[b, s2]
+    q2max = q2[0]
+    for i in range(1, q2.shape[0]):
+        if q2[i] > q2max:
+            q2max = q2[i]
+    q_update(q_s, a, r, q2max, reached, pf[b, PF_ALPHA], pf[b, PF_GAMMA])
+    si[b, SI_STEP] += 1
+    si[b, SI_STEPS_TOTAL] += 1
+    if vis_flag[b, s] == 0:
+        vis_flag[b, s] = 1
+        vis_list[b, si[b, SI_NVIS]] = s
+        si[b, SI_NVIS] += 1
+    if pi[b, PI_METHOD] == METHOD_PD and greedy:
+        h = policy_entropy(q_s, pf[b, PF_TAU])
+        if macd_update(dfl[b, s], dint[b, s], ring[b, s], h, pi[b, PI_THETA_T],
+                       pf[b, PF_THETA_M], pf[b, PF_KS], pf[b, PF_KL], pi[b, PI_SIGLEN],
+                       pi[b, PI_SIGKIND], pi[b, PI_FEED], pi[b, PI_RESET] == 1):
+            reset_to_mean(q_s)
+            det_count[b, s] += 1
+            si[b, SI_DET_EP] += 1
+    sf[b, SF_X] = nx
+    sf[b, SF_Y] = ny
+    if reached or si[b, SI_STEP] >= si[b, SI_MAX_STEPS]:
+        _end_episode(g, si, sf, pi, pf, Q, det_count, vis_flag, vis_list, rec_i, rec_f,
+                     snap_eps, snap_q, snap_det, b, reached)
+
+
+@nb.njit(cache=True)
+def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
+            pi: np.ndarray, pf: np.ndarray, Q: np.ndarray, dfl: np.ndarray,
+            dint: np.ndarray, ring: np.ndarray, det_count: np.ndarray,
+            vis_flag: np.ndarray, vis_list: np.ndarray, unif: np.ndarray,
+            norm: np.ndarray, rec_i: np.ndarray, rec_f: np.ndarray,
+            snap_eps: np.ndarray, snap_q: np.ndarray, snap_det: np.ndarray) -> int:
+    """Advance every slot as far as it can go without Python; return the steps taken."""
+    n_sub = int(g[G_SUBSTEPS])
+    n_act = Q.shape[2]
+    dtheta = 2.0 * math.pi / n_act
+    step_len = g[G_STEP]
+    K = unif.shape[1]
+    taken = 0
+    for b in range(si.shape[0]):
+        if si[b, SI_STATUS] == PHYS_DONE:
+            si[b, SI_STATUS] = RUNNING
+            _finish_move(g, si, sf, pi, pf, Q, dfl, dint, ring, det_count, vis_flag,
+                         vis_list, rec_i, rec_f, snap_eps, snap_q, snap_det, b,
+                         sf[b, SF_NX], sf[b, SF_NY])
+            taken += 1
+        if si[b, SI_STATUS] != RUNNING:
+            continue
+        tau = pf[b, PF_TAU]
+        sigma = pf[b, PF_SIGMA]
+        wall = sf[b, SF_W0:SF_W3 + 1]
+        while True:
+            c = si[b, SI_CURSOR]
+            if c >= K:
+                si[b, SI_STATUS] = NEED_RNG
+                break
+            si[b, SI_CURSOR] = c + 1
+            x = sf[b, SF_X]
+            y = sf[b, SF_Y]
+            s = _cell(g, x, y)
+            a = boltzmann_sample(Q[b, s], tau, unif[b, c])
+            theta = a * dtheta + sigma * norm[b, c]
+            dx = step_len * math.cos(theta)
+            dy = step_len * math.sin(theta)
+            si[b, SI_PEND_S] = s
+            si[b, SI_PEND_A] = a
+            sf[b, SF_DX] = dx
+            sf[b, SF_DY] = dy
+            if move_is_free(g, segs, wall, x, y, dx, dy):
+                # exactly Pymunk's integration: substeps of p += v * dt, dt = 1
+                vx = dx / n_sub
+                vy = dy / n_sub
+                px = x
+                py = y
+                for _ in range(n_sub):
+                    px = px + vx * 1.0
+                    py = py + vy * 1.0
+                _finish_move(g, si, sf, pi, pf, Q, dfl, dint, ring, det_count, vis_flag,
+                             vis_list, rec_i, rec_f, snap_eps, snap_q, snap_det, b, px, py)
+                taken += 1
+                if si[b, SI_STATUS] != RUNNING:
+                    break
+            else:
+                si[b, SI_STATUS] = WAIT_PHYS
+                break
+    return taken

@@ -1,0 +1,158 @@
+"""From a validated config to results on disk: build the runs, drive the engine, write.
+
+A *run* is one seed of one resolved config. Its key is ``<config hash>-s<seed>``; the
+hash covers everything that determines the run except the seed (the layout by
+content), so a key names the same computation on any machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from dynrl_cli import __version__
+from dynrl_cli.config import RunConfig, config_hash, resolve_layout_path
+from dynrl_cli.experiment import store
+from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
+from dynrl_cli.world.layout import Layout, load_layout, validate_layout
+from dynrl_cli.world.physics import MAX_SLOTS
+
+
+@dataclass(frozen=True)
+class PreparedRun:
+    """One run ready for the engine: its spec, its world, and its table's extra columns."""
+
+    spec: RunSpec
+    world: WorldSpec
+    columns: tuple[tuple[str, Any], ...] = ()
+    config_hash: str = ""
+    world_key: str = ""
+
+    @property
+    def key(self) -> str:
+        return self.spec.key
+
+
+@dataclass
+class PreparedConfig:
+    """A resolved config with its layout loaded and checked."""
+
+    cfg: RunConfig
+    layout_path: Path
+    layout_text: str
+    layout: Layout
+    hash: str
+    columns: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
+
+    def world(self) -> WorldSpec:
+        w = self.cfg.world
+        return WorldSpec(self.layout, w.step_mm, w.agent_radius_mm, w.substeps,
+                         w.collision_slop_mm)
+
+    def runs(self) -> list[PreparedRun]:
+        world = self.world()
+        w = self.cfg.world
+        wkey = hashlib.sha256(repr((self.layout_text, w.step_mm, w.agent_radius_mm,
+                                    w.substeps, w.collision_slop_mm)).encode()).hexdigest()
+        return [PreparedRun(spec_for(self.cfg, seed, f"{self.hash}-s{seed}"), world,
+                            self.columns, self.hash, wkey) for seed in self.cfg.seeds]
+
+    def resolved(self) -> dict[str, Any]:
+        """The config as saved with results: defaults filled in, layout path resolved."""
+        d = self.cfg.model_dump(mode="json")
+        d["world"]["layout"] = str(self.layout_path)
+        return d
+
+
+def prepare(cfg: RunConfig, base_dir: Path, columns: Sequence[tuple[str, Any]] = ()
+            ) -> PreparedConfig:
+    """Load and check the layout of ``cfg``; raises LayoutError with a clear message."""
+    lp = resolve_layout_path(cfg, base_dir)
+    layout = load_layout(lp)
+    validate_layout(layout, cfg.world.agent_radius_mm, where=f"layout {lp.name}")
+    text = lp.read_text()
+    return PreparedConfig(cfg, lp, text, layout, config_hash(cfg, text), tuple(columns))
+
+
+def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
+    a, d, c = cfg.agent, cfg.detector, cfg.change
+    return RunSpec(
+        key=key, seed=seed, episodes=cfg.episodes, max_steps=cfg.max_steps,
+        method=a.method, alpha=a.alpha, tau=a.tau, gamma=a.gamma, q_init=a.q_init,
+        theta_t=d.theta_t, theta_m=d.theta_m, ema_short=d.ema_short, ema_long=d.ema_long,
+        signal=d.signal, signal_kind=d.signal_kind, feed=d.feed,
+        reset_history=d.reset_history, change_kind=c.kind, change_start=c.start_episode,
+        change_duration=c.duration_episodes, heading_noise_rad=cfg.world.heading_noise_rad,
+        snapshot_episodes=tuple(cfg.snapshot_episodes()),
+    )
+
+
+def result_table(res: RunResult, config_hash: str,
+                 columns: Sequence[tuple[str, Any]] = ()) -> pa.Table:
+    """The per-episode table of one run (see :data:`store.BASE_SCHEMA`), plus ``columns``
+    (constant per run, e.g. the swept keys of a sweep)."""
+    s = res.spec
+    n = len(res.steps)
+    data: dict[str, Any] = {
+        "run_key": pa.array([s.key] * n, pa.string()),
+        "config_hash": pa.array([config_hash] * n, pa.string()),
+        "method": pa.array([s.method] * n, pa.string()),
+        "change_kind": pa.array([s.change_kind] * n, pa.string()),
+        "change_start": pa.array(np.full(n, s.change_start, dtype=np.int64)),
+        "change_duration": pa.array(np.full(n, s.change_duration, dtype=np.int64)),
+        "seed": pa.array(np.full(n, s.seed, dtype=np.int64)),
+        "episode": pa.array(np.arange(n, dtype=np.int64)),
+        "steps": pa.array(res.steps.astype(np.int64)),
+        "detections": pa.array(res.detections.astype(np.int64)),
+        "truncated": pa.array(res.truncated.astype(bool)),
+        "wall_end_x": pa.array(res.wall_end_x.astype(np.float64)),
+        "entropy": pa.array(res.entropy.astype(np.float64)),
+    }
+    for name, value in columns:
+        data[name] = pa.array([value] * n)
+    return pa.table(data)
+
+
+def write_result(out: Path, res: RunResult, config_hash: str,
+                 columns: Sequence[tuple[str, Any]] = ()) -> None:
+    """Write one finished run: snapshots first, the Parquet (the completion mark) last."""
+    if res.snapshot_episodes:
+        store.write_npz(out / store.SNAPSHOTS / f"{res.spec.key}.npz",
+                        episodes=np.array(res.snapshot_episodes, dtype=np.int64),
+                        q=res.snapshot_q, detections=res.snapshot_detections)
+    store.write_table(result_table(res, config_hash, columns), store.run_path(out, res.spec.key))
+
+
+def execute(runs: Sequence[PreparedRun],
+            on_result: Callable[[PreparedRun, RunResult], None],
+            on_progress: Callable[[int, int, int], None] | None = None,
+            n_slots: int = MAX_SLOTS) -> None:
+    """Run ``runs`` in this process, packing runs that share a world into batches."""
+    groups: dict[str, list[PreparedRun]] = {}
+    for r in runs:
+        groups.setdefault(r.world_key, []).append(r)
+    for rs in groups.values():
+        by_key = {r.key: r for r in rs}
+        eng = Engine(rs[0].world, n_slots=max(1, min(n_slots, len(rs))))
+        for res in eng.run([r.spec for r in rs], on_progress=on_progress):
+            on_result(by_key[res.spec.key], res)
+
+
+def iter_results(runs: Sequence[PreparedRun], n_slots: int = MAX_SLOTS) -> Iterator[RunResult]:
+    """Convenience for library users: run in memory and yield results in finish order."""
+    out: list[RunResult] = []
+    execute(runs, lambda _r, res: out.append(res), n_slots=n_slots)
+    yield from out
+
+
+def manifest_row(run: PreparedRun, res: RunResult) -> dict[str, Any]:
+    return {"key": run.key, "config_hash": run.config_hash, "seed": run.spec.seed,
+            "wall_time_s": round(res.wall_time_s, 3), "steps": int(res.steps.sum()),
+            "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "version": __version__}

@@ -1,0 +1,154 @@
+"""Results on disk: atomic Parquet files, one per run, read back as one table.
+
+Layout of a results directory::
+
+    DIR/config.yaml            the resolved config and the package version
+    DIR/runs/<key>.parquet     one row per episode of run <key>
+    DIR/snapshots/<key>.npz    Q-tables and per-state detection counts at chosen episodes
+
+Every file is written to a hidden temporary name in the same folder and then renamed,
+so a reader never sees half a file: a run is complete exactly when its Parquet exists.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import yaml
+
+RUNS = "runs"
+SNAPSHOTS = "snapshots"
+CONFIG = "config.yaml"
+
+#: Columns every results table has, with their Arrow types.
+BASE_SCHEMA = pa.schema([
+    ("run_key", pa.string()),
+    ("config_hash", pa.string()),
+    ("method", pa.string()),
+    ("change_kind", pa.string()),
+    ("change_start", pa.int64()),
+    ("change_duration", pa.int64()),
+    ("seed", pa.int64()),
+    ("episode", pa.int64()),
+    ("steps", pa.int64()),
+    ("detections", pa.int64()),
+    ("truncated", pa.bool_()),
+    ("wall_end_x", pa.float64()),
+    ("entropy", pa.float64()),
+])
+
+
+def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_table(table: pa.Table, path: Path) -> None:
+    """Write a Parquet file atomically."""
+    _atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def write_text(text: str, path: Path) -> None:
+    """Write a text file atomically."""
+    def w(tmp: str) -> None:
+        Path(tmp).write_text(text)
+    _atomic_write(path, w)
+
+
+def write_npz(path: Path, **arrays: np.ndarray) -> None:
+    """Write a compressed ``.npz`` atomically."""
+    def w(tmp: str) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+    _atomic_write(path, w)
+
+
+def write_yaml(data: Any, path: Path) -> None:
+    write_text(yaml.safe_dump(data, sort_keys=False), path)
+
+
+def run_path(out: Path, key: str) -> Path:
+    return out / RUNS / f"{key}.parquet"
+
+
+def completed_keys(out: Path) -> set[str]:
+    """Keys of the runs whose results are on disk (temporary files do not count)."""
+    d = out / RUNS
+    if not d.is_dir():
+        return set()
+    return {p.stem for p in d.glob("*.parquet") if not p.name.startswith(".")}
+
+
+def read_results(out: str | Path) -> pa.Table:
+    """All runs of a results directory as one table, sorted by run and episode."""
+    d = Path(out) / RUNS
+    files = sorted(p for p in d.glob("*.parquet") if not p.name.startswith("."))
+    if not files:
+        raise FileNotFoundError(f"no results under {d}")
+    tables = [pq.read_table(p) for p in files]
+    table = pa.concat_tables(tables, promote_options="default")
+    return table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
+
+
+def read_config(out: str | Path) -> dict[str, Any] | None:
+    p = Path(out) / CONFIG
+    if not p.is_file():
+        return None
+    data = yaml.safe_load(p.read_text())
+    return data if isinstance(data, dict) else None
+
+
+class ResultsDirError(ValueError):
+    """A results folder that cannot take these results; the message is for the user."""
+
+
+def same_config(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    def strip(d: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in d.items() if k != "dynrl_version"}
+    return strip(a) == strip(b)
+
+
+def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:
+    """Refuse to mix results of different configs in one folder (unless ``force``).
+
+    ``saved`` is what will be written as ``config.yaml``; the package version is not
+    compared, so a folder can be resumed after an upgrade.
+
+    Raises:
+        ResultsDirError: when ``out`` is not a folder, or holds other results.
+    """
+    if out.exists() and not out.is_dir():
+        raise ResultsDirError(f"--out {out} exists and is not a folder")
+    old = read_config(out)
+    if old is None:
+        if completed_keys(out) and not force:
+            raise ResultsDirError(f"{out} holds results but no config.yaml; use another --out or --force")
+        return
+    if not same_config(old, saved) and not force:
+        raise ResultsDirError(f"{out} holds results of a different config; use another --out, "
+                              "or --force to replace them")
+
+
+def clear_results(out: Path) -> None:
+    """Remove the runs and snapshots of a results folder (for ``--force``)."""
+    import shutil
+
+    for sub in (RUNS, SNAPSHOTS):
+        shutil.rmtree(out / sub, ignore_errors=True)

@@ -1,0 +1,228 @@
+"""Plane geometry shared by the engine (free-move test) and the analysis (shortest paths).
+
+Everything here is numba-compiled and pure: no Pymunk. Pymunk resolves contacts in
+:mod:`dynrl_cli.world.physics`; this module only decides *whether* a move can touch a
+wall (if it cannot, the engine moves the agent without calling Pymunk, bit-identically)
+and measures distances for the docs and the ground truth.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+
+if TYPE_CHECKING:
+    from dynrl_cli.world.layout import Layout
+
+
+@nb.njit(cache=True, inline="always")
+def point_segment_distance(
+    px: float, py: float, x1: float, y1: float, x2: float, y2: float
+) -> float:
+    """Euclidean distance from point p to the segment (x1, y1)-(x2, y2)."""
+    dx = x2 - x1
+    dy = y2 - y1
+    ll = dx * dx + dy * dy
+    if ll == 0.0:
+        return math.hypot(px - x1, py - y1)
+    t = ((px - x1) * dx + (py - y1) * dy) / ll
+    t = min(1.0, max(0.0, t))
+    return math.hypot(px - (x1 + t * dx), py - (y1 + t * dy))
+
+
+@nb.njit(cache=True, inline="always")
+def _cross(ax: float, ay: float, bx: float, by: float) -> float:
+    return ax * by - ay * bx
+
+
+@nb.njit(cache=True)
+def segment_segment_distance(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float
+) -> float:
+    """Distance between segments a-b and c-d (0 when they intersect)."""
+    d1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
+    d2 = _cross(bx - ax, by - ay, dx - ax, dy - ay)
+    d3 = _cross(dx - cx, dy - cy, ax - cx, ay - cy)
+    d4 = _cross(dx - cx, dy - cy, bx - cx, by - cy)
+    if ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and (
+        (d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)
+    ):
+        return 0.0
+    m = point_segment_distance(ax, ay, cx, cy, dx, dy)
+    m = min(m, point_segment_distance(bx, by, cx, cy, dx, dy))
+    m = min(m, point_segment_distance(cx, cy, ax, ay, bx, by))
+    m = min(m, point_segment_distance(dx, dy, ax, ay, bx, by))
+    return m
+
+
+@nb.njit(cache=True)
+def min_distance_to_walls(px: float, py: float, segs: np.ndarray) -> float:
+    """Smallest distance from a point to any segment of ``segs`` (shape (W, 4))."""
+    best = np.inf
+    for i in range(segs.shape[0]):
+        d = point_segment_distance(px, py, segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3])
+        best = min(best, d)
+    return best
+
+
+# 16-neighbourhood: the 8 king moves and the 8 knight moves. Paths on it are at most
+# ~2.6% longer than Euclidean ones in open space.
+_NEIGH = np.array(
+    [[1, 0], [0, 1], [-1, 0], [0, -1], [1, 1], [-1, 1], [-1, -1], [1, -1],
+     [2, 1], [1, 2], [-1, 2], [-2, 1], [-2, -1], [-1, -2], [1, -2], [2, -1]],
+    dtype=np.int64,
+)
+
+
+@nb.njit(cache=True)
+def _free_mask(nx: int, ny: int, res: float, w: float, h: float, segs: np.ndarray,
+               radius: float) -> np.ndarray:
+    free = np.zeros((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        x = (i + 0.5) * res
+        for j in range(ny):
+            y = (j + 0.5) * res
+            if radius <= x <= w - radius and radius <= y <= h - radius:
+                free[i, j] = min_distance_to_walls(x, y, segs) >= radius
+    return free
+
+
+@nb.njit(cache=True)
+def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
+    nx, ny = free.shape
+    dist = np.full((nx, ny), np.inf)
+    # binary heap of (d, flat index)
+    cap = nx * ny * 17 + 16
+    hd = np.empty(cap)
+    hi = np.empty(cap, dtype=np.int64)
+    n = 0
+    for k in range(sources.shape[0]):
+        i, j = sources[k, 0], sources[k, 1]
+        dist[i, j] = 0.0
+        hd[n] = 0.0
+        hi[n] = i * ny + j
+        n += 1
+    # heapify by sift-down from the middle
+    for start in range(n // 2 - 1, -1, -1):
+        c = start
+        while True:
+            lft = 2 * c + 1
+            if lft >= n:
+                break
+            m = lft
+            if lft + 1 < n and hd[lft + 1] < hd[lft]:
+                m = lft + 1
+            if hd[m] < hd[c]:
+                hd[m], hd[c] = hd[c], hd[m]
+                hi[m], hi[c] = hi[c], hi[m]
+                c = m
+            else:
+                break
+    while n > 0:
+        d0 = hd[0]
+        idx = hi[0]
+        n -= 1
+        hd[0] = hd[n]
+        hi[0] = hi[n]
+        c = 0
+        while True:
+            lft = 2 * c + 1
+            if lft >= n:
+                break
+            m = lft
+            if lft + 1 < n and hd[lft + 1] < hd[lft]:
+                m = lft + 1
+            if hd[m] < hd[c]:
+                hd[m], hd[c] = hd[c], hd[m]
+                hi[m], hi[c] = hi[c], hi[m]
+                c = m
+            else:
+                break
+        i = idx // ny
+        j = idx % ny
+        if d0 > dist[i, j]:
+            continue
+        for k in range(_NEIGH.shape[0]):
+            a = i + _NEIGH[k, 0]
+            b = j + _NEIGH[k, 1]
+            if a < 0 or b < 0 or a >= nx or b >= ny or not free[a, b]:
+                continue
+            ddx = _NEIGH[k, 0]
+            ddy = _NEIGH[k, 1]
+            if k >= 8:
+                # knight move: both cells it passes between must be free too
+                if abs(ddx) == 2:
+                    ok = free[i + ddx // 2, j] and free[i + ddx // 2, b]
+                else:
+                    ok = free[i, j + ddy // 2] and free[a, j + ddy // 2]
+                if not ok:
+                    continue
+            elif k >= 4 and not (free[a, j] and free[i, b]):
+                continue
+            step = res * math.hypot(ddx, ddy)
+            nd = d0 + step
+            if nd < dist[a, b]:
+                dist[a, b] = nd
+                if n < cap:
+                    hd[n] = nd
+                    hi[n] = a * ny + b
+                    c = n
+                    n += 1
+                    while c > 0:
+                        p = (c - 1) // 2
+                        if hd[c] < hd[p]:
+                            hd[c], hd[p] = hd[p], hd[c]
+                            hi[c], hi[p] = hi[p], hi[c]
+                            c = p
+                        else:
+                            break
+    return dist
+
+
+def distance_field(layout: Layout, progress: float, radius: float, res: float = 2.5
+                   ) -> tuple[np.ndarray, float]:
+    """Shortest-path distance (mm) from every fine-grid point to the goal area.
+
+    The agent is a disc of ``radius``: a point is free when its distance to every wall
+    is at least ``radius`` (walls dilated by the radius). Paths use a 16-neighbourhood
+    on a grid of spacing ``res`` mm, so lengths are slight over-estimates (at most
+    about 2.6% in open space).
+
+    Returns:
+        (dist, res): ``dist`` of shape (round(width/res), round(height/res)), indexed
+        [i, j] for the point ((i + 0.5) res, (j + 0.5) res); ``inf`` where unreachable.
+    """
+    w, h = layout.room.width, layout.room.height
+    nx, ny = int(round(w / res)), int(round(h / res))
+    segs = np.vstack([layout.fixed_segments(), layout.changing_segment(progress)[None, :]])
+    free = _free_mask(nx, ny, res, w, h, segs, radius)
+    g = layout.goal
+    xs = (np.arange(nx) + 0.5) * res
+    ys = (np.arange(ny) + 0.5) * res
+    gi = np.where((xs >= g.x_min) & (xs <= g.x_max))[0]
+    gj = np.where((ys >= g.y_min) & (ys <= g.y_max))[0]
+    src = np.array([[i, j] for i in gi for j in gj if free[i, j]], dtype=np.int64).reshape(-1, 2)
+    if src.shape[0] == 0:
+        return np.full((nx, ny), np.inf), res
+    return _dijkstra(free, src, res), res
+
+
+def shortest_path_length(layout: Layout, progress: float, radius: float, res: float = 2.5
+                         ) -> float:
+    """Length in mm of the shortest path of the agent centre from start to goal."""
+    dist, res = distance_field(layout, progress, radius, res)
+    nx, ny = dist.shape
+    i = min(nx - 1, max(0, int(layout.start[0] / res)))
+    j = min(ny - 1, max(0, int(layout.start[1] / res)))
+    # the start may fall between grid points: take the best of the 2x2 neighbourhood
+    best = np.inf
+    for a in (i - 1, i, i + 1):
+        for b in (j - 1, j, j + 1):
+            if 0 <= a < nx and 0 <= b < ny and np.isfinite(dist[a, b]):
+                px, py = (a + 0.5) * res, (b + 0.5) * res
+                best = min(best, dist[a, b] + float(np.hypot(px - layout.start[0],
+                                                             py - layout.start[1])))
+    return float(best)

@@ -1,0 +1,151 @@
+"""The room as data: outer walls, internal walls, start, goal area and the changing wall.
+
+A layout is a YAML file (see ``configs/layouts/paper.yaml``). Units are millimetres,
+origin bottom-left, x to the right and y up. The outer walls are implied by the room
+size. Geometry checks that need the agent's size (start or goal inside a wall, goal
+unreachable) live in :func:`validate_layout`, which the runner calls before any run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Point = tuple[float, float]
+Segment = tuple[Point, Point]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Room(_Frozen):
+    """Size of the rectangular room, in mm."""
+
+    width: float = Field(500.0, gt=0, description="Room width in mm.")
+    height: float = Field(500.0, gt=0, description="Room height in mm.")
+
+
+class Grid(_Frozen):
+    """The state grid: equal cells over the room."""
+
+    nx: int = Field(20, ge=1, le=200, description="Cells along x.")
+    ny: int = Field(20, ge=1, le=200, description="Cells along y.")
+
+
+class GoalArea(_Frozen):
+    """Axis-aligned goal rectangle; the episode ends when the agent centre is inside."""
+
+    x_min: float
+    y_min: float
+    x_max: float
+    y_max: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> GoalArea:
+        if not (self.x_min < self.x_max and self.y_min < self.y_max):
+            raise ValueError("goal needs x_min < x_max and y_min < y_max")
+        return self
+
+
+class ChangingWall(_Frozen):
+    """A wall segment whose free end moves from ``free_end`` to ``final_free_end``."""
+
+    fixed_end: Point
+    free_end: Point
+    final_free_end: Point
+
+
+class Layout(_Frozen):
+    """A room: outer walls from ``room``, internal ``walls``, and one changing wall."""
+
+    name: str = "room"
+    room: Room = Room()
+    grid: Grid = Grid()
+    start: Point
+    goal: GoalArea
+    walls: list[Segment] = Field(default_factory=list)
+    changing_wall: ChangingWall
+
+    def outer_walls(self) -> list[Segment]:
+        w, h = self.room.width, self.room.height
+        return [((0.0, 0.0), (w, 0.0)), ((w, 0.0), (w, h)), ((w, h), (0.0, h)), ((0.0, h), (0.0, 0.0))]
+
+    def fixed_segments(self) -> np.ndarray:
+        """All walls that never move, as an array of shape (W, 4): x1, y1, x2, y2."""
+        segs = self.outer_walls() + list(self.walls)
+        return np.array([[a[0], a[1], b[0], b[1]] for a, b in segs], dtype=np.float64)
+
+    def changing_segment(self, progress: float) -> np.ndarray:
+        """The changing wall at ``progress`` in [0, 1] of its change, shape (4,)."""
+        cw = self.changing_wall
+        fx = cw.free_end[0] + progress * (cw.final_free_end[0] - cw.free_end[0])
+        fy = cw.free_end[1] + progress * (cw.final_free_end[1] - cw.free_end[1])
+        return np.array([cw.fixed_end[0], cw.fixed_end[1], fx, fy], dtype=np.float64)
+
+    def cell_size(self) -> tuple[float, float]:
+        return self.room.width / self.grid.nx, self.room.height / self.grid.ny
+
+    @property
+    def n_states(self) -> int:
+        return self.grid.nx * self.grid.ny
+
+
+class LayoutError(ValueError):
+    """A layout file that cannot be used; the message names the file and the problem."""
+
+
+def load_layout(path: str | Path) -> Layout:
+    """Read and validate a layout YAML file (schema only; see :func:`validate_layout`)."""
+    from pydantic import ValidationError
+
+    p = Path(path)
+    if not p.is_file():
+        raise LayoutError(f"layout file not found: {p}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise LayoutError(f"layout file {p} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise LayoutError(f"layout file {p} must hold a mapping (start, goal, walls, ...)")
+    try:
+        return Layout.model_validate(data)
+    except ValidationError as exc:
+        msgs = [f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}" for e in exc.errors()]
+        raise LayoutError(f"layout file {p}: " + "; ".join(msgs)) from None
+
+
+def validate_layout(layout: Layout, radius: float, where: str = "layout") -> None:
+    """Reject a layout the agent cannot use: start or goal inside a wall, goal unreachable.
+
+    Checked at the wall's initial and final positions (and at the start point for every
+    position in between, since the agent stands there when the wall moves).
+
+    Raises:
+        LayoutError: naming the problem.
+    """
+    from dynrl_cli.world.geometry import point_segment_distance, shortest_path_length
+
+    w, h = layout.room.width, layout.room.height
+    sx, sy = layout.start
+    if not (radius <= sx <= w - radius and radius <= sy <= h - radius):
+        raise LayoutError(f"{where}: start {layout.start} is not inside the room (radius {radius})")
+    fixed = layout.fixed_segments()
+    for progress in np.linspace(0.0, 1.0, 11):
+        segs = np.vstack([fixed, layout.changing_segment(float(progress))[None, :]])
+        d = min(point_segment_distance(sx, sy, *s) for s in segs)
+        if d < radius:
+            raise LayoutError(
+                f"{where}: start {layout.start} lies inside a wall "
+                f"(needs {radius} mm clearance, has {d:.1f} mm at change progress {progress:.1f})"
+            )
+    g = layout.goal
+    if g.x_max <= radius or g.x_min >= w - radius or g.y_max <= radius or g.y_min >= h - radius:
+        raise LayoutError(f"{where}: goal area {g} cannot hold the agent centre")
+    for progress, label in ((0.0, "before"), (1.0, "after")):
+        length = shortest_path_length(layout, progress, radius)
+        if not np.isfinite(length):
+            raise LayoutError(f"{where}: the goal cannot be reached {label} the change")
