@@ -1,0 +1,86 @@
+"""The lockstep engine: determinism across batches and orders, and a room with a known answer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from conftest import PAPER_LAYOUT
+
+from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
+from dynrl_cli.world.layout import load_layout
+
+LAYOUT = load_layout(PAPER_LAYOUT)
+
+
+def _spec(seed: int, method: str = "PD", **kw: object) -> RunSpec:
+    args: dict = {"episodes": 8, "change_start": 2, "change_duration": 3, "max_steps": 4000,
+                  "snapshot_episodes": (1, 5, 7)}
+    args.update(kw)
+    return RunSpec(key=f"{method}-{seed}-{sorted(kw.items())}", seed=seed, method=method, **args)
+
+
+def _run(specs: list[RunSpec], n_slots: int) -> dict[str, RunResult]:
+    eng = Engine(WorldSpec(LAYOUT), n_slots=n_slots)
+    return {r.spec.key: r for r in eng.run(specs)}
+
+
+def _same(a: RunResult, b: RunResult) -> bool:
+    return (np.array_equal(a.steps, b.steps) and np.array_equal(a.detections, b.detections)
+            and np.array_equal(a.truncated, b.truncated) and np.array_equal(a.wall_end_x, b.wall_end_x)
+            and np.array_equal(a.entropy, b.entropy, equal_nan=True)
+            and np.array_equal(a.snapshot_q, b.snapshot_q))
+
+
+def test_runs_identical_alone_in_a_batch_and_in_another_order() -> None:
+    probe = [_spec(0), _spec(1, "QL"), _spec(2, tau=0.2)]
+    others = [_spec(s, m) for s in range(3, 17) for m in ("QL", "PD")][:28]
+    alone = {k: v for s in probe for k, v in _run([s], 1).items()}
+    batch = _run(probe + others, 31)
+    reordered = _run(list(reversed(others)) + probe[::-1], 7)  # small batch: slots get refilled
+    for s in probe:
+        assert _same(alone[s.key], batch[s.key]), s.key
+        assert _same(alone[s.key], reordered[s.key]), s.key
+
+
+def test_records_are_consistent() -> None:
+    res = _run([_spec(5)], 1)[_spec(5).key]
+    assert res.steps.shape == (8,) and (res.steps >= 15).all()  # >= 375 mm / 25 mm
+    assert np.array_equal(res.truncated, res.steps == 4000)  # cut exactly at the step cap
+    # the wall: initial until t_ES = 2, one new length per episode, final from t_EE = 5
+    assert res.wall_end_x.tolist() == [350.0, 350.0, 350.0, 400.0, 450.0, 500.0, 500.0, 500.0]
+    assert ((res.entropy > 0) & (res.entropy <= 1)).all()
+    assert res.snapshot_q.shape == (3, 400, 8)
+    # Q-values only move from their initial 5.0 by learning; rewards are 10 at most
+    assert res.snapshot_q.max() <= 10.0 + 1e-9
+
+
+def test_step_cap_truncates() -> None:
+    res = _run([_spec(0, episodes=3, max_steps=5)], 1)[_spec(0, episodes=3, max_steps=5).key]
+    assert res.steps.tolist() == [5, 5, 5]
+    assert res.truncated.all()
+
+
+def test_same_seed_same_first_episode_for_ql_and_pd() -> None:
+    # QL and PD share seeds; until PD's first detection they behave identically
+    r = _run([_spec(4, "QL", episodes=2), _spec(4, "PD", episodes=2)], 2)
+    ql, pd = r[_spec(4, "QL", episodes=2).key], r[_spec(4, "PD", episodes=2).key]
+    if pd.detections[0] == 0:
+        assert ql.steps[0] == pd.steps[0]
+
+
+def test_corridor_known_answer(corridor_layout: Path) -> None:
+    # 300 x 60 mm corridor, start x = 30, goal x >= 255, no heading noise: no episode can
+    # be shorter than 9 moves (30 + 9 * 25 = 255); learning settles within one move of it
+    # (a diagonal move slides along the wall and also reaches the next cell, so some runs
+    # settle on 10), and some run finds the optimum.
+    lay = load_layout(corridor_layout)
+    eng = Engine(WorldSpec(lay), n_slots=4)
+    specs = [RunSpec(key=str(s), seed=s, episodes=300, heading_noise_rad=0.0, change_kind="none",
+                     method="QL", max_steps=5000) for s in range(4)]
+    res = list(eng.run(specs))
+    for r in res:
+        assert (r.steps >= 9).all()
+        assert r.steps[:5].mean() > 5 * r.steps[-50:].mean()
+        assert r.steps[-50:].mean() <= 10
+    assert any((r.steps == 9).any() for r in res)

@@ -1,0 +1,112 @@
+"""Physics invariants: the agent never crosses or sinks into a wall; free moves are exact."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from conftest import PAPER_LAYOUT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dynrl_cli.experiment import kernel as K
+from dynrl_cli.experiment.engine import Engine, WorldSpec
+from dynrl_cli.world.geometry import min_distance_to_walls, segment_segment_distance
+from dynrl_cli.world.layout import load_layout
+from dynrl_cli.world.physics import BatchPhysics
+
+LAYOUT = load_layout(PAPER_LAYOUT)
+R = 25.0
+SLOP = 0.01
+TOL = SLOP + 1e-7
+FIXED = LAYOUT.fixed_segments()
+_G = Engine(WorldSpec(LAYOUT), n_slots=1).g
+
+
+def _segs(progress: float) -> np.ndarray:
+    return np.vstack([FIXED, LAYOUT.changing_segment(progress)[None, :]])
+
+
+def _crosses(a: np.ndarray, b: np.ndarray, segs: np.ndarray) -> bool:
+    return any(segment_segment_distance(a[0], a[1], b[0], b[1], *s) == 0.0 for s in segs)
+
+
+episode = st.tuples(
+    st.floats(0.0, 1.0),  # wall progress during this episode
+    st.lists(st.tuples(st.integers(0, 7), st.floats(-0.6, 0.6)), min_size=1, max_size=60),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(episode, min_size=1, max_size=4), st.integers(1, 4))
+def test_agent_never_crosses_or_sinks_into_a_wall(episodes: list, n_slots: int) -> None:
+    phys = BatchPhysics(LAYOUT, n_slots, R, 2, SLOP)
+    for prog, moves in episodes:
+        # the wall changes between episodes, with the agent back at the start
+        segs = _segs(prog)
+        pos = np.tile(np.array(LAYOUT.start), (n_slots, 1))
+        for b in range(n_slots):
+            phys.set_changing_wall(b, segs[-1])
+        for a, noise in moves:
+            theta = a * math.pi / 4 + noise
+            d = np.tile([25.0 * math.cos(theta), 25.0 * math.sin(theta)], (n_slots, 1))
+            new = phys.move(pos, d)
+            for b in range(n_slots):
+                assert min_distance_to_walls(new[b, 0], new[b, 1], segs) >= R - TOL
+                assert not _crosses(pos[b], new[b], segs)
+                assert R - TOL <= new[b, 0] <= 500 - R + TOL
+                assert R - TOL <= new[b, 1] <= 500 - R + TOL
+                # a move never goes further than asked
+                assert np.hypot(*(new[b] - pos[b])) <= 25.0 + 1e-9
+            pos = new
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(R, 500 - R), st.floats(R, 500 - R), st.integers(0, 7), st.floats(-0.5, 0.5),
+       st.floats(0.0, 1.0))
+def test_free_moves_match_pymunk_bit_for_bit(x: float, y: float, a: int, noise: float,
+                                             prog: float) -> None:
+    segs = _segs(prog)
+    if min_distance_to_walls(x, y, segs) < R:
+        return
+    theta = a * math.pi / 4 + noise
+    dx, dy = 25.0 * math.cos(theta), 25.0 * math.sin(theta)
+    if not K.move_is_free(_G, FIXED, segs[-1], x, y, dx, dy):
+        return
+    phys = BatchPhysics(LAYOUT, 1, R, 2, SLOP)
+    phys.set_changing_wall(0, segs[-1])
+    phys.reset_slot(0, (x, y))
+    got = phys.move(np.array([[x, y]]), np.array([[dx, dy]]))[0]
+    px, py = x, y
+    for _ in range(2):
+        px = px + (dx / 2) * 1.0
+        py = py + (dy / 2) * 1.0
+    assert (got[0], got[1]) == (px, py)
+
+
+def test_blocked_move_slides_along_the_wall() -> None:
+    phys = BatchPhysics(LAYOUT, 1, R, 2, SLOP)
+    # at (450, 26) moving diagonally down-right: the floor stops y, x keeps its component
+    pos = np.array([[400.0, 26.0]])
+    d = np.array([[25 * math.cos(-math.pi / 4), 25 * math.sin(-math.pi / 4)]])
+    new = phys.move(pos, d)[0]
+    assert abs(new[1] - R) <= TOL
+    assert new[0] > 400.0 + 0.9 * 25 * math.cos(math.pi / 4)
+
+
+def test_trajectory_identical_alone_and_among_others() -> None:
+    rng = np.random.default_rng(3)
+    thetas = rng.integers(0, 8, 400) * math.pi / 4 + rng.normal(0, 0.3, 400)
+    trajs = []
+    for n in (1, 31):
+        phys = BatchPhysics(LAYOUT, n, R, 2, SLOP)
+        pos = np.tile(np.array(LAYOUT.start), (n, 1))
+        out = []
+        other = np.random.default_rng(9)
+        for t in thetas:
+            d = 25.0 * np.stack([np.cos(other.uniform(0, 6.3, n)), np.sin(other.uniform(0, 6.3, n))], 1)
+            d[0] = [25.0 * math.cos(t), 25.0 * math.sin(t)]
+            pos = phys.move(pos, d)
+            out.append(pos[0].copy())
+        trajs.append(np.array(out))
+    assert np.array_equal(trajs[0], trajs[1])
