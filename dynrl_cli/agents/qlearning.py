@@ -47,6 +47,31 @@ def boltzmann_sample(q: np.ndarray, tau: float, u: float) -> int:
 
 
 @nb.njit(cache=True)
+def boltzmann_sample_into(q: np.ndarray, tau: float, u: float, scratch: np.ndarray) -> int:
+    """:func:`boltzmann_sample` computing each exponential once, into ``scratch`` (A,).
+
+    Same draws as :func:`boltzmann_sample` for the same ``u`` (same operations, same order).
+    """
+    n = q.shape[0]
+    m = q[0]
+    for a in range(1, n):
+        if q[a] > m:
+            m = q[a]
+    z = 0.0
+    for a in range(n):
+        e = math.exp((q[a] - m) / tau)
+        scratch[a] = e
+        z += e
+    thresh = u * z
+    c = 0.0
+    for a in range(n):
+        c += scratch[a]
+        if thresh < c:
+            return a
+    return n - 1
+
+
+@nb.njit(cache=True)
 def policy_entropy(q: np.ndarray, tau: float) -> float:
     """Normalised entropy in [0, 1] of the Boltzmann policy of one state (eq. 4)."""
     n = q.shape[0]

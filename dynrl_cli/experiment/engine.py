@@ -245,10 +245,11 @@ class Engine:
                 self.ring, self.det_count, self.vis_flag, self.vis_list, self.unif, self.norm,
                 self.rec_i, self.rec_f, self.snap_eps, self.snap_q, self.snap_det)
         advance = K.advance
-        pos = np.zeros((B, 2))
-        disp = np.zeros((B, 2))
         park = np.array([phys.park_position(b) for b in range(B)])
         status = si[:, K.SI_STATUS]
+        rows, pv = phys.rows, phys.pv
+        got = np.zeros((pv.shape[0], 2))
+        has_got = False
         pending_steps = 0
         done_since = 0
         eps_harvested = 0
@@ -267,13 +268,15 @@ class Engine:
             last = time.perf_counter()
 
         while True:
-            pending_steps += int(advance(*args))
-            if (status == K.NEED_RNG).any():
+            taken, flags = advance(*args, got, rows, pv, park, has_got)
+            has_got = False
+            pending_steps += int(taken)
+            if flags & K.F_NEED_RNG:
                 for slot in np.flatnonzero(status == K.NEED_RNG).tolist():
                     self._refill(slot)
                     si[slot, K.SI_STATUS] = K.RUNNING
                 continue
-            if (status == K.DONE).any():
+            if flags & K.F_DONE:
                 for slot in np.flatnonzero(status == K.DONE).tolist():
                     res = self._harvest(slot)
                     eps_harvested += len(res.steps)
@@ -281,24 +284,17 @@ class Engine:
                     yield res
                     if queue:
                         self._load(slot, queue.popleft())
+                rows, pv = phys.rows, phys.pv  # bodies were replaced: new native order
                 continue
-            wait = status == K.WAIT_PHYS
-            if not wait.any():
+            if not flags & K.F_WAIT:
                 break
-            dirty = si[:, K.SI_WALL_DIRTY]
-            if dirty.any():
+            if flags & K.F_DIRTY:
+                dirty = si[:, K.SI_WALL_DIRTY]
                 for slot in np.flatnonzero(dirty).tolist():
                     phys.set_changing_wall(slot, sf[slot, K.SF_W0:K.SF_W3 + 1])
                 dirty[:] = 0
-            pos[:] = sf[:, K.SF_X:K.SF_Y + 1]
-            disp[:] = sf[:, K.SF_DX:K.SF_DY + 1]
-            idle = ~wait
-            if idle.any():
-                pos[idle] = park[idle]
-                disp[idle] = 0.0
-            new = phys.move(pos, disp)
-            sf[:, K.SF_NX:K.SF_NY + 1] = new
-            status[wait] = K.PHYS_DONE
+            got = phys.step_rows()
+            has_got = True
             if on_progress is not None and time.perf_counter() - last >= progress_every_s:
                 report()
         if on_progress is not None:

@@ -18,20 +18,20 @@ import numba as nb
 import numpy as np
 
 from dynrl_cli.agents.detector import macd_update
-from dynrl_cli.agents.qlearning import boltzmann_sample, policy_entropy, q_update, reset_to_mean
-from dynrl_cli.world.geometry import segment_segment_distance
+from dynrl_cli.agents.qlearning import boltzmann_sample_into, policy_entropy, q_update, reset_to_mean
+from dynrl_cli.world.geometry import segments_within
 from dynrl_cli.world.schedule import wall_progress
 
 # slot status
-RUNNING, WAIT_PHYS, PHYS_DONE, NEED_RNG, DONE, EMPTY = 0, 1, 2, 3, 4, 5
+RUNNING, WAIT_PHYS, NEED_RNG, DONE, EMPTY = 0, 1, 3, 4, 5
 
 # slot int state
 (SI_STATUS, SI_EPISODE, SI_STEP, SI_DET_EP, SI_CURSOR, SI_NVIS, SI_PEND_S, SI_PEND_A,
  SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL) = range(13)
 N_SI = 13
 # slot float state
-SF_X, SF_Y, SF_DX, SF_DY, SF_NX, SF_NY, SF_W0, SF_W1, SF_W2, SF_W3 = range(10)
-N_SF = 10
+SF_X, SF_Y, SF_DX, SF_DY, SF_W0, SF_W1, SF_W2, SF_W3 = range(8)
+N_SF = 8
 # per-slot float parameters
 PF_ALPHA, PF_TAU, PF_GAMMA, PF_QINIT, PF_THETA_M, PF_KS, PF_KL, PF_SIGMA, PF_REWARD = range(9)
 N_PF = 9
@@ -78,10 +78,9 @@ def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y:
     ex = x + dx
     ey = y + dy
     for i in range(segs.shape[0]):
-        if segment_segment_distance(x, y, ex, ey, segs[i, 0], segs[i, 1], segs[i, 2],
-                                    segs[i, 3]) <= lim:
+        if segments_within(x, y, ex, ey, segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3], lim):
             return False
-    return segment_segment_distance(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3]) > lim
+    return not segments_within(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3], lim)
 
 
 @nb.njit(cache=True)
@@ -180,26 +179,43 @@ def _finish_move(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, 
                      snap_eps, snap_q, snap_det, b, reached)
 
 
+# flags returned by advance
+F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY = 1, 2, 4, 8
+
+
 @nb.njit(cache=True)
 def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
             pi: np.ndarray, pf: np.ndarray, Q: np.ndarray, dfl: np.ndarray,
             dint: np.ndarray, ring: np.ndarray, det_count: np.ndarray,
             vis_flag: np.ndarray, vis_list: np.ndarray, unif: np.ndarray,
             norm: np.ndarray, rec_i: np.ndarray, rec_f: np.ndarray,
-            snap_eps: np.ndarray, snap_q: np.ndarray, snap_det: np.ndarray) -> int:
-    """Advance every slot as far as it can go without Python; return the steps taken."""
+            snap_eps: np.ndarray, snap_q: np.ndarray, snap_det: np.ndarray,
+            got: np.ndarray, rows: np.ndarray, pv: np.ndarray, park: np.ndarray,
+            has_got: bool) -> tuple[int, int]:
+    """Advance every slot as far as it can go without Python.
+
+    When ``has_got``, the slots waiting on Pymunk first finish their move with the
+    positions ``got[rows[b]]``. At the end, ``pv`` (the physics move buffer, one row per
+    body) holds the next move of every waiting slot and parks the others.
+
+    Returns:
+        (steps taken, flags): F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY (a waiting slot's wall
+        moved since Pymunk last saw it) or-ed together.
+    """
     n_sub = int(g[G_SUBSTEPS])
     n_act = Q.shape[2]
     dtheta = 2.0 * math.pi / n_act
     step_len = g[G_STEP]
     K = unif.shape[1]
+    scratch = np.empty(n_act)
     taken = 0
     for b in range(si.shape[0]):
-        if si[b, SI_STATUS] == PHYS_DONE:
+        if has_got and si[b, SI_STATUS] == WAIT_PHYS:
             si[b, SI_STATUS] = RUNNING
+            r = rows[b]
             _finish_move(g, si, sf, pi, pf, Q, dfl, dint, ring, det_count, vis_flag,
                          vis_list, rec_i, rec_f, snap_eps, snap_q, snap_det, b,
-                         sf[b, SF_NX], sf[b, SF_NY])
+                         got[r, 0], got[r, 1])
             taken += 1
         if si[b, SI_STATUS] != RUNNING:
             continue
@@ -215,7 +231,7 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
             x = sf[b, SF_X]
             y = sf[b, SF_Y]
             s = _cell(g, x, y)
-            a = boltzmann_sample(Q[b, s], tau, unif[b, c])
+            a = boltzmann_sample_into(Q[b, s], tau, unif[b, c], scratch)
             theta = a * dtheta + sigma * norm[b, c]
             dx = step_len * math.cos(theta)
             dy = step_len * math.sin(theta)
@@ -240,4 +256,25 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
             else:
                 si[b, SI_STATUS] = WAIT_PHYS
                 break
-    return taken
+    flags = 0
+    for b in range(si.shape[0]):
+        st = si[b, SI_STATUS]
+        r = rows[b]
+        if st == WAIT_PHYS:
+            flags |= F_WAIT
+            if si[b, SI_WALL_DIRTY] == 1:
+                flags |= F_DIRTY
+            pv[r, 0] = sf[b, SF_X]
+            pv[r, 1] = sf[b, SF_Y]
+            pv[r, 2] = sf[b, SF_DX] / n_sub
+            pv[r, 3] = sf[b, SF_DY] / n_sub
+        else:
+            if st == NEED_RNG:
+                flags |= F_NEED_RNG
+            elif st == DONE:
+                flags |= F_DONE
+            pv[r, 0] = park[b, 0]
+            pv[r, 1] = park[b, 1]
+            pv[r, 2] = 0.0
+            pv[r, 3] = 0.0
+    return taken, flags

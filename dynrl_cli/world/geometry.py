@@ -58,6 +58,46 @@ def segment_segment_distance(
     return m
 
 
+@nb.njit(cache=True, inline="always")
+def _point_segment_dist2(px: float, py: float, x1: float, y1: float, x2: float, y2: float) -> float:
+    dx = x2 - x1
+    dy = y2 - y1
+    ll = dx * dx + dy * dy
+    t = 0.0
+    if ll > 0.0:
+        t = ((px - x1) * dx + (py - y1) * dy) / ll
+        t = min(1.0, max(0.0, t))
+    ex = px - (x1 + t * dx)
+    ey = py - (y1 + t * dy)
+    return ex * ex + ey * ey
+
+
+@nb.njit(cache=True)
+def segments_within(ax: float, ay: float, bx: float, by: float, cx: float, cy: float,
+                    dx: float, dy: float, lim: float) -> bool:
+    """True when segments a-b and c-d come within distance ``lim`` of each other.
+
+    Same answer as ``segment_segment_distance(...) <= lim`` up to rounding, but cheaper:
+    a bounding-box test first, then squared distances (no square roots).
+    """
+    if (min(ax, bx) - max(cx, dx) > lim or min(cx, dx) - max(ax, bx) > lim
+            or min(ay, by) - max(cy, dy) > lim or min(cy, dy) - max(ay, by) > lim):
+        return False
+    d1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
+    d2 = _cross(bx - ax, by - ay, dx - ax, dy - ay)
+    d3 = _cross(dx - cx, dy - cy, ax - cx, ay - cy)
+    d4 = _cross(dx - cx, dy - cy, bx - cx, by - cy)
+    if ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and (
+        (d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)
+    ):
+        return True
+    l2 = lim * lim
+    return (_point_segment_dist2(ax, ay, cx, cy, dx, dy) <= l2
+            or _point_segment_dist2(bx, by, cx, cy, dx, dy) <= l2
+            or _point_segment_dist2(cx, cy, ax, ay, bx, by) <= l2
+            or _point_segment_dist2(dx, dy, ax, ay, bx, by) <= l2)
+
+
 @nb.njit(cache=True)
 def min_distance_to_walls(px: float, py: float, segs: np.ndarray) -> float:
     """Smallest distance from a point to any segment of ``segs`` (shape (W, 4))."""

@@ -24,6 +24,16 @@ import pymunk.batch as pb
 
 from dynrl_cli.world.layout import Layout
 
+try:  # pymunk's own cffi handles: skip the Python wrappers on the hot path
+    from pymunk._chipmunk_cffi import ffi as _ffi
+    from pymunk._chipmunk_cffi import lib as _lib
+
+    _FAST = all(hasattr(_lib, n) for n in (
+        "cpSpaceStep", "cpSpaceEachBody", "pmSpaceBodySetIteratorFuncBatched",
+        "pmSpaceBodyGetIteratorFuncBatched"))
+except ImportError:  # pragma: no cover - a pymunk without them takes the public API
+    _FAST = False
+
 MAX_SLOTS = 31  # 32 shape-filter categories: one for the shared walls, one per slot
 _SHARED = 1
 _ALL = 0xFFFFFFFF
@@ -42,7 +52,7 @@ class BatchPhysics:
     """
 
     def __init__(self, layout: Layout, n_slots: int, radius: float = 25.0,
-                 substeps: int = 2, collision_slop: float = 0.01) -> None:
+                 substeps: int = 2, collision_slop: float = 0.01, fast: bool = True) -> None:
         if not 1 <= n_slots <= MAX_SLOTS:
             raise ValueError(f"n_slots must be in 1..{MAX_SLOTS}, got {n_slots}")
         if substeps < 1:
@@ -71,6 +81,7 @@ class BatchPhysics:
             self._wall_props(seg, pymunk.ShapeFilter(categories=cat, mask=cat))
             space.add(seg)
             self._walls.append(seg)
+        self._order: np.ndarray | None = None
         self._bodies: list[pymunk.Body | None] = [None] * n_slots
         self._shapes: list[pymunk.Circle | None] = [None] * n_slots
         for b in range(n_slots):
@@ -79,6 +90,7 @@ class BatchPhysics:
         self._fields_v = pb.BodyFields.VELOCITY
         self._fields_p = pb.BodyFields.POSITION
         self._out = pb.Buffer()
+        self.fast = bool(fast and _FAST)
 
     @staticmethod
     def _wall_props(seg: pymunk.Segment, flt: pymunk.ShapeFilter) -> None:
@@ -109,7 +121,7 @@ class BatchPhysics:
         self.space.add(body, shape)
         self._bodies[b] = body
         self._shapes[b] = shape
-        self._order: np.ndarray | None = None
+        self._order = None
 
     def set_changing_wall(self, b: int, seg: np.ndarray) -> None:
         """Move slot ``b``'s changing wall to ``seg`` = (x1, y1, x2, y2)."""
@@ -117,29 +129,97 @@ class BatchPhysics:
         shape.unsafe_set_endpoints((float(seg[0]), float(seg[1])), (float(seg[2]), float(seg[3])))
         self.space.reindex_shape(shape)
 
-    def _slot_order(self) -> np.ndarray:
-        """Slot index of each body in Pymunk's native iteration order.
+    def _refresh(self) -> None:
+        """Map slots to rows of Pymunk's native body order and build the move buffers.
 
-        The iteration also visits the static body, which holds the walls; its rows are
-        given slot ``n_slots``, an extra row of zeros in the move buffers.
+        The iteration also visits the static body that holds the walls; its row stays
+        zero. Called lazily after bodies were added or removed.
+        """
+        buf = pb.Buffer()
+        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buf)
+        ids = list(memoryview(buf.int_buf()).cast("P"))
+        row_of = {i: r for r, i in enumerate(ids)}
+        self._rows = np.array([row_of[body.id] for body in self._bodies if body is not None],
+                              dtype=np.int64)
+        n_rows = len(ids)
+        self._pv = np.zeros((n_rows, 4))
+        self._zero_v = np.zeros((n_rows, 2))
+        self._buf_pv = pb.Buffer()
+        self._buf_pv.set_float_buf(self._pv)
+        self._buf_v = pb.Buffer()
+        self._buf_v.set_float_buf(self._zero_v)
+        if self.fast:
+            self._c_space = self.space._space
+            self._c_set = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
+            self._c_get = _ffi.addressof(_lib, "pmSpaceBodyGetIteratorFuncBatched")
+            self._c_data = []
+            for flds, b in ((self._fields_pv, self._buf_pv), (self._fields_v, self._buf_v),
+                            (self._fields_p, self._out)):
+                d = _ffi.new("pmBatchedData *")
+                d.fields = flds.value
+                d.floatArray = b._float_arr
+                d.intArray = b._int_arr
+                self._c_data.append(d)
+        self._order = self._rows
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Row of each slot in :attr:`pv` and in what :meth:`step_rows` returns, (n_slots,)."""
+        if self._order is None:
+            self._refresh()
+        return self._rows
+
+    @property
+    def pv(self) -> np.ndarray:
+        """The move buffer, (rows, 4): x, y and velocity x, y (= displacement / substeps)
+        of each body; fill it, then call :meth:`step_rows`. Park idle slots far away."""
+        if self._order is None:
+            self._refresh()
+        return self._pv
+
+    def step_rows(self) -> np.ndarray:
+        """One move of every body from :attr:`pv`; return the new positions, (rows, 2).
+
+        The returned array is a view that the next call overwrites.
         """
         if self._order is None:
-            buf = pb.Buffer()
-            pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buf)
-            ids = list(memoryview(buf.int_buf()).cast("P"))
-            by_id = {body.id: b for b, body in enumerate(self._bodies) if body is not None}
-            self._order = np.array([by_id.get(i, self.n_slots) for i in ids], dtype=np.int64)
-            rows = len(ids)
-            self._pv = np.zeros((rows, 4))
-            self._zero_v = np.zeros((rows, 2))
-            self._buf_pv = pb.Buffer()
-            self._buf_pv.set_float_buf(self._pv)
-            self._buf_v = pb.Buffer()
-            self._buf_v.set_float_buf(self._zero_v)
-            self._pos_ext = np.zeros((self.n_slots + 1, 2))
-            self._disp_ext = np.zeros((self.n_slots + 1, 2))
-            self._dynamic_rows = self._order < self.n_slots
-        return self._order
+            self._refresh()
+        if self.fast:
+            self._step_fast()
+        else:
+            pb.set_space_bodies(self.space, self._fields_pv, self._buf_pv)
+            for _ in range(self.substeps):
+                self.space.step(1.0)
+            pb.set_space_bodies(self.space, self._fields_v, self._buf_v)
+            self.space.step(1.0)
+            self._out.clear()
+            pb.get_space_bodies(self.space, self._fields_p, self._out)
+        return np.frombuffer(self._out.float_buf(), dtype=np.float64).reshape(-1, 2)
+
+    def _step_fast(self) -> None:
+        """The same calls as the public path, without the per-call Python wrappers:
+        pymunk.batch's iterators on reused structs, and cpSpaceStep directly (this space
+        has no callbacks or deferred removals)."""
+        sp = self._c_space
+        d_pv, d_v, d_p = self._c_data
+        step = _lib.cpSpaceStep
+        each = _lib.cpSpaceEachBody
+        fa = d_pv.floatArray
+        n = fa.num
+        fa.num = 0
+        each(sp, self._c_set, d_pv)
+        fa.num = n
+        self.space.step(1.0)  # the public step once: it validates newly added bodies
+        for _ in range(self.substeps - 1):
+            step(sp, 1.0)
+        fv = d_v.floatArray
+        n = fv.num
+        fv.num = 0
+        each(sp, self._c_set, d_v)
+        fv.num = n
+        step(sp, 1.0)
+        d_p.floatArray.num = 0
+        each(sp, self._c_get, d_p)
 
     def move(self, pos: np.ndarray, disp: np.ndarray) -> np.ndarray:
         """Move every slot's agent from ``pos`` by ``disp`` (both (n_slots, 2), mm).
@@ -147,25 +227,8 @@ class BatchPhysics:
         Slots that should stay put pass a zero displacement. Returns the new positions
         as a new (n_slots, 2) array.
         """
-        order = self._slot_order()
-        n = self.substeps
-        pe, de = self._pos_ext, self._disp_ext
-        pe[: self.n_slots] = pos
-        de[: self.n_slots] = disp
+        rows = self.rows
         pv = self._pv
-        pv[:, 0:2] = pe[order]
-        pv[:, 2:4] = de[order] / n
-        pb.set_space_bodies(self.space, self._fields_pv, self._buf_pv)
-        step = self.space.step
-        for _ in range(n):
-            step(1.0)
-        pb.set_space_bodies(self.space, self._fields_v, self._buf_v)
-        step(1.0)
-        out = self._out
-        out.clear()
-        pb.get_space_bodies(self.space, self._fields_p, out)
-        got = np.frombuffer(out.float_buf(), dtype=np.float64).reshape(-1, 2)
-        res = np.empty_like(pos)
-        dyn = self._dynamic_rows
-        res[order[dyn]] = got[dyn]
-        return res
+        pv[rows, 0:2] = pos
+        pv[rows, 2:4] = disp / self.substeps
+        return self.step_rows()[rows].copy()
