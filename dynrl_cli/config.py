@@ -36,8 +36,35 @@ class AgentConfig(_Model):
     q_init: float = Field(5.0, description="Initial Q-value of every state-action pair.")
 
 
+class PageHinkleyConfig(_Model):
+    """Page-Hinkley test on each state's entropy samples (river's parameters)."""
+
+    min_instances: int = Field(30, ge=1, description="Samples before a detection is possible.")
+    delta: float = Field(0.005, ge=0.0, description="Magnitude of changes to tolerate.")
+    threshold: float = Field(50.0, gt=0.0, description="Detection threshold lambda.")
+    alpha: float = Field(1 - 0.0001, gt=0.0, le=1.0, description="Forgetting factor of the sums.")
+    mode: Literal["up", "down", "both"] = Field(
+        "up", description="Detect rises of the entropy (up), falls, or both.")
+
+
+class AdwinConfig(_Model):
+    """ADWIN on each state's entropy samples (river's parameters)."""
+
+    delta: float = Field(0.002, gt=0.0, lt=1.0, description="Confidence of the cut test.")
+    clock: int = Field(32, ge=1, description="Check for cuts every `clock` samples.")
+    min_window_length: int = Field(5, ge=1, description="Smallest sub-window of a cut.")
+    grace_period: int = Field(10, ge=0, description="Samples before the first check.")
+    direction: Literal["up", "both"] = Field(
+        "up", description="React to a cut to a higher mean only (up), or to any cut.")
+
+
 class DetectorConfig(_Model):
-    """The entropy-MACD detector of method PD (SPEC section 3)."""
+    """The change detector of method PD (SPEC section 3 for the paper's `macd`)."""
+
+    kind: Literal["macd", "page_hinkley", "adwin", "oracle", "periodic"] = Field(
+        "macd", description="macd: the paper's entropy-MACD; page_hinkley, adwin: rivals on the "
+                            "same entropy samples; oracle: resets the affected states at the "
+                            "change start; periodic: resets every state every period_episodes.")
 
     theta_t: int = Field(5, ge=1, description="EMAs are updated once every theta_t entropy samples.")
     theta_m: float = Field(0.01, ge=0.0, description="Minimum rise of MACD at a detection.")
@@ -50,6 +77,14 @@ class DetectorConfig(_Model):
         "latest", description="What each EMA update is fed: the theta_t-th sample, or the mean of the theta_t samples.")
     reset_history: bool = Field(
         False, description="On detection, also forget the state's EMA/MACD history.")
+    sample: Literal["greedy", "all"] = Field(
+        "greedy", description="Which steps give an entropy sample: greedy ones (paper) or all.")
+    reset_target: Literal["state", "state_and_incoming"] = Field(
+        "state", description="On detection reset Q(s, .) to its mean (paper), or also each "
+                             "neighbour's Q(s', a') whose action a' leads into s.")
+    period_episodes: int = Field(500, ge=1, description="Period of the `periodic` baseline.")
+    page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
+    adwin: AdwinConfig = AdwinConfig()
 
     @model_validator(mode="after")
     def _spans(self) -> DetectorConfig:
@@ -62,10 +97,13 @@ class DetectorConfig(_Model):
 class ChangeConfig(_Model):
     """When and how the environment changes (SPEC section 1, change schedule)."""
 
-    kind: Literal["extend", "none"] = Field(
-        "extend", description="extend: the wall's free end moves linearly; none: no change.")
+    kind: Literal["extend", "abrupt", "retract", "goal", "none"] = Field(
+        "extend", description="extend: the wall's free end moves linearly (paper); abrupt: the "
+                              "same change in one episode; retract: extends, holds, returns; "
+                              "goal: the goal area moves to the layout's goal_after; none.")
     start_episode: int = Field(1500, ge=0, description="t_ES, the episode (from 0) the change starts.")
     duration_episodes: int = Field(175, ge=0, description="Episodes from t_ES to t_EE.")
+    hold_episodes: int = Field(500, ge=0, description="retract: episodes the wall stays extended.")
 
 
 class WorldConfig(_Model):

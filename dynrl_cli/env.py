@@ -19,7 +19,7 @@ from gymnasium import spaces
 from dynrl_cli.experiment import kernel as K
 from dynrl_cli.world.layout import load_layout, validate_layout
 from dynrl_cli.world.physics import BatchPhysics
-from dynrl_cli.world.schedule import KINDS, wall_progress
+from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 
 DEFAULT_LAYOUT = Path(__file__).parent / "layouts" / "paper.yaml"
 
@@ -96,6 +96,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._pos = np.array(lay.start, dtype=np.float64)
         self._steps = 0
         self._wall = lay.changing_segment(0.0)
+        self._goal = lay.goal
 
     def _wall_at(self, episode: int) -> np.ndarray:
         p = wall_progress(self.change_kind, episode, self.change_start, self.change_duration)
@@ -115,6 +116,9 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         if options and "episode" in options:
             self._episode = int(options["episode"])
         self._wall = self._wall_at(self._episode)
+        moved = goal_moved(self.change_kind, self._episode, self.change_start)
+        self._goal = (self.layout.goal_after if moved and self.layout.goal_after is not None
+                      else self.layout.goal)
         self.physics.set_changing_wall(0, self._wall)
         self.physics.reset_slot(0, self.layout.start)
         self._pos = np.array(self.layout.start, dtype=np.float64)
@@ -139,7 +143,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         else:
             self._pos = self.physics.move(self._pos[None, :], np.array([[dx, dy]]))[0]
         self._steps += 1
-        gl = self.layout.goal
+        gl = self._goal
         terminated = bool(gl.x_min <= self._pos[0] <= gl.x_max
                           and gl.y_min <= self._pos[1] <= gl.y_max)
         truncated = (not terminated) and self._steps >= self.max_steps

@@ -20,10 +20,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dynrl_cli.agents.detector import FEED_LATEST, FEED_MEAN, N_DF, N_DI, SIGNAL_EMA, SIGNAL_SMA
+from dynrl_cli.agents.rivals import ADWIN_ROWS, MAX_BUCKETS, N_AD, N_PH, PH_BOTH, PH_DOWN, PH_UP
 from dynrl_cli.experiment import kernel as K
+from dynrl_cli.world.groundtruth import affected_states
 from dynrl_cli.world.layout import Layout
 from dynrl_cli.world.physics import MAX_SLOTS, BatchPhysics
-from dynrl_cli.world.schedule import KINDS
+from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 RNG_BLOCK = 4096
 N_ACTIONS = 8
@@ -64,6 +66,21 @@ class RunSpec:
     change_kind: str = "extend"
     change_start: int = 1500
     change_duration: int = 175
+    change_hold: int = 500
+    detector_kind: str = "macd"
+    sample: str = "greedy"
+    reset_target: str = "state"
+    period: int = 500
+    ph_min_instances: int = 30
+    ph_delta: float = 0.005
+    ph_threshold: float = 50.0
+    ph_alpha: float = 1 - 0.0001
+    ph_mode: str = "up"
+    adwin_delta: float = 0.002
+    adwin_clock: int = 32
+    adwin_min_window: int = 5
+    adwin_grace: int = 10
+    adwin_direction: str = "up"
     heading_noise_rad: float = 0.1
     reward: float = 10.0
     snapshot_episodes: tuple[int, ...] = ()
@@ -117,6 +134,8 @@ class Engine:
         g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
         g[K.G_SX], g[K.G_SY] = lay.start
         g[K.G_STEP], g[K.G_RADIUS], g[K.G_SUBSTEPS] = world.step_mm, world.radius_mm, world.substeps
+        ga = lay.goal_after or gl
+        g[K.G_AX0], g[K.G_AY0], g[K.G_AX1], g[K.G_AY1] = ga.x_min, ga.y_min, ga.x_max, ga.y_max
         cw = lay.changing_wall
         g[K.G_CFX], g[K.G_CFY] = cw.fixed_end
         g[K.G_C0X], g[K.G_C0Y] = cw.free_end
@@ -130,18 +149,48 @@ class Engine:
         self.pi = np.zeros((B, K.N_PI), dtype=np.int64)
         self.pf = np.zeros((B, K.N_PF))
         self.Q = np.zeros((B, S, A))
-        self.dfl = np.zeros((B, S, N_DF))
+        self.dfl = np.zeros((B, S, max(N_DF, N_PH)))
         self.dint = np.zeros((B, S, N_DI), dtype=np.int64)
         self.ring = np.zeros((B, S, 64))
         self.det_count = np.zeros((B, S), dtype=np.int64)
         self.vis_flag = np.zeros((B, S), dtype=np.int8)
         self.vis_list = np.zeros((B, S), dtype=np.int64)
+        self.affected = np.zeros((B, S), dtype=np.int8)
+        self._affected_cache: dict[str, np.ndarray] = {}
+        self._alloc_adwin(1)
         self.unif = np.zeros((B, RNG_BLOCK))
         self.norm = np.zeros((B, RNG_BLOCK))
         self._alloc_records(max_episodes, max_snapshots)
         self._rngs: list[tuple[np.random.Generator, np.random.Generator] | None] = [None] * B
         self._specs: list[RunSpec | None] = [None] * B
         self._t0 = [0.0] * B
+
+    def _alloc_adwin(self, n_states: int) -> None:
+        """ADWIN's bucket rows are large (ROWS x 6 per state); only allocated when a run
+        uses ADWIN."""
+        B = self.n_slots
+        self.ad_sc = np.zeros((B, n_states, N_AD))
+        self.ad_tot = np.zeros((B, n_states, ADWIN_ROWS, MAX_BUCKETS + 1))
+        self.ad_var = np.zeros((B, n_states, ADWIN_ROWS, MAX_BUCKETS + 1))
+        self.ad_cur = np.zeros((B, n_states, ADWIN_ROWS), dtype=np.int64)
+
+    def _state(self) -> tuple[np.ndarray, ...]:
+        st = tuple(getattr(self, n) for n in K.STATE_FIELDS)
+        return st
+
+    def affected_mask(self, change_kind: str) -> np.ndarray:
+        """The states the change affects (ground truth for the oracle), cached per kind."""
+        if change_kind not in self._affected_cache:
+            lay, w = self.world.layout, self.world
+            kind = KINDS[change_kind]
+            if kind == KIND_NONE:
+                m = np.zeros(lay.n_states, dtype=bool)
+            elif kind == KIND_GOAL:
+                m = affected_states(lay, w.radius_mm, w.step_mm, 0.0, 0.0, lay.goal_after)
+            else:
+                m = affected_states(lay, w.radius_mm, w.step_mm, 0.0, 1.0)
+            self._affected_cache[change_kind] = m
+        return self._affected_cache[change_kind]
 
     def _alloc_records(self, max_episodes: int, max_snapshots: int) -> None:
         B, S, A = self.Q.shape
@@ -165,19 +214,35 @@ class Engine:
         pf[b, K.PF_KS] = 2.0 / (spec.ema_short + 1.0)
         pf[b, K.PF_KL] = 2.0 / (spec.ema_long + 1.0)
         pf[b, K.PF_SIGMA], pf[b, K.PF_REWARD] = spec.heading_noise_rad, spec.reward
-        pi[b, K.PI_METHOD] = K.METHOD_PD if spec.method == "PD" else K.METHOD_QL
+        pi[b, K.PI_DET_KIND] = K.DET_KINDS[spec.detector_kind] if spec.method == "PD" else K.DET_NONE
         pi[b, K.PI_THETA_T], pi[b, K.PI_SIGLEN] = spec.theta_t, spec.signal
         pi[b, K.PI_SIGKIND] = SIGNAL_SMA if spec.signal_kind == "sma" else SIGNAL_EMA
         pi[b, K.PI_FEED] = FEED_LATEST if spec.feed == "latest" else FEED_MEAN
         pi[b, K.PI_RESET] = int(spec.reset_history)
         pi[b, K.PI_CHANGE_KIND] = KINDS[spec.change_kind]
         pi[b, K.PI_CHANGE_START], pi[b, K.PI_CHANGE_DUR] = spec.change_start, spec.change_duration
+        pi[b, K.PI_CHANGE_HOLD] = spec.change_hold
+        pi[b, K.PI_SAMPLE] = K.SAMPLE_ALL if spec.sample == "all" else K.SAMPLE_GREEDY
+        pi[b, K.PI_RESET_TARGET] = (K.TARGET_INCOMING if spec.reset_target == "state_and_incoming"
+                                    else K.TARGET_STATE)
+        pi[b, K.PI_PERIOD] = spec.period
+        pi[b, K.PI_PH_MIN] = spec.ph_min_instances
+        pi[b, K.PI_PH_MODE] = {"up": PH_UP, "down": PH_DOWN, "both": PH_BOTH}[spec.ph_mode]
+        pf[b, K.PF_PH_DELTA], pf[b, K.PF_PH_THRESH] = spec.ph_delta, spec.ph_threshold
+        pf[b, K.PF_PH_ALPHA], pf[b, K.PF_AD_DELTA] = spec.ph_alpha, spec.adwin_delta
+        pi[b, K.PI_AD_CLOCK], pi[b, K.PI_AD_MINLEN] = spec.adwin_clock, spec.adwin_min_window
+        pi[b, K.PI_AD_GRACE] = spec.adwin_grace
+        pi[b, K.PI_AD_BOTH] = int(spec.adwin_direction == "both")
         self.Q[b] = spec.q_init
         self.dfl[b] = 0.0
         self.dint[b] = 0
         self.ring[b] = 0.0
         self.det_count[b] = 0
         self.vis_flag[b] = 0
+        self.affected[b] = self.affected_mask(spec.change_kind) if spec.detector_kind == "oracle" else 0
+        if spec.method == "PD" and spec.detector_kind == "adwin" and self.ad_sc.shape[1] == 1:
+            self._alloc_adwin(self.Q.shape[1])
+        self.ad_sc[b] = 0.0  # ADWIN re-initialises a zeroed state on first use
         n_snap = len(spec.snapshot_episodes)
         if self.rec_i.shape[1] < spec.episodes or self.snap_eps.shape[1] < n_snap:
             raise ValueError("engine records too small for this run")
@@ -185,7 +250,7 @@ class Engine:
         self.rec_f[b] = 0.0
         self.snap_eps[b] = -1
         self.snap_eps[b, : len(spec.snapshot_episodes)] = sorted(spec.snapshot_episodes)
-        K.set_wall(self.g, si, sf, pi, b)
+        K.begin_episode(self.g, self._state(), b)
         self.physics.reset_slot(b, self.world.layout.start)
         self._rngs[b] = run_streams(spec.seed)
         self._refill(b)
@@ -241,9 +306,6 @@ class Engine:
             if queue and si[b, K.SI_STATUS] == K.EMPTY:
                 self._load(b, queue.popleft())
         phys = self.physics
-        args = (self.g, self.segs, si, sf, self.pi, self.pf, self.Q, self.dfl, self.dint,
-                self.ring, self.det_count, self.vis_flag, self.vis_list, self.unif, self.norm,
-                self.rec_i, self.rec_f, self.snap_eps, self.snap_q, self.snap_det)
         advance = K.advance
         park = np.array([phys.park_position(b) for b in range(B)])
         status = si[:, K.SI_STATUS]
@@ -268,7 +330,8 @@ class Engine:
             last = time.perf_counter()
 
         while True:
-            taken, flags = advance(*args, got, rows, pv, park, has_got)
+            taken, flags = advance(self.g, self.segs, self._state(), self.unif, self.norm, got,
+                                   rows, pv, park, has_got)
             has_got = False
             pending_steps += int(taken)
             if flags & K.F_NEED_RNG:

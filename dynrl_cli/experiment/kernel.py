@@ -7,7 +7,8 @@ would: the same ``substeps`` additions of ``d / substeps``), until the slot need
 Pymunk (status WAIT_PHYS), fresh random numbers (NEED_RNG), or has finished its run
 (DONE). Slots never interact, so a run's trajectory does not depend on its neighbours.
 
-All state lives in arrays indexed by slot; the column constants below name them.
+All state lives in arrays indexed by slot, passed around as one tuple ``st`` (see
+:data:`STATE_FIELDS`); the column constants below name their columns.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ import numpy as np
 
 from dynrl_cli.agents.detector import macd_update
 from dynrl_cli.agents.qlearning import boltzmann_sample_into, policy_entropy, q_update, reset_to_mean
+from dynrl_cli.agents.rivals import adwin_update, ph_update
 from dynrl_cli.world.geometry import segments_within
-from dynrl_cli.world.schedule import wall_progress
+from dynrl_cli.world.schedule import goal_moved, wall_progress
 
 # slot status
 RUNNING, WAIT_PHYS, NEED_RNG, DONE, EMPTY = 0, 1, 3, 4, 5
@@ -29,27 +31,41 @@ RUNNING, WAIT_PHYS, NEED_RNG, DONE, EMPTY = 0, 1, 3, 4, 5
 (SI_STATUS, SI_EPISODE, SI_STEP, SI_DET_EP, SI_CURSOR, SI_NVIS, SI_PEND_S, SI_PEND_A,
  SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL) = range(13)
 N_SI = 13
-# slot float state
-SF_X, SF_Y, SF_DX, SF_DY, SF_W0, SF_W1, SF_W2, SF_W3 = range(8)
-N_SF = 8
+# slot float state: position, pending displacement, changing wall, current goal area
+(SF_X, SF_Y, SF_DX, SF_DY, SF_W0, SF_W1, SF_W2, SF_W3, SF_GX0, SF_GY0, SF_GX1,
+ SF_GY1) = range(12)
+N_SF = 12
 # per-slot float parameters
-PF_ALPHA, PF_TAU, PF_GAMMA, PF_QINIT, PF_THETA_M, PF_KS, PF_KL, PF_SIGMA, PF_REWARD = range(9)
-N_PF = 9
+(PF_ALPHA, PF_TAU, PF_GAMMA, PF_QINIT, PF_THETA_M, PF_KS, PF_KL, PF_SIGMA, PF_REWARD,
+ PF_PH_DELTA, PF_PH_THRESH, PF_PH_ALPHA, PF_AD_DELTA) = range(13)
+N_PF = 13
 # per-slot int parameters
-(PI_METHOD, PI_THETA_T, PI_SIGLEN, PI_SIGKIND, PI_FEED, PI_RESET, PI_CHANGE_KIND,
- PI_CHANGE_START, PI_CHANGE_DUR) = range(9)
-N_PI = 9
+(PI_DET_KIND, PI_THETA_T, PI_SIGLEN, PI_SIGKIND, PI_FEED, PI_RESET, PI_CHANGE_KIND,
+ PI_CHANGE_START, PI_CHANGE_DUR, PI_CHANGE_HOLD, PI_SAMPLE, PI_RESET_TARGET, PI_PERIOD,
+ PI_PH_MIN, PI_PH_MODE, PI_AD_CLOCK, PI_AD_MINLEN, PI_AD_GRACE, PI_AD_BOTH) = range(19)
+N_PI = 19
 # shared geometry
 (G_W, G_H, G_NX, G_NY, G_GX0, G_GY0, G_GX1, G_GY1, G_SX, G_SY, G_STEP, G_RADIUS,
- G_SUBSTEPS, G_CFX, G_CFY, G_C0X, G_C0Y, G_C1X, G_C1Y, G_MARGIN) = range(20)
-N_G = 20
+ G_SUBSTEPS, G_CFX, G_CFY, G_C0X, G_C0Y, G_C1X, G_C1Y, G_MARGIN, G_AX0, G_AY0, G_AX1,
+ G_AY1) = range(24)
+N_G = 24
 # records
 RI_STEPS, RI_DET, RI_TRUNC = 0, 1, 2
 N_RI = 3
 RF_WALL, RF_ENTROPY = 0, 1
 N_RF = 2
 
-METHOD_QL, METHOD_PD = 0, 1
+# detector kinds (method QL is DET_NONE)
+DET_NONE, DET_MACD, DET_PH, DET_ADWIN, DET_ORACLE, DET_PERIODIC = 0, 1, 2, 3, 4, 5
+DET_KINDS = {"none": DET_NONE, "macd": DET_MACD, "page_hinkley": DET_PH, "adwin": DET_ADWIN,
+             "oracle": DET_ORACLE, "periodic": DET_PERIODIC}
+SAMPLE_GREEDY, SAMPLE_ALL = 0, 1
+TARGET_STATE, TARGET_INCOMING = 0, 1
+
+#: The arrays of the state tuple ``st``, in order (shapes: B slots, S states, A actions).
+STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count", "vis_flag",
+                "vis_list", "rec_i", "rec_f", "snap_eps", "snap_q", "snap_det", "affected",
+                "ad_sc", "ad_tot", "ad_var", "ad_cur")
 
 
 @nb.njit(cache=True, inline="always")
@@ -85,9 +101,11 @@ def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y:
 
 @nb.njit(cache=True)
 def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: int) -> None:
-    """Put slot b's changing wall where the schedule wants it in its current episode."""
-    p = wall_progress(pi[b, PI_CHANGE_KIND], si[b, SI_EPISODE], pi[b, PI_CHANGE_START],
-                      pi[b, PI_CHANGE_DUR])
+    """Put slot b's changing wall and goal area where the schedule wants them in its
+    current episode."""
+    e = si[b, SI_EPISODE]
+    kind = pi[b, PI_CHANGE_KIND]
+    p = wall_progress(kind, e, pi[b, PI_CHANGE_START], pi[b, PI_CHANGE_DUR], pi[b, PI_CHANGE_HOLD])
     x2 = g[G_C0X] + p * (g[G_C1X] - g[G_C0X])
     y2 = g[G_C0Y] + p * (g[G_C1Y] - g[G_C0Y])
     if (sf[b, SF_W0] != g[G_CFX] or sf[b, SF_W1] != g[G_CFY] or sf[b, SF_W2] != x2
@@ -97,13 +115,68 @@ def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: i
         sf[b, SF_W2] = x2
         sf[b, SF_W3] = y2
         si[b, SI_WALL_DIRTY] = 1
+    o = G_AX0 if goal_moved(kind, e, pi[b, PI_CHANGE_START]) else G_GX0
+    sf[b, SF_GX0] = g[o]
+    sf[b, SF_GY0] = g[o + 1]
+    sf[b, SF_GX1] = g[o + 2]
+    sf[b, SF_GY1] = g[o + 3]
 
 
 @nb.njit(cache=True)
-def _end_episode(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, pf: np.ndarray,
-                 Q: np.ndarray, det_count: np.ndarray, vis_flag: np.ndarray, vis_list: np.ndarray,
-                 rec_i: np.ndarray, rec_f: np.ndarray, snap_eps: np.ndarray, snap_q: np.ndarray,
-                 snap_det: np.ndarray, b: int, reached: bool) -> None:
+def _reset_state(g: np.ndarray, Q: np.ndarray, b: int, s: int, target: int) -> None:
+    """The reaction to a detection in state s: Q(s, .) to its mean; with TARGET_INCOMING
+    also Q(s', a') to the mean of Q(s', .) for each neighbour cell s' whose action a'
+    points into s."""
+    reset_to_mean(Q[b, s])
+    if target != TARGET_INCOMING:
+        return
+    nx = int(g[G_NX])
+    ny = int(g[G_NY])
+    i = s % nx
+    j = s // nx
+    n_act = Q.shape[2]
+    for a in range(n_act):
+        th = a * 2.0 * math.pi / n_act
+        di = int(round(math.cos(th)))
+        dj = int(round(math.sin(th)))
+        i2 = i - di
+        j2 = j - dj
+        if 0 <= i2 < nx and 0 <= j2 < ny and (di != 0 or dj != 0):
+            q2 = Q[b, j2 * nx + i2]
+            q2[a] = q2.mean()
+
+
+@nb.njit(cache=True)
+def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
+    """Start slot b's current episode: agent at the start, wall and goal per the schedule,
+    and the baselines' resets (oracle at the change start, periodic every period)."""
+    si, sf, pi, Q = st[0], st[1], st[2], st[4]
+    det_count, affected = st[8], st[16]
+    si[b, SI_STEP] = 0
+    si[b, SI_DET_EP] = 0
+    sf[b, SF_X] = g[G_SX]
+    sf[b, SF_Y] = g[G_SY]
+    set_wall(g, si, sf, pi, b)
+    e = si[b, SI_EPISODE]
+    kind = pi[b, PI_DET_KIND]
+    if kind == DET_ORACLE and e == pi[b, PI_CHANGE_START]:
+        for s in range(Q.shape[1]):
+            if affected[b, s]:
+                _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
+                det_count[b, s] += 1
+                si[b, SI_DET_EP] += 1
+    elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
+        for s in range(Q.shape[1]):
+            reset_to_mean(Q[b, s])
+            det_count[b, s] += 1
+            si[b, SI_DET_EP] += 1
+
+
+@nb.njit(cache=True)
+def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: bool) -> None:
+    si, sf, pf, Q = st[0], st[1], st[3], st[4]
+    det_count, vis_flag, vis_list = st[8], st[9], st[10]
+    rec_i, rec_f, snap_eps, snap_q, snap_det = st[11], st[12], st[13], st[14], st[15]
     e = si[b, SI_EPISODE]
     rec_i[b, e, RI_STEPS] = si[b, SI_STEP]
     rec_i[b, e, RI_DET] = si[b, SI_DET_EP]
@@ -128,19 +201,36 @@ def _end_episode(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, 
     if e >= si[b, SI_N_EPISODES]:
         si[b, SI_STATUS] = DONE
         return
-    si[b, SI_STEP] = 0
-    si[b, SI_DET_EP] = 0
-    sf[b, SF_X] = g[G_SX]
-    sf[b, SF_Y] = g[G_SY]
-    set_wall(g, si, sf, pi, b)
+    begin_episode(g, st, b)
 
 
 @nb.njit(cache=True)
-def _finish_move(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, pf: np.ndarray,
-                 Q: np.ndarray, dfl: np.ndarray, dint: np.ndarray, ring: np.ndarray,
-                 det_count: np.ndarray, vis_flag: np.ndarray, vis_list: np.ndarray,
-                 rec_i: np.ndarray, rec_f: np.ndarray, snap_eps: np.ndarray, snap_q: np.ndarray,
-                 snap_det: np.ndarray, b: int, nx: float, ny: float) -> None:
+def _detect(st: tuple[np.ndarray, ...], b: int, s: int, h: float) -> bool:
+    """Feed the entropy sample h of state s to slot b's detector; True on a detection."""
+    pi, pf = st[2], st[3]
+    kind = pi[b, PI_DET_KIND]
+    if kind == DET_MACD:
+        dfl, dint, ring = st[5], st[6], st[7]
+        return macd_update(dfl[b, s], dint[b, s], ring[b, s], h, pi[b, PI_THETA_T],
+                           pf[b, PF_THETA_M], pf[b, PF_KS], pf[b, PF_KL], pi[b, PI_SIGLEN],
+                           pi[b, PI_SIGKIND], pi[b, PI_FEED], pi[b, PI_RESET] == 1)
+    if kind == DET_PH:
+        dfl = st[5]
+        return ph_update(dfl[b, s], h, pi[b, PI_PH_MIN], pf[b, PF_PH_DELTA],
+                         pf[b, PF_PH_THRESH], pf[b, PF_PH_ALPHA], pi[b, PI_PH_MODE])
+    if kind == DET_ADWIN:
+        ad_sc, ad_tot, ad_var, ad_cur = st[17], st[18], st[19], st[20]
+        d = adwin_update(ad_sc[b, s], ad_tot[b, s], ad_var[b, s], ad_cur[b, s], h,
+                         pf[b, PF_AD_DELTA], pi[b, PI_AD_CLOCK], pi[b, PI_AD_MINLEN],
+                         pi[b, PI_AD_GRACE])
+        return d > 0 or (d < 0 and pi[b, PI_AD_BOTH] == 1)
+    return False
+
+
+@nb.njit(cache=True)
+def _finish_move(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, nx: float, ny: float) -> None:
+    si, sf, pi, pf, Q = st[0], st[1], st[2], st[3], st[4]
+    det_count, vis_flag, vis_list = st[8], st[9], st[10]
     s = si[b, SI_PEND_S]
     a = si[b, SI_PEND_A]
     q_s = Q[b, s]
@@ -149,7 +239,7 @@ def _finish_move(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, 
         if q_s[i] > qmax:
             qmax = q_s[i]
     greedy = q_s[a] >= qmax
-    reached = g[G_GX0] <= nx <= g[G_GX1] and g[G_GY0] <= ny <= g[G_GY1]
+    reached = sf[b, SF_GX0] <= nx <= sf[b, SF_GX1] and sf[b, SF_GY0] <= ny <= sf[b, SF_GY1]
     r = pf[b, PF_REWARD] if reached else 0.0
     s2 = _cell(g, nx, ny)
     q2 = Q[b, s2]
@@ -164,19 +254,18 @@ def _finish_move(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, 
         vis_flag[b, s] = 1
         vis_list[b, si[b, SI_NVIS]] = s
         si[b, SI_NVIS] += 1
-    if pi[b, PI_METHOD] == METHOD_PD and greedy:
+    kind = pi[b, PI_DET_KIND]
+    if (kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN) and (  # noqa: SIM109 (numba)
+            greedy or pi[b, PI_SAMPLE] == SAMPLE_ALL):
         h = policy_entropy(q_s, pf[b, PF_TAU])
-        if macd_update(dfl[b, s], dint[b, s], ring[b, s], h, pi[b, PI_THETA_T],
-                       pf[b, PF_THETA_M], pf[b, PF_KS], pf[b, PF_KL], pi[b, PI_SIGLEN],
-                       pi[b, PI_SIGKIND], pi[b, PI_FEED], pi[b, PI_RESET] == 1):
-            reset_to_mean(q_s)
+        if _detect(st, b, s, h):
+            _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
             det_count[b, s] += 1
             si[b, SI_DET_EP] += 1
     sf[b, SF_X] = nx
     sf[b, SF_Y] = ny
     if reached or si[b, SI_STEP] >= si[b, SI_MAX_STEPS]:
-        _end_episode(g, si, sf, pi, pf, Q, det_count, vis_flag, vis_list, rec_i, rec_f,
-                     snap_eps, snap_q, snap_det, b, reached)
+        _end_episode(g, st, b, reached)
 
 
 # flags returned by advance
@@ -184,14 +273,9 @@ F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY = 1, 2, 4, 8
 
 
 @nb.njit(cache=True)
-def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
-            pi: np.ndarray, pf: np.ndarray, Q: np.ndarray, dfl: np.ndarray,
-            dint: np.ndarray, ring: np.ndarray, det_count: np.ndarray,
-            vis_flag: np.ndarray, vis_list: np.ndarray, unif: np.ndarray,
-            norm: np.ndarray, rec_i: np.ndarray, rec_f: np.ndarray,
-            snap_eps: np.ndarray, snap_q: np.ndarray, snap_det: np.ndarray,
-            got: np.ndarray, rows: np.ndarray, pv: np.ndarray, park: np.ndarray,
-            has_got: bool) -> tuple[int, int]:
+def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: np.ndarray,
+            norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
+            park: np.ndarray, has_got: bool) -> tuple[int, int]:
     """Advance every slot as far as it can go without Python.
 
     When ``has_got``, the slots waiting on Pymunk first finish their move with the
@@ -202,6 +286,7 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
         (steps taken, flags): F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY (a waiting slot's wall
         moved since Pymunk last saw it) or-ed together.
     """
+    si, sf, pf, Q = st[0], st[1], st[3], st[4]
     n_sub = int(g[G_SUBSTEPS])
     n_act = Q.shape[2]
     dtheta = 2.0 * math.pi / n_act
@@ -213,9 +298,7 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
         if has_got and si[b, SI_STATUS] == WAIT_PHYS:
             si[b, SI_STATUS] = RUNNING
             r = rows[b]
-            _finish_move(g, si, sf, pi, pf, Q, dfl, dint, ring, det_count, vis_flag,
-                         vis_list, rec_i, rec_f, snap_eps, snap_q, snap_det, b,
-                         got[r, 0], got[r, 1])
+            _finish_move(g, st, b, got[r, 0], got[r, 1])
             taken += 1
         if si[b, SI_STATUS] != RUNNING:
             continue
@@ -248,8 +331,7 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
                 for _ in range(n_sub):
                     px = px + vx * 1.0
                     py = py + vy * 1.0
-                _finish_move(g, si, sf, pi, pf, Q, dfl, dint, ring, det_count, vis_flag,
-                             vis_list, rec_i, rec_f, snap_eps, snap_q, snap_det, b, px, py)
+                _finish_move(g, st, b, px, py)
                 taken += 1
                 if si[b, SI_STATUS] != RUNNING:
                     break
@@ -258,9 +340,9 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
                 break
     flags = 0
     for b in range(si.shape[0]):
-        st = si[b, SI_STATUS]
+        stat = si[b, SI_STATUS]
         r = rows[b]
-        if st == WAIT_PHYS:
+        if stat == WAIT_PHYS:
             flags |= F_WAIT
             if si[b, SI_WALL_DIRTY] == 1:
                 flags |= F_DIRTY
@@ -269,9 +351,9 @@ def advance(g: np.ndarray, segs: np.ndarray, si: np.ndarray, sf: np.ndarray,
             pv[r, 2] = sf[b, SF_DX] / n_sub
             pv[r, 3] = sf[b, SF_DY] / n_sub
         else:
-            if st == NEED_RNG:
+            if stat == NEED_RNG:
                 flags |= F_NEED_RNG
-            elif st == DONE:
+            elif stat == DONE:
                 flags |= F_DONE
             pv[r, 0] = park[b, 0]
             pv[r, 1] = park[b, 1]

@@ -21,7 +21,7 @@ from dynrl_cli import __version__
 from dynrl_cli.config import RunConfig, config_hash, resolve_layout_path
 from dynrl_cli.experiment import store
 from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
-from dynrl_cli.world.layout import Layout, load_layout, validate_layout
+from dynrl_cli.world.layout import Layout, LayoutError, load_layout, validate_layout
 from dynrl_cli.world.physics import MAX_SLOTS
 
 
@@ -77,6 +77,8 @@ def prepare(cfg: RunConfig, base_dir: Path, columns: Sequence[tuple[str, Any]] =
     lp = resolve_layout_path(cfg, base_dir)
     layout = load_layout(lp)
     validate_layout(layout, cfg.world.agent_radius_mm, where=f"layout {lp.name}")
+    if cfg.change.kind == "goal" and layout.goal_after is None:
+        raise LayoutError(f"layout {lp.name}: change.kind goal needs a goal_after area in the layout")
     text = lp.read_text()
     return PreparedConfig(cfg, lp, text, layout, config_hash(cfg, text), tuple(columns))
 
@@ -89,7 +91,14 @@ def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
         theta_t=d.theta_t, theta_m=d.theta_m, ema_short=d.ema_short, ema_long=d.ema_long,
         signal=d.signal, signal_kind=d.signal_kind, feed=d.feed,
         reset_history=d.reset_history, change_kind=c.kind, change_start=c.start_episode,
-        change_duration=c.duration_episodes, heading_noise_rad=cfg.world.heading_noise_rad,
+        change_duration=c.duration_episodes, change_hold=c.hold_episodes,
+        detector_kind=d.kind, sample=d.sample, reset_target=d.reset_target,
+        period=d.period_episodes, ph_min_instances=d.page_hinkley.min_instances,
+        ph_delta=d.page_hinkley.delta, ph_threshold=d.page_hinkley.threshold,
+        ph_alpha=d.page_hinkley.alpha, ph_mode=d.page_hinkley.mode, adwin_delta=d.adwin.delta,
+        adwin_clock=d.adwin.clock, adwin_min_window=d.adwin.min_window_length,
+        adwin_grace=d.adwin.grace_period, adwin_direction=d.adwin.direction,
+        heading_noise_rad=cfg.world.heading_noise_rad,
         snapshot_episodes=tuple(cfg.snapshot_episodes()),
     )
 

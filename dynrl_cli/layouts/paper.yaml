@@ -15,3 +15,6 @@ changing_wall:
   fixed_end: [100.0, 250.0]
   free_end: [350.0, 250.0]
   final_free_end: [500.0, 250.0]
+# Where the goal area moves for `change.kind: goal` (a change of the reward function):
+# the top-left corner.
+goal_after: {x_min: 0.0, y_min: 425.0, x_max: 75.0, y_max: 500.0}

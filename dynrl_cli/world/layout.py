@@ -69,6 +69,7 @@ class Layout(_Frozen):
     goal: GoalArea
     walls: list[Segment] = Field(default_factory=list)
     changing_wall: ChangingWall
+    goal_after: GoalArea | None = None
 
     def outer_walls(self) -> list[Segment]:
         w, h = self.room.width, self.room.height
@@ -149,3 +150,7 @@ def validate_layout(layout: Layout, radius: float, where: str = "layout") -> Non
         length = shortest_path_length(layout, progress, radius)
         if not np.isfinite(length):
             raise LayoutError(f"{where}: the goal cannot be reached {label} the change")
+    if layout.goal_after is not None:
+        moved = layout.model_copy(update={"goal": layout.goal_after})
+        if not np.isfinite(shortest_path_length(moved, 0.0, radius)):
+            raise LayoutError(f"{where}: goal_after cannot be reached")
