@@ -41,7 +41,8 @@ class PageHinkleyConfig(_Model):
 
     min_instances: int = Field(30, ge=1, description="Samples before a detection is possible.")
     delta: float = Field(0.005, ge=0.0, description="Magnitude of changes to tolerate.")
-    threshold: float = Field(50.0, gt=0.0, description="Detection threshold lambda.")
+    threshold: float = Field(1.0, gt=0.0, description="Detection threshold lambda (river's "
+                             "default 50 suits unbounded streams; the entropy lies in [0, 1]).")
     alpha: float = Field(1 - 0.0001, gt=0.0, le=1.0, description="Forgetting factor of the sums.")
     mode: Literal["up", "down", "both"] = Field(
         "up", description="Detect rises of the entropy (up), falls, or both.")

@@ -73,7 +73,7 @@ class RunSpec:
     period: int = 500
     ph_min_instances: int = 30
     ph_delta: float = 0.005
-    ph_threshold: float = 50.0
+    ph_threshold: float = 1.0
     ph_alpha: float = 1 - 0.0001
     ph_mode: str = "up"
     adwin_delta: float = 0.002
