@@ -1,0 +1,70 @@
+"""The findings matrix on synthetic tables whose verdicts are known by construction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from dynrl_cli.analysis.findings import FINDINGS, evaluate, findings_matrix, influence
+
+
+def _table(bump: dict[tuple[str, int], float], det_window: dict[int, int], det_before: int,
+           late_rise: bool) -> pd.DataFrame:
+    """5000 episodes, 2 seeds; steps 20 everywhere, plus ``bump`` extra steps per episode
+    in the 1000 episodes after each change; detections placed as asked."""
+    rows = []
+    E = np.arange(5000)
+    for seed in (0, 1):
+        for method in ("QL", "PD"):
+            for start in (50, 500, 1500):
+                steps = np.full(5000, 20)
+                steps[start:start + 1000] += int(bump[(method, start)])
+                det = np.zeros(5000, dtype=int)
+                if method == "PD":
+                    det[start + 100] = det_window[start]
+                    det[start // 2] = det_before if start == 1500 else 0
+                rows.append(pd.DataFrame({"method": method, "change_kind": "extend",
+                                          "change_start": start, "change_duration": 175,
+                                          "seed": seed, "episode": E, "steps": steps,
+                                          "detections": det}))
+            det = np.zeros(5000, dtype=int)
+            if method == "PD":
+                det[2000] = 1
+                det[4000] = 3 if late_rise else 0
+            rows.append(pd.DataFrame({"method": method, "change_kind": "none", "change_start": 1500,
+                                      "change_duration": 175, "seed": seed, "episode": E,
+                                      "steps": np.full(5000, 20), "detections": det}))
+    return pd.concat(rows, ignore_index=True)
+
+
+GOOD = {("QL", 50): 10, ("QL", 500): 20, ("QL", 1500): 40,
+        ("PD", 50): 5, ("PD", 500): 10, ("PD", 1500): 20}
+
+
+def test_all_findings_hold_by_construction() -> None:
+    df = _table(GOOD, {50: 1, 500: 2, 1500: 4}, det_before=0, late_rise=True)
+    assert influence(df, "QL", 1500) == 40
+    v = evaluate(df)
+    assert [v[f].verdict for f in FINDINGS] == ["holds"] * 5
+
+
+def test_findings_fail_by_construction() -> None:
+    # QL's influence falls with the start (20, 10, -10); PD's rises (40, 45, 50) but is worse
+    bad = {("QL", 50): 20, ("QL", 500): 10, ("QL", 1500): -10,
+           ("PD", 50): 40, ("PD", 500): 45, ("PD", 1500): 50}
+    df = _table(bad, {50: 4, 500: 2, 1500: 1}, det_before=30, late_rise=False)
+    v = evaluate(df)
+    assert v[FINDINGS[0]].verdict == "partly"  # PD increasing, QL decreasing
+    assert v[FINDINGS[1]].verdict == "not"
+    assert v[FINDINGS[2]].verdict == "not"
+    assert v[FINDINGS[3]].verdict == "not"
+    assert v[FINDINGS[4]].verdict == "not"
+
+
+def test_matrix_by_variant() -> None:
+    a = _table(GOOD, {50: 1, 500: 2, 1500: 4}, 0, True).assign(variant="a")
+    b = _table(GOOD, {50: 4, 500: 2, 1500: 1}, 0, True).assign(variant="b")
+    m = findings_matrix(pd.concat([a, b]), by="variant")
+    assert m.variant.tolist() == ["a", "b"]
+    assert m.holds.tolist() == [5, 4]
+    assert m.loc[1, FINDINGS[2]].startswith("not")
