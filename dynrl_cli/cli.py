@@ -109,6 +109,61 @@ def run(
         typer.echo(f"results in {out}")
 
 
+@app.command()
+def bench(
+    runs: Annotated[int, typer.Option("--runs", min=1, max=2000, help="Runs in the workload.")] = 31,
+    episodes: Annotated[int, typer.Option("--episodes", min=2, help="Episodes per run.")] = 20,
+    reference_runs: Annotated[int | None, typer.Option(
+        "--reference-runs", min=2, help="Run the slow reference on only the first N runs.")] = None,
+    scaling: Annotated[bool, typer.Option(
+        "--scaling", help="Also time the engine on 31, 62, 124 and 248 runs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+) -> None:
+    """Agent steps per second of the batch engine and of the straightforward loop.
+
+    Both run the same workload (PD on the paper room, the change in the middle, the same
+    seeds and episodes) one after the other in this process, on one core; the ratio is
+    the engine's speed-up. They also report mean steps per episode, which must agree.
+
+    Example:
+
+        dynrl bench --runs 31 --episodes 20
+    """
+    import json
+
+    from dynrl_cli.bench import run_bench
+    from dynrl_cli.bench import scaling as run_scaling
+    from dynrl_cli.experiment.engine import WorldSpec
+    from dynrl_cli.world.layout import load_layout
+
+    world = WorldSpec(load_layout(Path(__file__).parent / "layouts" / "paper.yaml"))
+    res = run_bench(world, runs, episodes, reference_runs)
+    rows = run_scaling(world, [31, 62, 124, 248], episodes) if scaling else []
+    if json_out:
+        typer.echo(json.dumps({**res.as_dict(), "scaling": rows}, indent=2))
+        return
+    ref_n = reference_runs or runs
+    typer.echo(f"workload: {runs} runs x {episodes} episodes, PD, paper room "
+               f"(reference on {ref_n} runs)")
+    typer.echo(f"engine     {res.engine_rate:>12,.0f} agent steps/s  "
+               f"({res.engine_steps:,} steps in {res.engine_s:.2f} s)")
+    typer.echo(f"reference  {res.reference_rate:>12,.0f} agent steps/s  "
+               f"({res.reference_steps:,} steps in {res.reference_s:.2f} s)")
+    typer.echo(f"ratio      {res.ratio:>12.1f} x")
+    typer.echo(f"mean steps/episode: engine {res.engine_mean_steps:.1f}, reference "
+               f"{res.reference_mean_steps:.1f} (difference {res.mean_diff_se:.2f} standard "
+               f"errors; {res.identical_runs} of {ref_n} runs identical episode by episode)")
+    typer.echo(f"peak memory {res.peak_rss_mb:.0f} MB (whole process); warm-up {res.warmup_s:.1f} s")
+    for r in rows:
+        typer.echo(f"scaling: {r['runs']:>4} runs  {r['steps']:>11,} steps  {r['seconds']:7.2f} s  "
+                   f"{r['us_per_step']:.3f} us/step  {r['s_per_run']:.3f} s/run")
+
+
+from dynrl_cli.commands_sweep import sweep as _sweep  # noqa: E402
+
+app.command(name="sweep")(_sweep)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

@@ -1,0 +1,324 @@
+"""Executing runs: in this process, on local worker processes, or on a Dask cluster.
+
+The unit of work is a *task*: a list of runs that share one world, stepped together by
+one lockstep engine (up to 31 at once). Whoever executes a task writes each run the
+moment it finishes (:func:`write_run`), so a killed sweep loses at most the runs in
+flight. A run's results depend only on its spec, so any split into tasks, and any
+number of workers, gives the same table.
+
+Besides its Parquet file, every finished run leaves ``runs/<key>.json``, its manifest
+row, written atomically *before* the Parquet (the completion mark). The manifest
+``manifest.jsonl`` is rebuilt from those files and replaced atomically, so a reader
+never sees a half-written manifest and it never lists a run whose table is missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import multiprocessing as mp
+import queue as queue_mod
+import signal
+import socket
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any
+
+from dynrl_cli.experiment import runner, store
+from dynrl_cli.experiment.engine import RunResult
+from dynrl_cli.world.physics import MAX_SLOTS
+
+MANIFEST = "manifest.jsonl"
+
+Progress = Callable[[int, int, int], None]
+Task = list[runner.PreparedRun]
+
+
+class SweepError(RuntimeError):
+    """Work that cannot go on (a worker died, the cluster is unreachable); for the user."""
+
+
+# ---------------------------------------------------------------------------------------
+# Planning and writing
+
+
+def plan_tasks(runs: Sequence[runner.PreparedRun], n_workers: int, max_batch: int = MAX_SLOTS
+               ) -> list[Task]:
+    """Split ``runs`` into tasks of runs sharing a world.
+
+    Tasks are as large as possible (full lockstep batches are the fastest) but no
+    larger than needed to give each of ``n_workers`` workers work: the size is
+    ``min(max_batch, ceil(len(runs) / n_workers))``. A world's runs are dealt round-robin
+    over its tasks so that tasks cost about the same; the order within a task does not
+    change any result.
+    """
+    if not runs:
+        return []
+    size = max(1, min(max_batch, math.ceil(len(runs) / max(1, n_workers))))
+    groups: dict[str, list[runner.PreparedRun]] = {}
+    for r in runs:
+        groups.setdefault(r.world_key, []).append(r)
+    tasks: list[Task] = []
+    for rs in groups.values():
+        n = math.ceil(len(rs) / size)
+        tasks.extend(rs[j::n] for j in range(n))
+    tasks.sort(key=lambda t: -sum(r.spec.episodes for r in t))
+    return tasks
+
+
+def write_run(out: Path, run: runner.PreparedRun, res: RunResult) -> dict[str, Any]:
+    """Write one finished run: its manifest row, its snapshots, then its Parquet."""
+    row = runner.manifest_row(run, res)
+    row["host"] = socket.gethostname()
+    row["values"] = dict(run.columns)
+    store.write_text(json.dumps(row) + "\n", out / store.RUNS / f"{run.key}.json")
+    runner.write_result(out, res, run.config_hash, run.columns)
+    return row
+
+
+def rebuild_manifest(out: Path) -> int:
+    """Rewrite ``out/manifest.jsonl`` from the per-run rows of the completed runs.
+
+    Returns the number of rows.
+    """
+    done = store.completed_keys(out)
+    rows = []
+    for f in sorted((out / store.RUNS).glob("*.json")):
+        if f.name.startswith(".") or f.stem not in done:
+            continue
+        try:
+            rows.append(json.loads(f.read_text()))
+        except (OSError, ValueError):  # pragma: no cover - written atomically
+            continue
+    rows.sort(key=lambda r: (str(r.get("finished_at", "")), str(r.get("key", ""))))
+    store.write_text("".join(json.dumps(r) + "\n" for r in rows), out / MANIFEST)
+    return len(rows)
+
+
+def read_manifest(out: str | Path) -> list[dict[str, Any]]:
+    """The manifest's rows; a line that is not complete JSON (truncated) is skipped."""
+    p = Path(out) / MANIFEST
+    if not p.is_file():
+        return []
+    rows = []
+    for line in p.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
+
+
+# ---------------------------------------------------------------------------------------
+# The task, as a worker runs it
+
+
+_QUEUE: Any = None  # the local pool's progress queue, set in each worker process
+
+
+def _init_worker(q: Any) -> None:
+    global _QUEUE
+    _QUEUE = q
+    # Ctrl-C goes to the whole process group: let the main process alone handle it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _Sink:
+    """Adds up engine progress and sends it on at most every ``every_s`` seconds."""
+
+    def __init__(self, put: Callable[[tuple[int, int, int]], None] | None, every_s: float) -> None:
+        self.put = put
+        self.every_s = every_s
+        self.acc = [0, 0, 0]
+        self.last = time.monotonic()
+
+    def __call__(self, steps: int, episodes: int, runs: int) -> None:
+        self.acc[0] += steps
+        self.acc[1] += episodes
+        self.acc[2] += runs
+        if runs or time.monotonic() - self.last >= self.every_s:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.put is not None and any(self.acc):
+            try:
+                self.put((self.acc[0], self.acc[1], self.acc[2]))
+            except Exception:  # noqa: BLE001 - progress is best effort, results are not
+                self.put = None
+        self.acc = [0, 0, 0]
+        self.last = time.monotonic()
+
+
+def run_task(out: str, runs: Task, queue_name: str | None = None) -> list[dict[str, Any]]:
+    """Execute one task in this process, writing each run as it finishes.
+
+    Progress goes to the local pool's queue, or to the Dask queue ``queue_name``.
+    Returns the manifest rows of the runs.
+
+    Raises:
+        SweepError: when the results folder is not visible here (on a cluster it must
+            be on a filesystem that every worker shares).
+    """
+    path = Path(out)
+    if not (path / store.CONFIG).is_file():
+        raise SweepError(f"results folder {out} is not visible on worker host {socket.gethostname()}; "
+                         "it must be on a filesystem shared by all workers")
+    if queue_name is not None:
+        from distributed import Queue
+
+        sink = _Sink(Queue(queue_name).put, every_s=1.0)
+    else:
+        sink = _Sink(_QUEUE.put if _QUEUE is not None else None, every_s=0.2)
+    rows: list[dict[str, Any]] = []
+    runner.execute(runs, lambda r, res: rows.append(write_run(path, r, res)), on_progress=sink)
+    sink.flush()
+    return rows
+
+
+# ---------------------------------------------------------------------------------------
+# Backends: each has the signature (out, runs, on_progress) once configured
+
+
+def run_inprocess(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progress) -> None:
+    """Execute ``runs`` here, in batches of up to 31 runs sharing a world."""
+    def on_result(r: runner.PreparedRun, res: RunResult) -> None:
+        write_run(out, r, res)
+
+    runner.execute(runs, on_result, on_progress=on_progress)
+
+
+def _drain(q: Any, on_progress: Progress) -> None:
+    while True:
+        try:
+            steps, episodes, runs = q.get_nowait()
+        except queue_mod.Empty:
+            return
+        on_progress(steps, episodes, runs)
+
+
+def run_local(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progress,
+              workers: int) -> None:
+    """Execute ``runs`` on ``workers`` fresh ("spawn") processes of this machine.
+
+    With one worker, or when the runs make a single task, they run in this process.
+
+    Raises:
+        SweepError: when a task fails or a worker process dies; finished runs are saved.
+    """
+    tasks = plan_tasks(runs, workers)
+    if workers <= 1 or len(tasks) <= 1:
+        run_inprocess(out, runs, on_progress)
+        return
+    ctx = mp.get_context("spawn")  # no fork: the parent has numba and Pymunk state
+    q = ctx.Queue()
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
+                               initializer=_init_worker, initargs=(q,))
+    clean = False
+    try:
+        pending: set[Future[list[dict[str, Any]]]] = {pool.submit(run_task, str(out), t) for t in tasks}
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for f in done:  # first: after a worker died mid-report, the queue is not safe to read
+                _task_result(f)
+            _drain(q, on_progress)
+        time.sleep(0.05)  # let the queue's feeder threads deliver the last reports
+        _drain(q, on_progress)
+        clean = True
+    finally:
+        if not clean:  # stop runs in flight now instead of letting them finish unseen
+            for p in list(getattr(pool, "_processes", {}).values()):
+                p.terminate()
+        pool.shutdown(wait=clean, cancel_futures=True)
+
+
+def _task_result(f: Future[list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    try:
+        return f.result()
+    except BrokenProcessPool:
+        raise SweepError("a worker process died (out of memory, or killed); finished runs are saved, "
+                         "run the same command to resume") from None
+    except SweepError:
+        raise
+    except Exception as exc:
+        raise SweepError(f"a run task failed: {type(exc).__name__}: {exc}; finished runs are saved "
+                         "(use --workers 1 to see the full traceback)") from exc
+
+
+#: Seconds to wait for a Dask scheduler to answer before giving up.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def connect(address: str, timeout_s: float | None = None) -> Any:
+    """A ``distributed.Client`` connected to the scheduler at ``address``.
+
+    Raises:
+        SweepError: when Dask is not installed or the scheduler does not answer within
+            ``timeout_s`` seconds (default :data:`CONNECT_TIMEOUT_S`).
+    """
+    try:
+        import distributed
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'dynrl[dask]' "
+                         "(or pip install 'dask[distributed]')") from None
+    timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
+    try:
+        return distributed.Client(address, timeout=timeout_s, set_as_default=False)
+    except Exception as exc:  # OSError, TimeoutError, ValueError, or a non-Dask peer's garbage
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SweepError(f"cannot reach the Dask scheduler at {address} "
+                         f"(waited {timeout_s:g} s): {msg}") from None
+
+
+def run_dask(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progress,
+             client: Any, workers: int | None = None) -> None:
+    """Execute ``runs`` as tasks on the Dask cluster of ``client``.
+
+    The tasks are planned for ``workers`` parallel slots (default: the threads the
+    cluster has now). Workers write the results themselves, so ``out`` must be on a
+    filesystem they all see.
+
+    Raises:
+        SweepError: when a task fails or the cluster goes away; finished runs are saved.
+    """
+    from distributed import Queue
+
+    n = workers or sum(client.nthreads().values()) or 1
+    tasks = plan_tasks(runs, n)
+    qname = f"dynrl-progress-{uuid.uuid4().hex}"
+    q = Queue(qname, client=client)
+    futures = [client.submit(run_task, str(out), t, qname, pure=False) for t in tasks]
+    pending = list(futures)
+    clean = False
+    try:
+        while pending:
+            time.sleep(0.2)
+            for item in q.get(batch=True):
+                on_progress(*item)
+            still = []
+            for f in pending:
+                if not f.done():
+                    still.append(f)
+                    continue
+                try:
+                    f.result()
+                except SweepError:
+                    raise
+                except Exception as exc:
+                    raise SweepError(f"a run task failed on the cluster: {type(exc).__name__}: {exc}; "
+                                     "finished runs are saved, run the same command to resume") from exc
+            pending = still
+        for item in q.get(batch=True):
+            on_progress(*item)
+        clean = True
+    finally:
+        if not clean:
+            client.cancel(futures)
+        with contextlib.suppress(Exception):  # the queue lives on the scheduler; free it
+            q.close()
