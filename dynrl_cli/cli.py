@@ -163,6 +163,10 @@ from dynrl_cli.commands_sweep import sweep as _sweep  # noqa: E402
 
 app.command(name="sweep")(_sweep)
 
+from dynrl_cli.commands_plot import plot as _plot  # noqa: E402
+
+app.command(name="plot")(_plot)
+
 
 def main() -> None:
     """Console-script entry point."""

@@ -116,3 +116,15 @@ def test_help_has_examples() -> None:
     res = runner.invoke(app, ["run", "--help"])
     assert res.exit_code == 0 and "Example" in res.output
     assert runner.invoke(app, ["--version"]).output.startswith("dynrl ")
+
+
+def test_results_folder_survives_a_moved_checkout() -> None:
+    from dynrl_cli.experiment.store import same_config
+
+    a = {"dynrl_version": "1", "config_hash": "h", "config": {"episodes": 5,
+         "world": {"layout": "/old/place/paper.yaml", "heading_noise_rad": 0.1}}}
+    b = {"dynrl_version": "2", "config_hash": "h", "config": {"episodes": 5,
+         "world": {"layout": "/new/place/paper.yaml", "heading_noise_rad": 0.1}}}
+    assert same_config(a, b)
+    c = {**b, "config": {**b["config"], "episodes": 6}}
+    assert not same_config(a, c)

@@ -119,10 +119,20 @@ class ResultsDirError(ValueError):
     """A results folder that cannot take these results; the message is for the user."""
 
 
+def _comparable(d: Any, parent: str = "") -> Any:
+    """A saved config without what may differ between machines for the same experiment:
+    the package version, and the layout's file path (its content is in the config hash)."""
+    if isinstance(d, dict):
+        return {k: _comparable(v, k) for k, v in d.items()
+                if k != "dynrl_version" and not (parent == "world" and k == "layout")}
+    if isinstance(d, list):
+        return [_comparable(v, parent) for v in d]
+    return d
+
+
 def same_config(a: dict[str, Any], b: dict[str, Any]) -> bool:
-    def strip(d: dict[str, Any]) -> dict[str, Any]:
-        return {k: v for k, v in d.items() if k != "dynrl_version"}
-    return strip(a) == strip(b)
+    """Whether two saved configs describe the same experiment (see :func:`_comparable`)."""
+    return bool(_comparable(a) == _comparable(b))
 
 
 def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:

@@ -1,0 +1,132 @@
+"""``dynrl plot``: the paper's figures, the adaptation metrics and the classification.
+
+Thin: loads the results, calls :mod:`dynrl_cli.analysis.report` and
+:mod:`dynrl_cli.analysis.figures`, saves the files, prints the tables.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any, NoReturn
+
+import typer
+
+
+class Format(StrEnum):
+    png = "png"
+    pdf = "pdf"
+    svg = "svg"
+
+
+def _fail(msg: str) -> NoReturn:
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(1)
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float | int) and not isinstance(v, bool):
+        if isinstance(v, float) and math.isnan(v):
+            return ""
+        return f"{v:.6g}" if isinstance(v, float) else str(v)
+    return str(v)
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Rows as CSV (NaN as an empty cell, not recovered as ``inf``)."""
+    from dynrl_cli.experiment.store import write_text
+
+    if not rows:
+        write_text("", path)
+        return
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _cell(v) for k, v in r.items()})
+    write_text(buf.getvalue(), path)
+
+
+def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> str:
+    lines = []
+    for r in rows:
+        t_ec = "" if math.isnan(r["t_ec"]) else f", first rise at episode {r['t_ec']:.0f}"
+        cond = "".join(f", {k}={r[k]}" for k in varying if k in r)
+        lines.append(f"  {r['method']:<3} {r['change_kind']:<7} start {r['change_start']:>6}{cond}: "
+                     f"{r['type']}{t_ec} (phases from {r['phase_reference']})")
+    return "\n".join(lines)
+
+
+def plot(
+    results: Annotated[Path, typer.Argument(
+        metavar="DIR", help="Results folder written by dynrl run or dynrl sweep.", show_default=False)],
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", metavar="FIGDIR", help="Where figures and tables go (default: DIR/figures).")] = None,
+    smooth: Annotated[int, typer.Option(
+        "--smooth", min=1, help="Moving-average window in episodes for curves and metrics.")] = 25,
+    fmt: Annotated[Format, typer.Option("--format", help="Figure file format.")] = Format.png,
+    log_y: Annotated[bool, typer.Option("--log-y", help="Log-scale y axis for the steps figures.")] = False,
+    param: Annotated[list[str] | None, typer.Option(
+        "--param", "-p", metavar="GROUP.NAME=VALUE",
+        help="Override a metric or classification parameter (see docs/metrics.md), "
+             "e.g. metric.tol=0.2 or classify.rise_k=8.")] = None,
+) -> None:
+    """Draw the paper's figures, the adaptation metrics and the classification.
+
+    Writes to FIGDIR the figures fig1_layout, fig2_steps_ql, fig3_steps_pd,
+    fig4_detections_pd, policy_* and entropy_*, and the tables summary.csv and
+    classification.csv (also printed). Runs are grouped by method, change kind
+    and change start, and by any swept value. Definitions: docs/metrics.md.
+
+    Example:
+
+        dynrl plot results/pd-3e2fa9501fdb --smooth 50 --log-y --format pdf
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from dynrl_cli.analysis import figures, report
+    from dynrl_cli.analysis.classify import ClassifyParams
+
+    try:
+        mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
+        res = report.load_results(results)
+    except report.ResultsError as exc:
+        _fail(str(exc))
+    figdir = out or results / "figures"
+    try:
+        figdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"cannot create {figdir}: {exc.strerror or exc}")
+    notes = list(res.notes)
+    groups = report.build_groups(res, notes)
+    varying = report.varying_conditions(groups)
+    rows = report.summarize(res, groups, mp)
+    typed = report.classify_groups(groups, cp)
+    crows = report.classification_rows(typed, varying)
+    written = []
+    for name, fig in figures.build_figures(res, groups, typed, mp, cp, log_y):
+        path = figdir / f"{name}.{fmt.value}"
+        FigureCanvasAgg(fig)
+        fig.savefig(path, dpi=150)
+        written.append(path.name)
+    for stem, data in (("summary.csv", rows), ("classification.csv", crows)):
+        write_csv(data, figdir / stem)
+        written.append(stem)
+    for method in ("QL", "PD"):
+        if not any(g.method == method for g in groups):
+            notes.append(f"no {method} runs: its steps figure is not drawn")
+    for n in notes:
+        typer.echo(f"note: {n}", err=True)
+    typer.echo(f"adaptation metrics (mean over runs, {mp.level:.0%} bootstrap interval over runs, "
+               f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
+    typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "truncated")))
+    typer.echo("")
+    typer.echo(report.format_table(rows, ("false_detections", "detection_delay", "detected_runs")))
+    typer.echo("\nclassification (SPEC section 4):")
+    typer.echo(_classification_text(crows, varying))
+    typer.echo(f"\n{len(written)} files in {figdir}: {', '.join(written)}")

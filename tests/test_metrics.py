@@ -1,0 +1,197 @@
+"""The adaptation metrics on small arrays with answers worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dynrl_cli.analysis import metrics as M
+
+
+def brute_smooth(x: np.ndarray, w: int) -> np.ndarray:
+    t = x.shape[-1]
+    return np.stack([x[..., max(0, e - (w - 1) // 2): min(t, e + w // 2 + 1)].mean(axis=-1)
+                     for e in range(t)], axis=-1)
+
+
+@pytest.mark.parametrize("t", [1, 2, 5, 9, 40])
+@pytest.mark.parametrize("w", [1, 2, 3, 4, 7, 50])
+def test_smooth_is_a_centred_moving_average_cut_at_the_ends(t: int, w: int) -> None:
+    x = np.random.default_rng(t * 100 + w).normal(size=(3, t))
+    np.testing.assert_allclose(M.smooth(x, w), brute_smooth(x, w), atol=1e-12)
+
+
+def test_smooth_keeps_a_constant_and_does_not_alias_its_input() -> None:
+    x = np.full(10, 4.0)
+    s = M.smooth(x, 1)
+    s[0] = 0.0
+    assert x[0] == 4.0
+    np.testing.assert_allclose(M.smooth(x, 5), x)
+
+
+def test_derivative_starts_at_zero() -> None:
+    np.testing.assert_array_equal(M.derivative(np.array([1.0, 3.0, 2.0])), [0.0, 2.0, -1.0])
+
+
+def test_levels_and_window_mean() -> None:
+    x = np.arange(10.0)
+    assert M.pre_change_level(x, start=5, window=2) == pytest.approx(3.5)  # episodes 3, 4
+    assert M.pre_change_level(x, start=5, window=100) == pytest.approx(2.0)  # clipped to 0..4
+    assert math.isnan(float(M.pre_change_level(x, start=0)))
+    assert M.final_level(x, tail=3) == pytest.approx(8.0)
+    np.testing.assert_allclose(M.window_mean(np.stack([x, 2 * x]), 0, 2), [0.5, 1.0])
+
+
+def test_peak_after_the_change_ignores_earlier_values() -> None:
+    x = np.array([100.0, 5, 5, 9, 30, 12, 30, 6])
+    assert M.peak_after(x, 2) == 30.0
+    assert M.peak_episode(x, 2) == 4.0  # the first of the tied maxima
+    assert math.isnan(float(M.peak_after(x, 8)))
+
+
+def recovery_curve() -> np.ndarray:
+    # 10 episodes at 10 steps, change window 10..19 at 50, a linear decline over 20..29 from
+    # 50 to 20, then 20 episodes at 20: final level 20
+    return np.concatenate([np.full(10, 10.0), np.full(10, 50.0), np.linspace(50, 20, 10), np.full(20, 20.0)])
+
+
+def test_recovery_against_the_final_level() -> None:
+    c = recovery_curve()
+    # threshold 1.1 * 20 = 22; the decline passes 50 - 30/9 * k <= 22 first at k = 9 (episode 29)
+    ref = M.recovery_reference(pre=10.0, final=20.0, scale=2.0)
+    assert ref == 20.0
+    assert M.recovery_episodes(c, change_end=20, reference=ref, tol=0.10) == 9.0
+    # a looser tolerance recovers earlier: 1.5 * 20 = 30 first reached at k = 6.0 (50 - 20 = 30)
+    assert M.recovery_episodes(c, 20, 20.0, tol=0.5) == 6.0
+
+
+def test_recovery_against_a_lower_pre_change_level_can_fail() -> None:
+    c = recovery_curve()
+    ref = M.recovery_reference(pre=10.0, final=20.0)  # scale 1: min(20, 10) = 10
+    assert ref == 10.0
+    assert M.recovery_episodes(c, 20, ref) == math.inf
+
+
+def test_recovery_must_stay_below_the_threshold() -> None:
+    c = np.array([9.0, 50, 10, 10, 50, 10, 10, 10])  # dips back at 2 but rises again at 4
+    assert M.recovery_episodes(c, 1, 10.0, tol=0.1) == 4.0  # from episode 5 on, 5 - 1
+    assert M.recovery_episodes(np.full(5, 3.0), 1, 3.0) == 0.0
+    assert math.isnan(float(M.recovery_episodes(c, 8, 10.0)))
+    batch = np.stack([c, np.full(8, 10.0)])
+    np.testing.assert_array_equal(M.recovery_episodes(batch, 1, np.array([10.0, 10.0])), [4.0, 0.0])
+
+
+def test_excess_area_counts_only_what_lies_above_the_level() -> None:
+    c = np.array([100.0, 20, 30, 25, 15, 20])
+    # from episode 1, level 20: 0 + 10 + 5 + 0 + 0
+    assert M.excess_area(c, 1, 20.0) == 15.0
+    # c + 1 against 20: 1 + 11 + 6 + 0 + 1
+    np.testing.assert_allclose(M.excess_area(np.stack([c, c + 1]), 1, np.array([20.0, 20.0])), [15.0, 19.0])
+
+
+def test_false_detections_and_truncated_are_counts_before_the_start() -> None:
+    det = np.array([[0, 1, 0, 2, 5, 0], [0, 0, 0, 0, 1, 1]])
+    np.testing.assert_array_equal(M.false_detections(det, 4), [3.0, 0.0])
+    np.testing.assert_array_equal(M.false_detections(det, 0), [0.0, 0.0])
+    tr = np.array([[True, False, True], [False, False, False]])
+    np.testing.assert_array_equal(M.truncated_episodes(tr), [2.0, 0.0])
+
+
+def test_states_near_a_segment() -> None:
+    # 4 x 3 grid of 10 mm cells; a segment along y = 15 from x = 30 to x = 40
+    near = M.states_near_segment(np.array([30.0, 15.0, 40.0, 15.0]), 4, 3, 10.0, 10.0, n_cells=0.4)
+    # centres within 4 mm: only (i=3, j=1) at (35, 15); state = j * nx + i = 7
+    assert np.nonzero(near)[0].tolist() == [7]
+    near = M.states_near_segment(np.array([30.0, 15.0, 40.0, 15.0]), 4, 3, 10.0, 10.0, n_cells=1.0)
+    # within 10 mm: (2,1) at distance 5 from the end, (3,0), (3,1), (3,2)
+    assert sorted(np.nonzero(near)[0].tolist()) == [3, 6, 7, 11]
+
+
+def test_greedy_changed_ignores_states_never_learned() -> None:
+    qb = np.array([[5.0, 5.0], [1.0, 2.0], [3.0, 1.0], [5.0, 5.0]])
+    qa = np.array([[5.0, 5.0], [2.0, 1.0], [3.0, 1.0], [1.0, 2.0]])
+    assert M.greedy_changed(qb, qa).tolist() == [False, True, False, True]
+
+
+def test_detection_delay_with_a_snapshot_every_episode_is_exact() -> None:
+    t, s = 30, 4
+    affected = np.array([False, True, True, False])
+    per_state = np.zeros((t, s))
+    per_state[11, 0] = 1  # unaffected, before the affected one
+    per_state[15, 2] = 1
+    per_state[20, 1] = 2
+    delay = M.detection_delay(np.arange(t), per_state.cumsum(axis=0), affected, per_state.sum(axis=1), start=10)
+    assert delay == 5.0
+
+
+def test_detection_delay_between_sparse_snapshots() -> None:
+    affected = np.array([False, True])
+    eps = np.array([9, 20, 29])
+    cum = np.array([[1, 0], [1, 2], [3, 2]])  # the affected state gained 2 in (9, 20]
+    per_ep = np.zeros(30)
+    per_ep[3] = 1  # before the change: ignored
+    per_ep[14] = 2
+    assert M.detection_delay(eps, cum, affected, per_ep, start=10) == 4.0
+    # no affected detection after the baseline snapshot: NaN
+    cum2 = np.array([[1, 1], [4, 1], [6, 1]])
+    assert math.isnan(M.detection_delay(eps, cum2, affected, per_ep, start=10))
+    # no snapshot before the start: the baseline is 0, window starts at the change
+    assert M.detection_delay(np.array([20, 29]), cum[1:], affected, per_ep, start=10) == 4.0
+
+
+def test_bootstrap_mean_contains_the_mean_and_is_deterministic() -> None:
+    v = np.random.default_rng(3).normal(10.0, 2.0, size=20)
+    a = M.bootstrap_mean(v, n_resamples=2000, seed=7)
+    b = M.bootstrap_mean(v, n_resamples=2000, seed=7)
+    assert a == b
+    assert a.estimate == pytest.approx(v.mean())
+    assert a.lo < a.estimate < a.hi
+    # about 2 standard errors each side
+    se = v.std(ddof=1) / np.sqrt(v.size)
+    assert 1.5 * se < a.estimate - a.lo < 2.5 * se
+    assert M.bootstrap_mean(v, seed=8) != a
+
+
+def test_bootstrap_mean_edge_cases() -> None:
+    assert M.bootstrap_mean(np.full(5, 2.0)) == M.Interval(2.0, 2.0, 2.0)
+    assert M.bootstrap_mean(np.array([np.nan, 4.0, np.nan])).estimate == 4.0
+    assert math.isnan(M.bootstrap_mean(np.array([np.nan])).estimate)
+
+
+def test_curve_stat_matches_the_per_run_bootstrap_for_a_linear_statistic() -> None:
+    curves = np.random.default_rng(0).normal(size=(12, 50))
+    iv = M.bootstrap_curve_stat(curves, lambda c: M.window_mean(c, 10, 30), n_resamples=500, seed=1)
+    per_run = M.bootstrap_mean(M.window_mean(curves, 10, 30), n_resamples=500, seed=1)
+    assert iv.estimate == pytest.approx(per_run.estimate)
+    assert iv.lo == pytest.approx(per_run.lo) and iv.hi == pytest.approx(per_run.hi)
+
+
+def test_curve_stat_peak_interval_brackets_the_estimate() -> None:
+    rng = np.random.default_rng(5)
+    curves = 10 + rng.normal(size=(20, 100))
+    curves[:, 40:60] += 30
+    iv = M.bootstrap_curve_stat(curves, lambda c: M.peak_after(M.smooth(c, 5), 20), n_resamples=400,
+                                seed=0, block=64)
+    assert iv.lo <= iv.estimate <= iv.hi
+    assert 39 < iv.estimate < 42
+    assert iv == M.bootstrap_curve_stat(curves, lambda c: M.peak_after(M.smooth(c, 5), 20),
+                                        n_resamples=400, seed=0, block=64)
+
+
+def test_percentile_interval_handles_never() -> None:
+    r = np.array([1.0, 2.0, np.inf, np.inf, 3.0, np.nan])
+    lo, hi = M.percentile_interval(r, 0.5)
+    assert lo == 2.0 and hi == math.inf
+
+
+def test_curve_band_is_ordered_and_degenerates_for_one_run() -> None:
+    curves = np.random.default_rng(2).normal(size=(6, 40))
+    mean, lo, hi = M.curve_band(curves, 5, n_resamples=300, seed=0)
+    np.testing.assert_allclose(mean, M.smooth(curves.mean(0), 5))
+    assert np.all(lo <= mean + 1e-12) and np.all(mean <= hi + 1e-12)
+    assert np.all(hi - lo > 0)
+    m1, lo1, hi1 = M.curve_band(curves[:1], 5)
+    np.testing.assert_array_equal(lo1, m1)
+    np.testing.assert_array_equal(hi1, m1)

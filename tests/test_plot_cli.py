@@ -1,0 +1,193 @@
+"""`dynrl plot` through Typer's CliRunner on a tiny results folder, and its error cases."""
+
+from __future__ import annotations
+
+import csv
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner, Result
+
+from dynrl_cli.cli import app
+
+REPO = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+START, DURATION, EPISODES = 10, 10, 30
+
+
+def _run(out: Path, *sets: str) -> None:
+    args = ["run", "-c", str(REPO / "configs" / "pd.yaml"), "-o", str(out), "-q",
+            "--set", f"episodes={EPISODES}", "--set", f"change.start_episode={START}",
+            "--set", f"change.duration_episodes={DURATION}", "--set", "seeds=[0,1]",
+            "--set", "max_steps=600"]
+    for s in sets:
+        args += ["--set", s]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """QL and PD with a change at episode 10, and PD without change, in one folder (as a sweep)."""
+    base = tmp_path_factory.mktemp("plot")
+    parts = [base / "pd", base / "ql", base / "none"]
+    _run(parts[0])
+    _run(parts[1], "agent.method=QL")
+    _run(parts[2], "change.kind=none")
+    merged = base / "all"
+    for sub in ("runs", "snapshots"):
+        (merged / sub).mkdir(parents=True)
+        for p in parts:
+            for f in (p / sub).iterdir():
+                shutil.copy(f, merged / sub / f.name)
+    shutil.copy(parts[0] / "config.yaml", merged / "config.yaml")
+    return merged
+
+
+@pytest.fixture(scope="module")
+def plotted(results: Path) -> tuple[Path, str]:
+    res = runner.invoke(app, ["plot", str(results)])
+    assert res.exit_code == 0, res.output
+    return results / "figures", res.stdout
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_plot_writes_every_figure_and_table(plotted: tuple[Path, str]) -> None:
+    figdir, _ = plotted
+    names = {p.name for p in figdir.iterdir()}
+    expected = {"fig1_layout.png", "fig2_steps_ql.png", "fig3_steps_pd.png", "fig4_detections_pd.png",
+                "entropy_ql.png", "entropy_pd.png", "policy_pd_start10.png", "policy_ql_start10.png",
+                "policy_pd_nochange.png", "summary.csv", "classification.csv"}
+    assert expected <= names
+    for n in expected - {"summary.csv", "classification.csv"}:
+        data = (figdir / n).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, n
+
+
+def test_summary_matches_the_runs(results: Path, plotted: tuple[Path, str]) -> None:
+    figdir, out = plotted
+    rows = {(r["method"], r["change_kind"]): r for r in read_csv(figdir / "summary.csv")}
+    assert set(rows) == {("PD", "extend"), ("QL", "extend"), ("PD", "none")}
+    table = pa.concat_tables([pq.read_table(p) for p in sorted((results / "runs").glob("*.parquet"))])
+    cols = {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}
+    for (method, kind), r in rows.items():
+        sel = (cols["method"] == method) & (cols["change_kind"] == kind)
+        # fewer than 100 episodes before the change: the window is cut to episodes 0..9
+        before = sel & (cols["episode"] < START)
+        assert float(r["steps_before"]) == pytest.approx(cols["steps"][before].mean(), rel=1e-5)
+        assert float(r["steps_before_lo"]) <= float(r["steps_before"]) <= float(r["steps_before_hi"])
+        false_until = START if kind == "extend" else EPISODES
+        fd = cols["detections"][sel & (cols["episode"] < false_until)].sum() / 2
+        assert float(r["false_detections"]) == pytest.approx(fd)
+        assert float(r["truncated"]) == pytest.approx(cols["truncated"][sel].sum() / 2)
+        assert int(r["truncated_total"]) == int(cols["truncated"][sel].sum())
+        assert int(r["runs"]) == 2 and int(r["smooth"]) == 25
+        if kind == "extend":
+            peak = float(r["peak"])
+            assert float(r["peak_lo"]) <= peak <= float(r["peak_hi"])
+            assert peak <= cols["steps"][sel & (cols["episode"] >= START)].max()
+        else:
+            assert r["peak"] == "" and r["recovery"] == ""
+    assert "false detections" in out and "steps before" in out
+
+
+def test_classification_has_a_type_per_group(plotted: tuple[Path, str]) -> None:
+    figdir, out = plotted
+    rows = read_csv(figdir / "classification.csv")
+    assert len(rows) == 3
+    for r in rows:
+        assert re.fullmatch(r"\(b\)|\(a\)\([12]\)\((i|ii|iii)\)", r["type"].split(" ")[0]), r["type"]
+        # PD has runs without change; QL has none, so its phases come from before its change
+        want = "no-change runs" if r["method"] == "PD" else f"pre-change part of change at {START}"
+        assert r["phase_reference"] == want
+        assert r["influence"] in {"a", "b"}
+        if r["change_kind"] == "none":
+            assert r["type"].endswith("(control: no change)")
+    assert "classification" in out
+
+
+def test_options_format_out_smooth(results: Path, tmp_path: Path) -> None:
+    figdir = tmp_path / "svg"
+    res = runner.invoke(app, ["plot", str(results), "--out", str(figdir), "--format", "svg", "--smooth", "3",
+                              "--log-y", "--param", "metric.n_boot=200", "--param", "classify.smooth=4"])
+    assert res.exit_code == 0, res.output
+    assert (figdir / "fig3_steps_pd.svg").read_text().lstrip().startswith("<?xml")
+    rows = read_csv(figdir / "summary.csv")
+    assert {r["smooth"] for r in rows} == {"3"}
+
+
+def test_log_y_and_axes_from_the_library(results: Path) -> None:
+    from dynrl_cli.analysis import figures, report
+
+    res = report.load_results(results)
+    groups = [g for g in report.build_groups(res) if g.method == "QL"]
+    fig = figures.figure_steps(res, groups, report.MetricParams(band_boot=50), True, [])
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log"
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels[:1] == ["change at 10"] and "optimal before" in labels and "optimal after" in labels
+
+
+def test_plot_functions_draw_on_a_given_axes() -> None:
+    from matplotlib.figure import Figure
+
+    from dynrl_cli.analysis.figures import Curve, plot_curves, plot_layout
+    from dynrl_cli.world.layout import load_layout
+
+    ax = Figure().add_subplot()
+    out = plot_curves([Curve("a", np.arange(5), np.arange(5.0), window=(1, 3))], ax, log_y=True)
+    assert out is ax and ax.get_yscale() == "log"
+    ax2 = Figure().add_subplot()
+    lay = load_layout(REPO / "configs" / "layouts" / "paper.yaml")
+    assert plot_layout(lay, ax2, progress=1.0, ghost_progress=0.0,
+                       trajectories=[("t", np.array([[450.0, 50.0], [450.0, 75.0]]))]) is ax2
+
+
+def _assert_one_line_error(res: Result, needle: str) -> None:
+    assert res.exit_code == 1
+    err = res.stderr
+    assert "Traceback" not in err and "Traceback" not in res.stdout
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], err
+
+
+def test_missing_folder(tmp_path: Path) -> None:
+    _assert_one_line_error(runner.invoke(app, ["plot", str(tmp_path / "nope")]), "not found")
+
+
+def test_empty_folder(tmp_path: Path) -> None:
+    _assert_one_line_error(runner.invoke(app, ["plot", str(tmp_path)]), "no results")
+    (tmp_path / "runs").mkdir()
+    _assert_one_line_error(runner.invoke(app, ["plot", str(tmp_path)]), "no results")
+
+
+def test_wrong_columns(tmp_path: Path) -> None:
+    (tmp_path / "runs").mkdir()
+    pq.write_table(pa.table({"run_key": ["x"], "episode": [0], "steps": [3]}), tmp_path / "runs" / "x.parquet")
+    _assert_one_line_error(runner.invoke(app, ["plot", str(tmp_path)]), "lack column(s) method")
+
+
+def test_not_parquet(tmp_path: Path) -> None:
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "x.parquet").write_text("not parquet")
+    _assert_one_line_error(runner.invoke(app, ["plot", str(tmp_path)]), "cannot read")
+
+
+def test_bad_param(results: Path) -> None:
+    _assert_one_line_error(runner.invoke(app, ["plot", str(results), "--param", "metric.nope=1"]), "unknown")
+    _assert_one_line_error(runner.invoke(app, ["plot", str(results), "--param", "metric.tol=abc"]), "float")
+    _assert_one_line_error(runner.invoke(app, ["plot", str(results), "--param", "classify.smooth=0"]), "smooth")
+
+
+def test_help_has_an_example() -> None:
+    res = runner.invoke(app, ["plot", "--help"])
+    assert res.exit_code == 0 and "Example" in res.stdout and "dynrl plot" in res.stdout
