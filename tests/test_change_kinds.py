@@ -76,6 +76,9 @@ def test_oracle_resets_exactly_the_affected_states_at_the_change_start() -> None
     assert res.detections.tolist() == [0, 0, 0, int(mask.sum()), 0, 0]
     assert np.array_equal(res.snapshot_detections[1] > 0, mask)
     assert (res.snapshot_detections[0] == 0).all()
+    # the event log names each reset: (episode 3, state) for every affected state
+    assert res.events[:, 0].tolist() == [3] * int(mask.sum())
+    assert sorted(res.events[:, 1].tolist()) == np.flatnonzero(mask).tolist()
     # and directly: begin_episode at the change start sets each affected Q(s, .) to its mean
     rng = np.random.default_rng(0)
     eng._load(0, spec)

@@ -28,6 +28,7 @@ from dynrl_cli.world.physics import MAX_SLOTS, BatchPhysics
 from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 RNG_BLOCK = 4096
+MAX_EVENTS = 32768  # detection events logged per run (episode, state); counts stay exact beyond
 N_ACTIONS = 8
 
 
@@ -99,6 +100,8 @@ class RunResult:
     snapshot_episodes: tuple[int, ...] = ()
     snapshot_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (K, S, A)
     snapshot_detections: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (K, S)
+    events: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int32))  # (n, 2)
+    events_dropped: int = 0
     wall_time_s: float = 0.0
 
 
@@ -156,6 +159,7 @@ class Engine:
         self.vis_flag = np.zeros((B, S), dtype=np.int8)
         self.vis_list = np.zeros((B, S), dtype=np.int64)
         self.affected = np.zeros((B, S), dtype=np.int8)
+        self.events = np.zeros((B, MAX_EVENTS, 2), dtype=np.int32)
         self._affected_cache: dict[str, np.ndarray] = {}
         self._alloc_adwin(1)
         self.unif = np.zeros((B, RNG_BLOCK))
@@ -269,6 +273,7 @@ class Engine:
         assert spec is not None
         E = spec.episodes
         n_snap = len(spec.snapshot_episodes)
+        n_ev = int(self.si[b, K.SI_NEV])
         res = RunResult(
             spec=spec,
             steps=self.rec_i[b, :E, K.RI_STEPS].copy(),
@@ -279,6 +284,8 @@ class Engine:
             snapshot_episodes=tuple(sorted(spec.snapshot_episodes)),
             snapshot_q=self.snap_q[b, :n_snap].copy(),
             snapshot_detections=self.snap_det[b, :n_snap].copy(),
+            events=self.events[b, : min(n_ev, MAX_EVENTS)].copy(),
+            events_dropped=max(0, n_ev - MAX_EVENTS),
             wall_time_s=time.perf_counter() - self._t0[b],
         )
         self._specs[b] = None

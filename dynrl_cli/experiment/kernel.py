@@ -29,8 +29,8 @@ RUNNING, WAIT_PHYS, NEED_RNG, DONE, EMPTY = 0, 1, 3, 4, 5
 
 # slot int state
 (SI_STATUS, SI_EPISODE, SI_STEP, SI_DET_EP, SI_CURSOR, SI_NVIS, SI_PEND_S, SI_PEND_A,
- SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL) = range(13)
-N_SI = 13
+ SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL, SI_NEV) = range(14)
+N_SI = 14
 # slot float state: position, pending displacement, changing wall, current goal area
 (SF_X, SF_Y, SF_DX, SF_DY, SF_W0, SF_W1, SF_W2, SF_W3, SF_GX0, SF_GY0, SF_GX1,
  SF_GY1) = range(12)
@@ -65,7 +65,7 @@ TARGET_STATE, TARGET_INCOMING = 0, 1
 #: The arrays of the state tuple ``st``, in order (shapes: B slots, S states, A actions).
 STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count", "vis_flag",
                 "vis_list", "rec_i", "rec_f", "snap_eps", "snap_q", "snap_det", "affected",
-                "ad_sc", "ad_tot", "ad_var", "ad_cur")
+                "ad_sc", "ad_tot", "ad_var", "ad_cur", "events")
 
 
 @nb.njit(cache=True, inline="always")
@@ -123,6 +123,19 @@ def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: i
 
 
 @nb.njit(cache=True)
+def _record_detection(st: tuple[np.ndarray, ...], b: int, s: int) -> None:
+    """Count a detection in state s of slot b and log (episode, state) while there is room."""
+    si, det_count, events = st[0], st[8], st[21]
+    det_count[b, s] += 1
+    si[b, SI_DET_EP] += 1
+    n = si[b, SI_NEV]
+    if n < events.shape[1]:
+        events[b, n, 0] = si[b, SI_EPISODE]
+        events[b, n, 1] = s
+    si[b, SI_NEV] = n + 1
+
+
+@nb.njit(cache=True)
 def _reset_state(g: np.ndarray, Q: np.ndarray, b: int, s: int, target: int) -> None:
     """The reaction to a detection in state s: Q(s, .) to its mean; with TARGET_INCOMING
     also Q(s', a') to the mean of Q(s', .) for each neighbour cell s' whose action a'
@@ -151,7 +164,7 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     """Start slot b's current episode: agent at the start, wall and goal per the schedule,
     and the baselines' resets (oracle at the change start, periodic every period)."""
     si, sf, pi, Q = st[0], st[1], st[2], st[4]
-    det_count, affected = st[8], st[16]
+    affected = st[16]
     si[b, SI_STEP] = 0
     si[b, SI_DET_EP] = 0
     sf[b, SF_X] = g[G_SX]
@@ -163,13 +176,11 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
         for s in range(Q.shape[1]):
             if affected[b, s]:
                 _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
-                det_count[b, s] += 1
-                si[b, SI_DET_EP] += 1
+                _record_detection(st, b, s)
     elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
         for s in range(Q.shape[1]):
             reset_to_mean(Q[b, s])
-            det_count[b, s] += 1
-            si[b, SI_DET_EP] += 1
+            _record_detection(st, b, s)
 
 
 @nb.njit(cache=True)
@@ -230,7 +241,7 @@ def _detect(st: tuple[np.ndarray, ...], b: int, s: int, h: float) -> bool:
 @nb.njit(cache=True)
 def _finish_move(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, nx: float, ny: float) -> None:
     si, sf, pi, pf, Q = st[0], st[1], st[2], st[3], st[4]
-    det_count, vis_flag, vis_list = st[8], st[9], st[10]
+    vis_flag, vis_list = st[9], st[10]
     s = si[b, SI_PEND_S]
     a = si[b, SI_PEND_A]
     q_s = Q[b, s]
@@ -260,8 +271,7 @@ def _finish_move(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, nx: float, n
         h = policy_entropy(q_s, pf[b, PF_TAU])
         if _detect(st, b, s, h):
             _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
-            det_count[b, s] += 1
-            si[b, SI_DET_EP] += 1
+            _record_detection(st, b, s)
     sf[b, SF_X] = nx
     sf[b, SF_Y] = ny
     if reached or si[b, SI_STEP] >= si[b, SI_MAX_STEPS]:

@@ -132,10 +132,10 @@ def result_table(res: RunResult, config_hash: str,
 def write_result(out: Path, res: RunResult, config_hash: str,
                  columns: Sequence[tuple[str, Any]] = ()) -> None:
     """Write one finished run: snapshots first, the Parquet (the completion mark) last."""
-    if res.snapshot_episodes:
-        store.write_npz(out / store.SNAPSHOTS / f"{res.spec.key}.npz",
-                        episodes=np.array(res.snapshot_episodes, dtype=np.int64),
-                        q=res.snapshot_q, detections=res.snapshot_detections)
+    store.write_npz(out / store.SNAPSHOTS / f"{res.spec.key}.npz",
+                    episodes=np.array(res.snapshot_episodes, dtype=np.int64),
+                    q=res.snapshot_q, detections=res.snapshot_detections,
+                    events=res.events, events_dropped=np.array(res.events_dropped))
     store.write_table(result_table(res, config_hash, columns), store.run_path(out, res.spec.key))
 
 
