@@ -357,3 +357,30 @@ def test_unreachable_scheduler_is_a_clear_error(ref: tuple[Path, Path, pa.Table]
     assert res.exit_code == 1 and "Traceback" not in res.output
     assert res.stderr.startswith(f"error: cannot reach the Dask scheduler at {addr}")
     assert not (tmp_path / "o").exists()
+
+
+def test_variants_cross_the_grid_and_name_a_column(tmp_path: Path) -> None:
+    p = write_sweep(tmp_path, grid={"change.start_episode": [1, 3]}, seeds=[0],
+                    variants={"none": {"agent.method": "QL"},
+                              "oracle": {"agent.method": "PD", "detector.kind": "oracle"}})
+    sw = load_sweep(p)
+    assert [p.label() for p in sw.points] == [
+        "variant=none, change.start_episode=1", "variant=none, change.start_episode=3",
+        "variant=oracle, change.start_episode=1", "variant=oracle, change.start_episode=3"]
+    out = tmp_path / "out"
+    sweep_ok("--config", p, "--out", out, "--workers", "1")
+    import pandas as pd
+
+    df = pd.read_parquet(out / "runs")
+    assert sorted(df.variant.unique()) == ["none", "oracle"]
+    assert set(df[df.variant == "none"].method) == {"QL"}
+    assert df.groupby("variant").change_start.nunique().tolist() == [2, 2]
+
+
+def test_variant_key_clashing_with_the_grid_is_refused(tmp_path: Path) -> None:
+    p = write_sweep(tmp_path, variants={"a": {"agent.method": "QL"}})
+    with pytest.raises(ConfigError, match="variants.a.agent.method"):
+        load_sweep(p)
+    p = write_sweep(tmp_path, grid={"change.start_episode": [1]}, variants={"a": {"agent.colour": 1}})
+    with pytest.raises(ConfigError, match="unknown key"):
+        load_sweep(p)

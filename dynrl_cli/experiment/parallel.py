@@ -6,7 +6,7 @@ moment it finishes (:func:`write_run`), so a killed sweep loses at most the runs
 flight. A run's results depend only on its spec, so any split into tasks, and any
 number of workers, gives the same table.
 
-Besides its Parquet file, every finished run leaves ``runs/<key>.json``, its manifest
+Besides its Parquet file, every finished run leaves ``manifest.d/<key>.json``, its manifest
 row, written atomically *before* the Parquet (the completion mark). The manifest
 ``manifest.jsonl`` is rebuilt from those files and replaced atomically, so a reader
 never sees a half-written manifest and it never lists a run whose table is missing.
@@ -34,6 +34,7 @@ from dynrl_cli.experiment.engine import RunResult
 from dynrl_cli.world.physics import MAX_SLOTS
 
 MANIFEST = "manifest.jsonl"
+MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run; not under runs/, which holds only Parquet
 
 Progress = Callable[[int, int, int], None]
 Task = list[runner.PreparedRun]
@@ -76,7 +77,7 @@ def write_run(out: Path, run: runner.PreparedRun, res: RunResult) -> dict[str, A
     row = runner.manifest_row(run, res)
     row["host"] = socket.gethostname()
     row["values"] = dict(run.columns)
-    store.write_text(json.dumps(row) + "\n", out / store.RUNS / f"{run.key}.json")
+    store.write_text(json.dumps(row) + "\n", out / MANIFEST_ROWS / f"{run.key}.json")
     runner.write_result(out, res, run.config_hash, run.columns)
     return row
 
@@ -88,7 +89,7 @@ def rebuild_manifest(out: Path) -> int:
     """
     done = store.completed_keys(out)
     rows = []
-    for f in sorted((out / store.RUNS).glob("*.json")):
+    for f in sorted((out / MANIFEST_ROWS).glob("*.json")):
         if f.name.startswith(".") or f.stem not in done:
             continue
         try:

@@ -160,5 +160,5 @@ def clear_results(out: Path) -> None:
     """Remove the runs and snapshots of a results folder (for ``--force``)."""
     import shutil
 
-    for sub in (RUNS, SNAPSHOTS):
+    for sub in (RUNS, SNAPSHOTS, "manifest.d"):
         shutil.rmtree(out / sub, ignore_errors=True)

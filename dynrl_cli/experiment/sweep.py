@@ -70,6 +70,11 @@ class SweepFile(_Model):
     seeds: list[int] | None = Field(None, description="Seeds of every grid point; default: the base's.")
     fixed: dict[str, Any] = Field(default_factory=dict, alias="set",
                                   description="Dotted config key -> value, applied to the base.")
+    variants: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="Named sets of dotted overrides, crossed with the grid; the name is the "
+                    "table's `variant` column. For axes that are not a cross product, e.g. "
+                    "`none: {agent.method: QL}` next to `adwin: {detector.kind: adwin}`.")
 
 
 @dataclass(frozen=True)
@@ -196,6 +201,16 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
     grid = _flatten(spec.grid)
     fixed = _flatten(spec.fixed)
     _check_grid(p, grid)
+    variants = {name: _flatten(v) for name, v in spec.variants.items()}
+    for vname, vset in variants.items():
+        for key in vset:
+            why = "seeds go under the top-level seeds: key" if key == "seeds" else key_problem(key)
+            if why:
+                raise ConfigError(f"{p}: variants.{vname}.{key}: {why}")
+            clash = next((g for g in grid if _overlaps(key, g)), None)
+            if clash:
+                raise ConfigError(f"{p}: variants.{vname}.{key}: {clash} is also in the grid; "
+                                  "set it in one place")
     for key in fixed:
         why = "seeds go under the top-level seeds: key" if key == "seeds" else key_problem(key)
         if why:
@@ -235,17 +250,24 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
 
     points: list[SweepPoint] = []
     seen: dict[str, str] = {}
-    for combo in itertools.product(*(grid[k] for k in keys)):
+    for (vname, vset), combo in itertools.product(list(variants.items()) or [("", {})],
+                                                  itertools.product(*(grid[k] for k in keys))):
         d = copy.deepcopy(data)
+        for key, value in vset.items():
+            set_dotted(d, key, value)
         for key, value in zip(keys, combo, strict=True):
             set_dotted(d, key, value)
         label = ", ".join(f"{k}={v!r}" for k, v in zip(keys, combo, strict=True))
+        if vname:
+            label = f"variant={vname}" + (", " + label if label else "")
         try:
             cfg = RunConfig.model_validate(d)
         except ValidationError as exc:
             raise ConfigError(_errors(exc, f"{p}: grid point ({label})")) from None
         dumped = cfg.model_dump(mode="json")
         values = tuple((k, get_dotted(dumped, k)) for k in keys)
+        if vname:
+            values = (("variant", vname), *values)
         prep = runner.prepare(cfg, base_path.parent, columns=values)
         if prep.hash in seen:
             raise ConfigError(f"{p}: grid points ({seen[prep.hash]}) and ({label}) are the same "
@@ -253,7 +275,8 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
         seen[prep.hash] = label
         points.append(SweepPoint(values, prep))
     name = spec.name or p.stem
-    return Sweep(p, name, raw, tuple(overrides), base, keys, tuple(points))
+    all_keys = (("variant",) if variants else ()) + keys
+    return Sweep(p, name, raw, tuple(overrides), base, all_keys, tuple(points))
 
 
 def _check_grid(p: Path, grid: dict[str, Any]) -> None:
@@ -298,7 +321,7 @@ def dir_lock(out: Path) -> Iterator[None]:
 def remove_stale_temp_files(out: Path) -> int:
     """Delete temporary files a killed writer left behind (never read as results)."""
     n = 0
-    for d in (out, out / store.RUNS, out / store.SNAPSHOTS):
+    for d in (out, out / store.RUNS, out / store.SNAPSHOTS, out / "manifest.d"):
         if d.is_dir():
             for f in d.glob(".*.tmp"):
                 with contextlib.suppress(FileNotFoundError):
