@@ -17,15 +17,18 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-## The paper's experiment end to end.
+## The paper's experiment end to end: 120 runs (QL and PD x 3 change starts x 20 seeds),
+## then its figures, metrics and classification in $(OUT)/figures.
 paper: $(STAMP)
-	$(BIN)/dynrl run --config configs/pd.yaml --out $(OUT)/pd
+	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
+	$(BIN)/dynrl plot $(OUT) --out $(OUT)/figures
 
 ## ruff, mypy and pytest.
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/pytest
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site -q
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

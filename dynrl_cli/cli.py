@@ -167,6 +167,16 @@ from dynrl_cli.commands_plot import plot as _plot  # noqa: E402
 
 app.command(name="plot")(_plot)
 
+from dynrl_cli.commands_misc import config_app  # noqa: E402
+from dynrl_cli.commands_misc import layout as _layout  # noqa: E402
+
+app.add_typer(config_app, name="config")
+app.command(name="layout")(_layout)
+
+from dynrl_cli.commands_findings import findings as _findings  # noqa: E402
+
+app.command(name="findings")(_findings)
+
 
 def main() -> None:
     """Console-script entry point."""

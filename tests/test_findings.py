@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
@@ -49,12 +51,12 @@ def test_all_findings_hold_by_construction() -> None:
 
 
 def test_findings_fail_by_construction() -> None:
-    # QL's influence falls with the start (20, 10, -10); PD's rises (40, 45, 50) but is worse
-    bad = {("QL", 50): 20, ("QL", 500): 10, ("QL", 1500): -10,
+    # QL's influence is flat (20, 20, 20); PD's rises (40, 45, 50) but is worse than QL's
+    bad = {("QL", 50): 20, ("QL", 500): 20, ("QL", 1500): 20,
            ("PD", 50): 40, ("PD", 500): 45, ("PD", 1500): 50}
     df = _table(bad, {50: 4, 500: 2, 1500: 1}, det_before=30, late_rise=False)
     v = evaluate(df)
-    assert v[FINDINGS[0]].verdict == "partly"  # PD increasing, QL decreasing
+    assert v[FINDINGS[0]].verdict == "partly"  # PD increasing, QL unclear (flat)
     assert v[FINDINGS[1]].verdict == "not"
     assert v[FINDINGS[2]].verdict == "not"
     assert v[FINDINGS[3]].verdict == "not"
@@ -68,3 +70,32 @@ def test_matrix_by_variant() -> None:
     assert m.variant.tolist() == ["a", "b"]
     assert m.holds.tolist() == [5, 4]
     assert m.loc[1, FINDINGS[2]].startswith("not")
+
+
+def test_findings_command(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from dynrl_cli.cli import app
+
+    df = _table(GOOD, {50: 1, 500: 2, 1500: 4}, det_before=0, late_rise=True)
+    (tmp_path / "res" / "runs").mkdir(parents=True)
+    df.assign(run_key="k").to_parquet(tmp_path / "res" / "runs" / "k.parquet")
+    out = tmp_path / "m.csv"
+    res = CliRunner().invoke(app, ["findings", str(tmp_path / "res"), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "holds" in res.output and out.is_file()
+    assert pd.read_csv(out).holds.tolist() == [5]
+    bad = CliRunner().invoke(app, ["findings", str(tmp_path / "nowhere")])
+    assert bad.exit_code == 1 and "not found" in bad.output and "Traceback" not in bad.output
+
+
+def test_comparisons_need_more_than_noise() -> None:
+    from dynrl_cli.analysis.findings import _compare, _verdict
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(100, 10, 20)
+    assert _compare(a, a + 0.5, paired=False) == 0  # within noise: unclear
+    assert _compare(a, a + 0.5, paired=True) == 1  # but a consistent paired shift shows
+    assert _compare(a, a - 30, paired=False) == -1
+    assert _verdict([1, 1]) == "holds" and _verdict([1, 0]) == "partly"
+    assert _verdict([1, -1]) == "not" and _verdict([0, 0]) == "not"

@@ -103,6 +103,11 @@ def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
     )
 
 
+def detector_name(spec: RunSpec) -> str:
+    """The detector a run used: ``"none"`` for QL, else the spec's detector kind."""
+    return "none" if spec.method == "QL" else spec.detector_kind
+
+
 def result_table(res: RunResult, config_hash: str,
                  columns: Sequence[tuple[str, Any]] = ()) -> pa.Table:
     """The per-episode table of one run (see :data:`store.BASE_SCHEMA`), plus ``columns``
@@ -113,6 +118,7 @@ def result_table(res: RunResult, config_hash: str,
         "run_key": pa.array([s.key] * n, pa.string()),
         "config_hash": pa.array([config_hash] * n, pa.string()),
         "method": pa.array([s.method] * n, pa.string()),
+        "detector": pa.array([detector_name(s)] * n, pa.string()),
         "change_kind": pa.array([s.change_kind] * n, pa.string()),
         "change_start": pa.array(np.full(n, s.change_start, dtype=np.int64)),
         "change_duration": pa.array(np.full(n, s.change_duration, dtype=np.int64)),
@@ -162,6 +168,10 @@ def iter_results(runs: Sequence[PreparedRun], n_slots: int = MAX_SLOTS) -> Itera
 
 
 def manifest_row(run: PreparedRun, res: RunResult) -> dict[str, Any]:
+    import resource
+
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return {"key": run.key, "config_hash": run.config_hash, "seed": run.spec.seed,
             "wall_time_s": round(res.wall_time_s, 3), "steps": int(res.steps.sum()),
+            "process_peak_rss_mb": round(peak_mb, 1),
             "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "version": __version__}

@@ -4,7 +4,8 @@ Layout of a results directory::
 
     DIR/config.yaml            the resolved config and the package version
     DIR/runs/<key>.parquet     one row per episode of run <key>
-    DIR/snapshots/<key>.npz    Q-tables and per-state detection counts at chosen episodes
+    DIR/snapshots/<key>.npz    Q-tables and per-state detection counts at chosen episodes,
+                               and every detection of the run as (episode, state)
 
 Every file is written to a hidden temporary name in the same folder and then renamed,
 so a reader never sees half a file: a run is complete exactly when its Parquet exists.
@@ -32,6 +33,7 @@ BASE_SCHEMA = pa.schema([
     ("run_key", pa.string()),
     ("config_hash", pa.string()),
     ("method", pa.string()),
+    ("detector", pa.string()),  # "none" for QL, else detector.kind; tables before it lack it
     ("change_kind", pa.string()),
     ("change_start", pa.int64()),
     ("change_duration", pa.int64()),

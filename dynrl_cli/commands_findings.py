@@ -1,0 +1,57 @@
+"""``dynrl findings``: the paper's five findings as a matrix, one row per variant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def findings(
+    dirs: Annotated[list[Path], typer.Argument(help="Results folders (a sweep and its no-change control).")],
+    by: Annotated[str | None, typer.Option(
+        "--by", help="Column naming the variants; default: 'variant' when present.")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
+    window: Annotated[int, typer.Option("--window", min=1,
+                                        help="Episodes after the change start that measure influence.")] = 1000,
+) -> None:
+    """The paper's five findings (SPEC section 5) as verdicts, with the numbers behind them.
+
+    Reads one or more results folders as one table (a study sweep and its no-change
+    control, for example) and prints, per variant, whether each finding holds, partly
+    holds or does not, with its number. The definitions are in docs/fidelity.md.
+
+    Example:
+
+        dynrl findings results/study results/study-control --out docs/findings.csv
+    """
+    import pandas as pd
+
+    from dynrl_cli.analysis.findings import findings_matrix
+    from dynrl_cli.cli import fail
+    from dynrl_cli.experiment import store
+
+    frames = []
+    for d in dirs:
+        if not d.is_dir():
+            fail(f"results folder not found: {d}")
+        try:
+            frames.append(store.read_results(d).to_pandas())
+        except FileNotFoundError as exc:
+            fail(str(exc))
+    df = pd.concat(frames, ignore_index=True)
+    need = {"method", "change_kind", "change_start", "change_duration", "seed", "episode",
+            "steps", "detections"}
+    missing = need - set(df.columns)
+    if missing:
+        fail(f"results lack the columns {sorted(missing)}")
+    col = by or ("variant" if "variant" in df.columns else None)
+    if col is not None and col not in df.columns:
+        fail(f"--by {col}: no such column (have: {', '.join(df.columns)})")
+    m = findings_matrix(df, by=col, window=window)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        m.to_csv(out, index=False)
+    with pd.option_context("display.max_colwidth", 80, "display.width", 250):
+        typer.echo(m.to_string(index=False))

@@ -1,0 +1,188 @@
+"""``dynrl config show`` and ``dynrl layout``: look at a config or a room before running it.
+
+Registered on the app in :mod:`dynrl_cli.cli`. Thin wiring over :mod:`dynrl_cli.config`,
+:mod:`dynrl_cli.world.layout` and :mod:`dynrl_cli.world.geometry`; user errors print one
+message per problem to stderr and exit with status 1.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, NoReturn
+
+import typer
+import yaml
+
+if TYPE_CHECKING:
+    from dynrl_cli.world.layout import GoalArea, Layout
+
+config_app = typer.Typer(
+    name="config",
+    help="Inspect run configs.\n\n"
+         "Example: dynrl config show configs/pd.yaml --set agent.tau=0.2",
+    no_args_is_help=True,
+)
+
+
+def fail(msg: str) -> NoReturn:
+    """Print ``msg`` (one line per problem, each prefixed ``error:``) to stderr; exit 1."""
+    for line in msg.splitlines() or [""]:
+        typer.echo(f"error: {line}", err=True)
+    raise typer.Exit(1)
+
+
+class _Dumper(yaml.SafeDumper):
+    """Block-style sections, flow-style lists (``seeds: [0, 1, 2]``)."""
+
+
+_Dumper.add_representer(
+    list, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
+
+
+@config_app.command("show")
+def show(
+    file: Annotated[Path, typer.Argument(metavar="FILE", help="Run config YAML file.", show_default=False)],
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", "-s", metavar="KEY=VALUE",
+        help="Override a config key (dotted path; value parsed as YAML), e.g. --set seeds=[0,1].")] = None,
+) -> None:
+    """Print the resolved config as YAML: the file, every --set, the defaults.
+
+    The output is a complete run config (every key, defaults filled in)
+    that `dynrl run --config` accepts; the layout path stays as written,
+    relative to the config file's folder. Nothing is run.
+
+    Example:
+
+        dynrl config show configs/pd.yaml --set episodes=300
+    """
+    from dynrl_cli.config import ConfigError, load_run_config
+
+    try:
+        cfg, _ = load_run_config(file, set_ or [])
+    except ConfigError as exc:
+        fail(str(exc))
+    typer.echo(yaml.dump(cfg.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False), nl=False)
+
+
+def layout(
+    file: Annotated[Path, typer.Argument(metavar="FILE", help="Layout YAML file.", show_default=False)],
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", metavar="PNG", help="Also draw the room to this PNG file.")] = None,
+    radius: Annotated[float, typer.Option(
+        "--radius", metavar="MM", help="Agent radius in mm, in (0, 100] (the config's world.agent_radius_mm).")
+    ] = 25.0,
+) -> None:
+    """Validate a room and print its shortest paths before and after the change.
+
+    Checks what a run checks before it starts: the schema, the start point
+    clear of every wall at every stage of the change, a goal area that can
+    hold the agent, and a path from start to goal both before and after the
+    change. Path lengths are those of the agent centre on a 2.5 mm grid (at
+    most about 2.6% long in the open).
+
+    With --out, draws the room: walls, the changing wall at its final
+    position (the part the change adds dashed, a tick at its initial free
+    end), the start with the agent's disc, the goal area and the state grid.
+
+    Example:
+
+        dynrl layout configs/layouts/paper.yaml --out room.png
+    """
+    from dynrl_cli.world.geometry import shortest_path_length
+    from dynrl_cli.world.layout import LayoutError, load_layout, validate_layout
+
+    if not 0.0 < radius <= 100.0:
+        fail(f"--radius {radius}: must be in (0, 100] mm")
+    if out is not None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        problem = _unwritable(out)
+        if problem:
+            fail(f"--out {out}: {problem}")
+        kinds = FigureCanvasAgg.get_supported_filetypes()
+        if out.suffix.lstrip(".").lower() not in kinds:
+            fail(f"--out {out}: needs a picture file name ending in .png (or .{', .'.join(sorted(kinds))})")
+    try:
+        lay = load_layout(file)
+        validate_layout(lay, radius, where=str(file))
+    except LayoutError as exc:
+        fail(str(exc) + _run_config_hint(file))
+    before = shortest_path_length(lay, 0.0, radius)
+    after = shortest_path_length(lay, 1.0, radius)
+    cw = lay.changing_wall
+    w, h = lay.room.width, lay.room.height
+    typer.echo(f"{file}: layout {lay.name!r} is valid for an agent of radius {radius:g} mm")
+    typer.echo(f"room {w:g} x {h:g} mm, {lay.grid.nx} x {lay.grid.ny} states, "
+               f"{len(lay.walls)} fixed internal wall(s)")
+    typer.echo(f"start {_pt(lay.start)}; goal {_area(lay.goal)}")
+    if lay.goal_after is not None:
+        typer.echo(f"goal_after (for change.kind goal) {_area(lay.goal_after)}")
+    typer.echo(f"changing wall from {_pt(cw.fixed_end)}: free end {_pt(cw.free_end)} -> "
+               f"{_pt(cw.final_free_end)}")
+    typer.echo(f"shortest path before the change: {before:.0f} mm")
+    ratio = f" ({after / before:.2f} x)" if before > 0 else ""
+    typer.echo(f"shortest path after the change:  {after:.0f} mm{ratio}")
+    if after <= before * 1.01:
+        typer.echo("note: the change does not lengthen the shortest path; "
+                   "the agent need not adapt its route", err=True)
+    if out is not None:
+        try:
+            draw_layout(lay, radius, out, f"{lay.name}: shortest path {before:.0f} -> {after:.0f} mm")
+        except OSError as exc:
+            fail(f"cannot write {out}: {exc.strerror or exc}")
+        typer.echo(f"drawing in {out}")
+
+
+def _unwritable(path: Path) -> str | None:
+    """Why ``path`` cannot be written (checked before any work), or None."""
+    if path.is_dir():
+        return "is a folder; give a file name such as room.png"
+    anc = path.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        return f"{anc} is a file, not a folder"
+    if not os.access(anc, os.W_OK):
+        return f"cannot write in {anc} (permission denied)"
+    return None
+
+
+def _run_config_hint(file: Path) -> str:
+    """A second line when ``file`` is a run config given where a layout belongs."""
+    try:
+        data = yaml.safe_load(file.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return ""
+    if isinstance(data, dict) and {"world", "agent", "episodes", "seeds"} & set(data):
+        return (f"\n{file} looks like a run config, not a layout: its room is the file named by "
+                "world.layout (see dynrl config show)")
+    return ""
+
+
+def _pt(p: tuple[float, float]) -> str:
+    return f"({p[0]:g}, {p[1]:g})"
+
+
+def _area(g: GoalArea) -> str:
+    return f"x in [{g.x_min:g}, {g.x_max:g}], y in [{g.y_min:g}, {g.y_max:g}]"
+
+
+def draw_layout(lay: Layout, radius: float, path: Path, title: str) -> None:
+    """Draw ``lay`` (wall before and after its change, the agent at the start) to ``path``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
+    from dynrl_cli.analysis.figures import plot_layout
+
+    fig = Figure(figsize=(5.5, 5.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    plot_layout(lay, ax, progress=1.0, ghost_progress=0.0, title=title)
+    ax.add_patch(Circle(lay.start, radius, facecolor="none", edgecolor="0.3", linestyle=":",
+                        linewidth=1.0, zorder=5))
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
