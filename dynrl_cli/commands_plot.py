@@ -53,11 +53,17 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 
 
 def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> str:
+    paper = all((r["method"], r["detector"]) in (("QL", "none"), ("PD", "macd")) for r in rows)
+
+    def who(r: dict[str, Any]) -> str:
+        return str(r["method"]) if paper or r["detector"] == "none" else f"{r['method']} {r['detector']}"
+
+    width = max((len(who(r)) for r in rows), default=3)
     lines = []
     for r in rows:
         t_ec = "" if math.isnan(r["t_ec"]) else f", first rise at episode {r['t_ec']:.0f}"
         cond = "".join(f", {k}={r[k]}" for k in varying if k in r)
-        lines.append(f"  {r['method']:<3} {r['change_kind']:<7} start {r['change_start']:>6}{cond}: "
+        lines.append(f"  {who(r):<{width}} {r['change_kind']:<7} start {r['change_start']:>6}{cond}: "
                      f"{r['type']}{t_ec} (phases from {r['phase_reference']})")
     return "\n".join(lines)
 
@@ -79,9 +85,13 @@ def plot(
     """Draw the paper's figures, the adaptation metrics and the classification.
 
     Writes to FIGDIR the figures fig1_layout, fig2_steps_ql, fig3_steps_pd,
-    fig4_detections_pd, policy_* and entropy_*, and the tables summary.csv and
-    classification.csv (also printed). Runs are grouped by method, change kind
-    and change start, and by any swept value. Definitions: docs/metrics.md.
+    fig4_detections_pd, policy_* and entropy_*, and the tables summary.csv
+    (adaptation and detection scores against the ground-truth affected states),
+    ranking.csv (detectors ranked per change) and classification.csv (all
+    printed). Runs are grouped by method, detector, change kind and change
+    start, and by any swept value. A table with other detectors or several kinds
+    of change also gets steps_*, detections_* and compare_* figures.
+    Definitions: docs/metrics.md.
 
     Example:
 
@@ -105,7 +115,8 @@ def plot(
     notes = list(res.notes)
     groups = report.build_groups(res, notes)
     varying = report.varying_conditions(groups)
-    rows = report.summarize(res, groups, mp)
+    rows = report.summarize(res, groups, mp, notes)
+    ranking = report.ranking_rows(rows, varying)
     typed = report.classify_groups(groups, cp)
     crows = report.classification_rows(typed, varying)
     written = []
@@ -114,7 +125,7 @@ def plot(
         FigureCanvasAgg(fig)
         fig.savefig(path, dpi=150)
         written.append(path.name)
-    for stem, data in (("summary.csv", rows), ("classification.csv", crows)):
+    for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("classification.csv", crows)):
         write_csv(data, figdir / stem)
         written.append(stem)
     for method in ("QL", "PD"):
@@ -126,7 +137,12 @@ def plot(
                f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
     typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "truncated")))
     typer.echo("")
-    typer.echo(report.format_table(rows, ("false_detections", "detection_delay", "detected_runs")))
+    typer.echo(report.format_table(rows, ("false_detections", "false_alarm_rate", "detection_delay",
+                                          "detected_runs")))
+    typer.echo("")
+    typer.echo(report.format_table(rows, ("precision", "recall", "f1")))
+    typer.echo("\nranking per change (#1 = best; recovery and area: lower is better, F1: higher):")
+    typer.echo(report.format_ranking(ranking))
     typer.echo("\nclassification (SPEC section 4):")
     typer.echo(_classification_text(crows, varying))
     typer.echo(f"\n{len(written)} files in {figdir}: {', '.join(written)}")

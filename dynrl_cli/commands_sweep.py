@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 import typer
 
 if TYPE_CHECKING:
-    import pyarrow as pa
 
     from dynrl_cli.experiment.runner import PreparedRun
     from dynrl_cli.experiment.sweep import Sweep
@@ -119,18 +118,25 @@ def sweep(
             typer.echo(f"interrupted; {n_done} of {n_total} runs are saved in {out}, "
                        "run the same command to resume", err=True)
             raise typer.Exit(130) from None
-    table = store.read_results(out)
-    typer.echo(format_points(sw, table))
+    text, n_rows = format_points(sw, out)
+    typer.echo(text)
     steps = bars[0].steps if bars else 0
     dt = max(1e-9, time.perf_counter() - t0)
     rate = f"{steps:,} agent steps in {dt:.1f} s ({steps / dt:,.0f}/s); " if steps else ""
-    typer.echo(f"{rate}{n_total} runs, {table.num_rows:,} rows in {out}")
+    typer.echo(f"{rate}{n_total} runs, {n_rows:,} rows in {out}")
 
 
-def format_points(sw: Sweep, table: pa.Table, window: int = 100) -> str:
-    """One line per grid point: its swept values and mean steps per episode over runs."""
-    import pyarrow.compute as pc
+SUMMARY_COLUMNS = ["run_key", "method", "change_kind", "change_start", "change_duration", "seed",
+                   "episode", "steps", "detections", "truncated"]
 
+
+def format_points(sw: Sweep, out: Path, window: int = 100) -> tuple[str, int]:
+    """One line per grid point: its swept values and mean steps per episode over runs.
+
+    Reads one point's runs at a time (only the columns it needs), so the memory it takes
+    does not grow with the size of the sweep. Returns the text and the rows read.
+    """
+    from dynrl_cli.experiment import store
     from dynrl_cli.experiment.summary import summarize
 
     labels = [", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in p.values) or "(base)"
@@ -139,12 +145,15 @@ def format_points(sw: Sweep, table: pa.Table, window: int = 100) -> str:
     lines = [f"mean steps per episode over runs, in windows of {window} episodes:",
              f"{'point':<{width}} {'runs':>4} {'before':>8} {'after end':>9} {'last':>8} "
              f"{'det/run':>8} {'trunc':>6}"]
+    n_rows = 0
     for label, p in zip(labels, sw.points, strict=True):
-        sub = table.filter(pc.equal(table.column("config_hash"), p.prepared.hash))
-        if sub.num_rows == 0:
+        try:
+            sub = store.read_results(out, SUMMARY_COLUMNS, pattern=f"{p.prepared.hash}-s*")
+        except FileNotFoundError:
             continue
+        n_rows += sub.num_rows
         r = summarize(sub, window)[0]
         lines.append(f"{label:<{width}} {r['runs']:>4} {r['steps_before']:>8.1f} "
                      f"{r['steps_after_end']:>9.1f} {r['steps_last']:>8.1f} "
                      f"{r['detections_per_run']:>8.1f} {r['truncated']:>6}")
-    return "\n".join(lines)
+    return "\n".join(lines), n_rows

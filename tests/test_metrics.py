@@ -195,3 +195,84 @@ def test_curve_band_is_ordered_and_degenerates_for_one_run() -> None:
     m1, lo1, hi1 = M.curve_band(curves[:1], 5)
     np.testing.assert_array_equal(lo1, m1)
     np.testing.assert_array_equal(hi1, m1)
+
+
+# --- detection scores against the ground truth -----------------------------------------
+
+def test_change_window_per_kind() -> None:
+    assert M.change_window("extend", 10, 5) == (10, 215)
+    assert M.change_window("abrupt", 10, 5) == (10, 210)
+    assert M.change_window("goal", 10, 5, post=3) == (10, 13)
+    assert M.change_window("retract", 10, 5, hold=20, post=3) == (10, 43)  # 10 + 2*5 + 20 + 3
+    assert M.change_window("none", 10, 5) == (10, 10)
+    with pytest.raises(ValueError, match="unknown change kind"):
+        M.change_window("sideways", 10, 5)
+
+
+def scoring_example() -> tuple[np.ndarray, np.ndarray]:
+    # 6 states, 1, 2 and 4 affected; the change window is episodes [10, 20)
+    affected = np.array([False, True, True, False, True, False])
+    events = np.array([
+        [3, 0], [7, 1],           # before the change: false alarms, not in the window
+        [12, 3],                  # in the window, unaffected (first detection in the window)
+        [14, 2], [15, 2], [18, 1],  # affected: the first at 14, state 2 twice counts once
+        [25, 4],                  # after the window: counted by nothing
+    ], dtype=np.int32)
+    return events, affected
+
+
+def test_score_detections_known_answer() -> None:
+    events, affected = scoring_example()
+    sc = M.score_detections(events, affected, (10, 20))
+    # detected in the window D = {1, 2, 3}; affected A = {1, 2, 4}; D & A = {1, 2}
+    assert sc.detected_states == 3 and sc.hits == 2
+    assert sc.precision == pytest.approx(2 / 3)
+    assert sc.recall == pytest.approx(2 / 3)
+    assert sc.f1 == pytest.approx(2 * 2 / (3 + 3))
+    assert sc.delay == 4.0  # episode 14 - t_ES 10; the unaffected detection at 12 does not count
+    # the order of the log does not matter
+    assert M.score_detections(events[::-1], affected, (10, 20)) == sc
+
+
+def test_score_detections_without_detections_or_truth() -> None:
+    affected = np.array([True, False, True])
+    none = M.score_detections(np.zeros((0, 2), dtype=np.int32), affected, (5, 9))
+    assert math.isnan(none.precision) and none.recall == 0.0 and none.f1 == 0.0
+    assert math.isnan(none.delay)
+    no_truth = M.score_detections(np.array([[6, 1]]), np.zeros(3, dtype=bool), (5, 9))
+    assert no_truth.precision == 0.0 and math.isnan(no_truth.recall) and math.isnan(no_truth.f1)
+    with pytest.raises(ValueError, match="states"):
+        M.score_detections(np.array([[6, 3]]), affected, (5, 9))
+    with pytest.raises(ValueError, match="shape"):
+        M.score_detections(np.array([6, 1, 2]), affected, (5, 9))
+
+
+def test_score_detections_with_an_overflowed_log() -> None:
+    events, affected = scoring_example()
+    # the log is complete before episode 16 only: set scores unknown, the delay (14) stands
+    sc = M.score_detections(events, affected, (10, 20), complete_until=16)
+    assert math.isnan(sc.precision) and math.isnan(sc.recall) and math.isnan(sc.f1)
+    assert sc.delay == 4.0
+    # complete only before 13: the first affected detection may be missing
+    assert math.isnan(M.score_detections(events, affected, (10, 20), complete_until=13).delay)
+    # complete beyond the window: nothing is lost
+    assert M.score_detections(events, affected, (10, 20), complete_until=30) == \
+        M.score_detections(events, affected, (10, 20))
+
+
+def test_false_alarm_rate_is_per_1000_episodes_before_the_change() -> None:
+    det = np.array([[0, 1, 0, 2, 5, 0], [0, 0, 0, 0, 1, 1]])
+    np.testing.assert_allclose(M.false_alarm_rate(det, 4), [3 / 4 * 1000, 0.0])
+    np.testing.assert_allclose(M.false_alarm_rate(det, 100), [8 / 6 * 1000, 2 / 6 * 1000])  # cut to T
+    assert np.isnan(M.false_alarm_rate(det, 0)).all()
+    # the synthetic log above: two detections in the 10 episodes before the change
+    events, _ = scoring_example()
+    per_episode = np.bincount(events[:, 0], minlength=30)
+    assert M.false_alarm_rate(per_episode, 10) == pytest.approx(200.0)
+
+
+def test_rank_is_a_competition_rank() -> None:
+    np.testing.assert_array_equal(M.rank([3.0, 1.0, 3.0, math.inf]), [2.0, 1.0, 2.0, 4.0])
+    np.testing.assert_array_equal(M.rank([0.5, 0.9, 0.9], higher_is_better=True), [3.0, 1.0, 1.0])
+    r = M.rank([math.nan, 2.0, 1.0])
+    assert math.isnan(r[0]) and r[1:].tolist() == [2.0, 1.0]

@@ -191,3 +191,25 @@ def test_bad_param(results: Path) -> None:
 def test_help_has_an_example() -> None:
     res = runner.invoke(app, ["plot", "--help"])
     assert res.exit_code == 0 and "Example" in res.stdout and "dynrl plot" in res.stdout
+
+
+def test_paper_case_keeps_its_file_names_and_scores_detections(plotted: tuple[Path, str]) -> None:
+    figdir, out = plotted
+    names = {p.name for p in figdir.iterdir()}
+    assert "ranking.csv" in names
+    # only QL and PD-macd with one kind of change: no per-detector figures
+    assert not {n for n in names if n.startswith(("steps_", "detections_", "compare_"))}
+    rows = {(r["method"], r["change_kind"]): r for r in read_csv(figdir / "summary.csv")}
+    assert {k: r["detector"] for k, r in rows.items()} == {
+        ("PD", "extend"): "macd", ("QL", "extend"): "none", ("PD", "none"): "macd"}
+    pd, ql = rows[("PD", "extend")], rows[("QL", "extend")]
+    assert pd["delay_source"] == "events" and int(pd["window_end"]) == EPISODES
+    assert float(ql["recall"]) == 0.0 and ql["precision"] == ""
+    assert float(pd["false_alarm_rate"]) == pytest.approx(float(pd["false_detections"]) * 1000 / START)
+    for r in rows.values():
+        if r["precision"]:
+            assert 0.0 <= float(r["precision"]) <= 1.0
+    ranking = read_csv(figdir / "ranking.csv")
+    assert {r["detector"] for r in ranking} == {"macd", "none"}
+    assert all(r["change_kind"] == "extend" for r in ranking)
+    assert "ranking per change" in out

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -23,13 +23,15 @@ from matplotlib.patches import Rectangle
 from dynrl_cli.analysis import metrics as M
 from dynrl_cli.analysis.classify import ClassifyParams, Phases
 from dynrl_cli.analysis.report import (
+    KINDS,
     Group,
     MetricParams,
     Results,
     Typed,
-    affected_states,
     condition_text,
+    detector_order,
     greedy_trajectory,
+    kind_order,
     varying_conditions,
 )
 from dynrl_cli.world.layout import Layout
@@ -250,7 +252,7 @@ def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | No
 def _progress(g: Group, episode: int) -> float:
     from dynrl_cli.world.schedule import progress
 
-    return progress(g.kind, episode, g.start, g.duration)
+    return progress(g.kind, episode, g.start, g.duration, g.hold)
 
 
 def _snapshot_choice(g: Group, episodes: np.ndarray) -> list[int]:
@@ -267,7 +269,8 @@ def figure_layout(res: Results, groups: Sequence[Group], p: MetricParams) -> Fig
     fig = Figure(figsize=(10.0, 5.2), layout="constrained")
     axes = fig.subplots(1, 2)
     changing = [g for g in groups if g.changes]
-    src = max(changing or list(groups), key=lambda g: (g.method == "PD", g.start))
+    src = max(changing or list(groups),
+              key=lambda g: (g.method == "PD", g.detector == "macd", g.kind == "extend", g.start))
     snap = res.snapshot(src.run_keys[0])
     (lb, la), step = res.optimal_mm, res.step_mm
     for ax, after in zip(axes, (False, True), strict=True):
@@ -290,14 +293,17 @@ def figure_layout(res: Results, groups: Sequence[Group], p: MetricParams) -> Fig
     return fig
 
 
-def _curves(groups: Sequence[Group], attr: str, p: MetricParams, window: int) -> list[Curve]:
+def _curves(groups: Sequence[Group], attr: str, p: MetricParams, window: int,
+            label: Callable[[Group], str] = Group.change_label, one_window: bool = False) -> list[Curve]:
+    """Mean curves with bands; ``one_window``: shade the change window of the first only
+    (for curves that share one change)."""
     out = []
-    for g in groups:
+    for i, g in enumerate(groups):
         data = getattr(g, attr)
         mean, lo, hi = M.curve_band(data, window, p.band_boot, p.level, p.seed)
         x = np.arange(g.episodes)
-        out.append(Curve(g.change_label(), x, mean, lo, hi,
-                         (g.start, g.end) if g.changes and g.start < g.episodes else None))
+        shade = g.changes and g.start < g.episodes and not (one_window and i > 0)
+        out.append(Curve(label(g), x, mean, lo, hi, (g.start, g.end) if shade else None))
     return out
 
 
@@ -312,28 +318,61 @@ def _title(base: str, groups: Sequence[Group], varying: Sequence[str]) -> str:
     return f"{base} ({extra})" if extra else base
 
 
-def figure_steps(res: Results, groups: Sequence[Group], p: MetricParams, log_y: bool,
-                 varying: Sequence[str]) -> Figure:
-    """Figs. 2/3: mean steps per episode over runs, one curve per change start."""
-    ax = new_axes(None, (7.5, 4.5))
-    lb, la = res.optimal_mm
+def _refs(res: Results, groups: Sequence[Group]) -> list[tuple[str, float]]:
+    """Optimal steps before and after the change of the first changing group (its kind)."""
+    kind = next((g.kind for g in groups if g.changes), "extend")
+    lb, la = res.optimal_lengths(kind, groups[0].layout_path if groups else None)
+    refs = [("optimal before", lb / res.step_mm)]
+    if math.isfinite(la):
+        refs.append(("optimal while extended" if kind == "retract" else "optimal after", la / res.step_mm))
+    return refs
+
+
+def _legend_title(groups: Sequence[Group], p: MetricParams) -> str:
     n = len(groups[0].run_keys)
+    return f"mean of {n} runs, moving average {p.smooth} ep.,\n{p.level:.0%} bootstrap band"
+
+
+def figure_steps(res: Results, groups: Sequence[Group], p: MetricParams, log_y: bool,
+                 varying: Sequence[str], *, label: str | None = None) -> Figure:
+    """Figs. 2/3: mean steps per episode over runs, one curve per change start.
+
+    Args:
+        label: who is shown, in the title (default: the groups' method).
+    """
+    ax = new_axes(None, (7.5, 4.5))
+    who = label or groups[0].method
     plot_curves(_curves(groups, "steps", p, p.smooth), ax, ylabel="steps per episode", log_y=log_y,
-                refs=[("optimal before", lb / res.step_mm), ("optimal after", la / res.step_mm)],
-                legend_title=f"mean of {n} runs, moving average {p.smooth} ep.,\n"
-                             f"{p.level:.0%} bootstrap band",
-                title=_title(f"{groups[0].method}: steps to the goal", groups, varying))
+                refs=_refs(res, groups), legend_title=_legend_title(groups, p),
+                title=_title(f"{who}: steps to the goal", groups, varying))
     return _fig(ax)
 
 
-def figure_detections(groups: Sequence[Group], p: MetricParams, varying: Sequence[str]) -> Figure:
+def figure_detections(groups: Sequence[Group], p: MetricParams, varying: Sequence[str], *,
+                      label: str | None = None) -> Figure:
     """Fig. 4: mean detections per episode over runs, one curve per change start."""
     ax = new_axes(None, (7.5, 4.5))
-    n = len(groups[0].run_keys)
+    who = label or groups[0].method
     plot_curves(_curves(groups, "detections", p, p.smooth), ax, ylabel="detections per episode",
-                legend_title=f"mean of {n} runs, moving average {p.smooth} ep.,\n"
-                             f"{p.level:.0%} bootstrap band",
-                title=_title(f"{groups[0].method}: detections of a change", groups, varying))
+                legend_title=_legend_title(groups, p),
+                title=_title(f"{who}: detections of a change", groups, varying))
+    return _fig(ax)
+
+
+def detector_label(g: Group) -> str:
+    """``QL`` for the method without a detector, else the detector's name."""
+    return "QL (no detector)" if g.detector == "none" else g.detector
+
+
+def figure_compare(res: Results, groups: Sequence[Group], p: MetricParams, log_y: bool,
+                   varying: Sequence[str]) -> Figure:
+    """Mean steps per episode of every detector on one change (kind and start)."""
+    ax = new_axes(None, (7.5, 4.5))
+    g0 = groups[0]
+    plot_curves(_curves(groups, "steps", p, p.smooth, label=detector_label, one_window=True), ax,
+                ylabel="steps per episode", log_y=log_y, refs=_refs(res, groups),
+                legend_title=_legend_title(groups, p),
+                title=_title(f"{g0.change_label()}: steps to the goal by detector", groups, varying))
     return _fig(ax)
 
 
@@ -354,21 +393,22 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
         counts.append(det[k] - prev_det)
         prev_det = det[k]
     top = max(float(np.max(counts)), 1e-9)
-    aff = affected_states(res, p.affected_cells) if g.changes else None
+    aff = res.affected(g.kind, g.layout_path) if g.changes else None
     for ax, k, cnt in zip(axes, pick, counts, strict=True):
         e = int(eps[k])
-        plot_policy(res.layout, snaps[0]["q"][k], cnt, ax, progress=_progress(g, e + 1), vmax=top,
+        plot_policy(res.layout_of(g.layout_path), snaps[0]["q"][k], cnt, ax, progress=_progress(g, e + 1), vmax=top,
                     marked=aff,
                     title=f"after episode {e}: greedy actions (seed {g.seeds[0]})\n"
                           f"detections in episodes {prev + 1}-{e}, mean of {len(same)} runs")
         prev = e
-    note = " (dashed cells: counted as affected)" if aff is not None else ""
-    fig.suptitle(f"{g.method}, {g.change_label()}{note}", fontsize=11)
+    note = " (dashed cells: affected, ground truth)" if aff is not None else ""
+    who = g.method if g.paper else f"{g.method} {g.detector}"
+    fig.suptitle(f"{who}, {g.change_label()}{note}", fontsize=11)
     return fig
 
 
 def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
-                   varying: Sequence[str]) -> Figure:
+                   varying: Sequence[str], *, label: str | None = None) -> Figure:
     """The mean entropy curves the classification used, its derivative, and the phases.
 
     Top: smoothed mean entropy per change start (with its type and t_EC marked) and the
@@ -388,8 +428,8 @@ def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
                         M.smooth(ref, cp.phase_smooth)))
     plot_curves(curves, top, ylabel="mean policy entropy", xlabel="",
                 legend_title=f"moving average {cp.smooth} ep. (reference {cp.phase_smooth})",
-                title=_title(f"{typed[0].group.method}: entropy and classification", [t.group for t in typed],
-                             varying))
+                title=_title(f"{label or typed[0].group.method}: entropy and classification",
+                             [t.group for t in typed], varying))
     plot_phases(typed[0].result.phases, top, end=max(g.episodes for g in groups) if groups else None)
     dcurves, thresholds = [], []
     for i, t in enumerate(shown):
@@ -432,20 +472,81 @@ def _suffix(cond: tuple[tuple[str, str], ...], varying: Sequence[str]) -> str:
     return ("__" + "_".join(re.sub(r"[^A-Za-z0-9._+-]+", "", x) for x in parts)) if parts else ""
 
 
+def paper_only(groups: Sequence[Group]) -> bool:
+    """Whether the groups are the paper's case: QL and PD-macd only, one kind of change."""
+    return all(g.paper for g in groups) and len({g.kind for g in groups if g.changes}) <= 1
+
+
+def paper_view(groups: Sequence[Group]) -> list[Group]:
+    """The groups the paper's figures show: QL and PD-macd, the first kind of change in
+    :data:`KINDS` order (extend if present) and the no-change runs."""
+    pg = [g for g in groups if g.paper]
+    kinds = [k for k in KINDS if k != "none" and any(g.kind == k for g in pg)]
+    return [g for g in pg if not g.changes or g.kind == kinds[0]] if kinds else pg
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._+-]+", "", text)
+
+
+def _per_detector(res: Results, gs: Sequence[Group], typed: Sequence[Typed], sfx: str, p: MetricParams,
+                  cp: ClassifyParams, log_y: bool, varying: Sequence[str]) -> Iterator[tuple[str, Figure]]:
+    """Figures of a table with more than the paper's case: per detector and change kind
+    (steps, detections, entropy), per change kind and start (the detectors compared),
+    and the policy per group."""
+    dets = sorted({g.detector for g in gs}, key=detector_order)
+    for det in dets:
+        mine = [g for g in gs if g.detector == det]
+        kinds = [k for k in KINDS if k != "none" and any(g.kind == k for g in mine)] or ["none"]
+        who = detector_label(mine[0]) if det == "none" else f"{mine[0].method} {det}"
+        for kind in kinds:
+            sel = [g for g in mine if g.kind == kind or not g.changes]
+            yield f"steps_{_slug(det)}_{kind}{sfx}", figure_steps(res, sel, p, log_y, varying, label=who)
+            if det != "none":
+                yield (f"detections_{_slug(det)}_{kind}{sfx}",
+                       figure_detections(sel, p, varying, label=who))
+            ids = {id(g) for g in sel}
+            mt = [t for t in typed if id(t.group) in ids]
+            if mt:
+                yield f"entropy_{_slug(det)}_{kind}{sfx}", figure_entropy(mt, cp, p, varying, label=who)
+    changes = sorted({(g.kind, g.start) for g in gs if g.changes},
+                     key=lambda ks: (kind_order(ks[0]), ks[1]))
+    for kind, start in changes:
+        sel = sorted((g for g in gs if g.changes and g.kind == kind and g.start == start),
+                     key=lambda g: detector_order(g.detector))
+        yield f"compare_{kind}_{start}{sfx}", figure_compare(res, sel, p, log_y, varying)
+    for g in gs:
+        fig = figure_policy(res, g, p)
+        if fig is not None:
+            where = f"{g.kind}_start{g.start}" if g.changes else "nochange"
+            yield f"policy_{_slug(g.detector)}_{where}{sfx}", fig
+
+
 def build_figures(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p: MetricParams,
                   cp: ClassifyParams, log_y: bool) -> Iterator[tuple[str, Figure]]:
-    """Yield (file stem, Figure) for every figure of ``dynrl plot``, one at a time."""
+    """Yield (file stem, Figure) for every figure of ``dynrl plot``, one at a time.
+
+    Always the paper's figures (fig1; fig2/fig3/fig4 from QL and PD-macd). When the
+    table holds more than the paper's case (other detectors, several kinds of change),
+    the entropy and policy figures are drawn per detector and kind, with the
+    per-detector steps and detections figures and the comparisons (see docs/metrics.md).
+    """
     varying = varying_conditions(groups)
+    paper = paper_only(groups)
     yield "fig1_layout", figure_layout(res, groups, p)
     for cond, gs in _split(groups).items():
         sfx = _suffix(cond, varying)
+        pv = paper_view(gs)
         for method, stem in (("QL", "fig2_steps_ql"), ("PD", "fig3_steps_pd")):
-            mg = [g for g in gs if g.method == method]
+            mg = [g for g in pv if g.method == method]
             if mg:
                 yield stem + sfx, figure_steps(res, mg, p, log_y, varying)
-        pd = [g for g in gs if g.method == "PD"]
+        pd = [g for g in pv if g.method == "PD"]
         if pd:
             yield "fig4_detections_pd" + sfx, figure_detections(pd, p, varying)
+        if not paper:
+            yield from _per_detector(res, gs, typed, sfx, p, cp, log_y, varying)
+            continue
         for method in sorted({g.method for g in gs}):
             mt = [t for t in typed if t.group.condition == cond and t.group.method == method]
             yield f"entropy_{method.lower()}{sfx}", figure_entropy(mt, cp, p, varying)

@@ -8,7 +8,8 @@ its formula and defaults, in ``docs/metrics.md``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -228,7 +229,8 @@ def greedy_changed(q_before: np.ndarray, q_after: np.ndarray) -> np.ndarray:
 
 def detection_delay(snap_episodes: np.ndarray, snap_detections: np.ndarray, affected: np.ndarray,
                     episode_detections: np.ndarray, start: int) -> float:
-    """Episodes from the change start to the first detection in an affected state.
+    """Episodes from the change start to the first detection in an affected state, from
+    snapshots: the fallback for runs without a detection log (else :func:`score_detections`).
 
     Per-state counts are only known at snapshots, so the first affected detection is
     located to a snapshot interval (p, q]: q is the first snapshot episode >= start whose
@@ -259,6 +261,129 @@ def detection_delay(snap_episodes: np.ndarray, snap_detections: np.ndarray, affe
     hits = np.nonzero(det[p + 1: q + 1] > 0)[0]
     e1 = p + 1 + int(hits[0]) if hits.size else q
     return float(e1 - start)
+
+
+# --- detection scores against the ground truth ------------------------------------------
+
+#: Episodes after the change that still belong to its window (docs/metrics.md).
+WINDOW_POST = 200
+
+
+def change_window(kind: str, start: int, duration: int, hold: int = 500,
+                  post: int = WINDOW_POST) -> tuple[int, int]:
+    """Episodes [lo, hi) in which a detection is one of the change.
+
+    - ``extend``: [t_ES, t_EE + post), t_EE = t_ES + duration;
+    - ``abrupt``, ``goal`` (the change takes one episode): [t_ES, t_ES + post);
+    - ``retract`` (extends, holds ``hold`` episodes, returns over ``duration``):
+      [t_ES, t_ES + 2 duration + hold + post), the whole excursion;
+    - ``none``: the empty window (t_ES, t_ES).
+
+    Raises:
+        ValueError: for an unknown kind.
+    """
+    lo = int(start)
+    if kind == "extend":
+        return lo, lo + int(duration) + post
+    if kind in ("abrupt", "goal"):
+        return lo, lo + post
+    if kind == "retract":
+        return lo, lo + 2 * int(duration) + int(hold) + post
+    if kind == "none":
+        return lo, lo
+    raise ValueError(f"unknown change kind {kind!r}")
+
+
+@dataclass(frozen=True)
+class DetectionScore:
+    """The detection scores of one run against the affected states (docs/metrics.md)."""
+
+    precision: float
+    """Share of the states detected in the window that are affected; NaN without a detection."""
+    recall: float
+    """Share of the affected states detected at least once in the window; NaN without any."""
+    f1: float
+    """2 |detected & affected| / (|detected| + |affected|); 0 without a detection."""
+    delay: float
+    """First detection in an affected state within the window, episodes after t_ES; NaN if none."""
+    detected_states: int
+    """States with a detection in the window."""
+    hits: int
+    """Affected states with a detection in the window."""
+
+
+def score_detections(events: np.ndarray, affected: np.ndarray, window: tuple[int, int],
+                     complete_until: int | None = None) -> DetectionScore:
+    """Precision, recall, F1 and delay of one run's detections in a change window.
+
+    Args:
+        events: (n, 2) every detection of the run as (episode, state), any order.
+        affected: (S,) bool, the states the change affects (the truth).
+        window: episodes [lo, hi) of the change, from :func:`change_window`; lo is t_ES.
+        complete_until: when the run's log overflowed, the episode from which on it may
+            miss detections (the episode of its last entry); the set scores are then NaN
+            if the window reaches it, and the delay is NaN if no affected detection came
+            before it.
+
+    Raises:
+        ValueError: events of the wrong shape or with a state outside ``affected``.
+    """
+    ev = np.asarray(events, dtype=np.int64)
+    if ev.size == 0:
+        ev = ev.reshape(0, 2)
+    if ev.ndim != 2 or ev.shape[1] != 2:
+        raise ValueError(f"events must have shape (n, 2), got {ev.shape}")
+    aff = np.asarray(affected, dtype=bool)
+    n_states = aff.size
+    ep, st = ev[:, 0], ev[:, 1]
+    if ev.shape[0] and (st.min() < 0 or st.max() >= n_states):
+        raise ValueError(f"event states must lie in 0..{n_states - 1}")
+    lo, hi = int(window[0]), int(window[1])
+    inw = (ep >= lo) & (ep < hi)
+    det = np.zeros(n_states, dtype=bool)
+    det[st[inw]] = True
+    nd, na = int(det.sum()), int(aff.sum())
+    tp = int((det & aff).sum())
+    hit = inw & aff[st]
+    if complete_until is not None:
+        hit &= ep < complete_until
+    delay = float(ep[hit].min() - lo) if hit.any() else math.nan
+    if complete_until is not None and complete_until < hi:
+        return DetectionScore(math.nan, math.nan, math.nan, delay, nd, tp)
+    precision = tp / nd if nd else math.nan
+    recall = tp / na if na else math.nan
+    f1 = 2.0 * tp / (nd + na) if na else math.nan
+    return DetectionScore(precision, recall, f1, delay, nd, tp)
+
+
+def false_alarm_rate(detections: np.ndarray, start: int, per: float = 1000.0) -> FloatArray:
+    """Detections per ``per`` episodes in episodes [0, start), before anything changed.
+
+    ``start`` is clipped to the curve's length; NaN when no episode precedes it.
+
+    Args:
+        detections: per-episode counts, shape (..., T). Returns shape (...).
+    """
+    a = np.asarray(detections, dtype=np.float64)
+    n = min(max(0, int(start)), a.shape[-1])
+    if n == 0:
+        return np.full(a.shape[:-1], np.nan)
+    return np.asarray(a[..., :n].sum(axis=-1) * (per / n))
+
+
+def rank(values: Sequence[float] | np.ndarray, higher_is_better: bool = False) -> FloatArray:
+    """Competition ranks (1 = best; ties share the best rank of the tie: 1, 1, 3).
+
+    ``inf`` ranks as the worst value (``-inf`` when higher is better); NaN gets no rank
+    (NaN in the result).
+    """
+    v = np.asarray(values, dtype=np.float64)
+    key = -v if higher_is_better else v
+    out = np.full(v.shape, np.nan)
+    ok = ~np.isnan(key)
+    k = key[ok]
+    out[ok] = [1.0 + float(np.sum(k < x)) for x in k]
+    return out
 
 
 # --- bootstrap -------------------------------------------------------------------------

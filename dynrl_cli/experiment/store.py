@@ -98,15 +98,28 @@ def completed_keys(out: Path) -> set[str]:
     return {p.stem for p in d.glob("*.parquet") if not p.name.startswith(".")}
 
 
-def read_results(out: str | Path) -> pa.Table:
-    """All runs of a results directory as one table, sorted by run and episode."""
+def read_results(out: str | Path, columns: list[str] | None = None, pattern: str = "*") -> pa.Table:
+    """Runs of a results directory as one table, sorted by run and episode.
+
+    Args:
+        columns: read only these columns (those a file lacks are skipped), to save memory.
+        pattern: glob of the run keys to read, e.g. ``"<config hash>-s*"`` for one point.
+    """
     d = Path(out) / RUNS
-    files = sorted(p for p in d.glob("*.parquet") if not p.name.startswith("."))
+    files = sorted(p for p in d.glob(f"{pattern}.parquet") if not p.name.startswith("."))
     if not files:
         raise FileNotFoundError(f"no results under {d}")
-    tables = [pq.read_table(p) for p in files]
+    tables = []
+    for p in files:
+        cols = None
+        if columns is not None:
+            names = set(pq.read_schema(p).names)
+            cols = [c for c in columns if c in names]
+        tables.append(pq.read_table(p, columns=cols))
     table = pa.concat_tables(tables, promote_options="default")
-    return table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
+    if "run_key" in table.column_names and "episode" in table.column_names:
+        table = table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
+    return table
 
 
 def read_config(out: str | Path) -> dict[str, Any] | None:
