@@ -95,6 +95,7 @@ nav:
   - Metrics: metrics.md
   - Performance: performance.md
   - Results: results.md
+  - Fidelity study: fidelity.md
   - Errors: errors.md
   - API reference:
       - dynrl_cli.config: api/config.md

@@ -110,3 +110,22 @@ def test_trajectory_identical_alone_and_among_others() -> None:
             out.append(pos[0].copy())
         trajs.append(np.array(out))
     assert np.array_equal(trajs[0], trajs[1])
+
+
+def test_fast_path_equals_public_pymunk_api() -> None:
+    rng = np.random.default_rng(5)
+    fast = BatchPhysics(LAYOUT, 31, R, 2, SLOP, fast=True)
+    slow = BatchPhysics(LAYOUT, 31, R, 2, SLOP, fast=False)
+    assert fast.fast and not slow.fast
+    pa = np.tile(np.array(LAYOUT.start), (31, 1))
+    pb = pa.copy()
+    for i in range(1500):
+        if i == 700:  # the wall moves and a slot gets a fresh body, on both
+            for ph in (fast, slow):
+                ph.set_changing_wall(3, LAYOUT.changing_segment(1.0))
+                ph.reset_slot(5, LAYOUT.start)
+            pa[5] = pb[5] = LAYOUT.start
+        th = rng.integers(0, 8, 31) * math.pi / 4 + rng.normal(0, 0.3, 31)
+        d = 25.0 * np.stack([np.cos(th), np.sin(th)], 1)
+        pa, pb = fast.move(pa, d), slow.move(pb, d)
+    assert np.array_equal(pa, pb)
