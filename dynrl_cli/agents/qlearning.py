@@ -27,31 +27,10 @@ def boltzmann_probs(q: np.ndarray, tau: float) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def boltzmann_sample(q: np.ndarray, tau: float, u: float) -> int:
-    """Action drawn from the Boltzmann policy with the uniform draw ``u`` in [0, 1)."""
-    n = q.shape[0]
-    m = q[0]
-    for a in range(1, n):
-        if q[a] > m:
-            m = q[a]
-    z = 0.0
-    for a in range(n):
-        z += math.exp((q[a] - m) / tau)
-    thresh = u * z
-    c = 0.0
-    for a in range(n):
-        c += math.exp((q[a] - m) / tau)
-        if thresh < c:
-            return a
-    return n - 1
-
-
-@nb.njit(cache=True)
 def boltzmann_sample_into(q: np.ndarray, tau: float, u: float, scratch: np.ndarray) -> int:
-    """:func:`boltzmann_sample` computing each exponential once, into ``scratch`` (A,).
-
-    Same draws as :func:`boltzmann_sample` for the same ``u`` (same operations, same order).
-    """
+    """Action drawn from the Boltzmann policy by inverse CDF with the uniform ``u`` in
+    [0, 1); ``scratch`` (shape (A,)) holds the exponentials, so the hot loop allocates
+    nothing."""
     n = q.shape[0]
     m = q[0]
     for a in range(1, n):
@@ -69,6 +48,12 @@ def boltzmann_sample_into(q: np.ndarray, tau: float, u: float, scratch: np.ndarr
         if thresh < c:
             return a
     return n - 1
+
+
+@nb.njit(cache=True)
+def boltzmann_sample(q: np.ndarray, tau: float, u: float) -> int:
+    """Action drawn from the Boltzmann policy with the uniform draw ``u`` in [0, 1)."""
+    return boltzmann_sample_into(q, tau, u, np.empty(q.shape[0]))
 
 
 @nb.njit(cache=True)

@@ -204,20 +204,9 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
     variants = {name: _flatten(v) for name, v in spec.variants.items()}
     for vname, vset in variants.items():
         for key in vset:
-            why = "seeds go under the top-level seeds: key" if key == "seeds" else key_problem(key)
-            if why:
-                raise ConfigError(f"{p}: variants.{vname}.{key}: {why}")
-            clash = next((g for g in grid if _overlaps(key, g)), None)
-            if clash:
-                raise ConfigError(f"{p}: variants.{vname}.{key}: {clash} is also in the grid; "
-                                  "set it in one place")
+            _check_override(p, f"variants.{vname}.{key}", key, grid)
     for key in fixed:
-        why = "seeds go under the top-level seeds: key" if key == "seeds" else key_problem(key)
-        if why:
-            raise ConfigError(f"{p}: set.{key}: {why}")
-        clash = next((g for g in grid if _overlaps(key, g)), None)
-        if clash:
-            raise ConfigError(f"{p}: set.{key}: {clash} is also in the grid; set it in one place")
+        _check_override(p, f"set.{key}", key, grid)
     for item in overrides:
         key = item.split("=", 1)[0].strip()
         clash = next((g for g in grid if "=" in item and _overlaps(key, g)), None)
@@ -277,6 +266,16 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
     name = spec.name or p.stem
     all_keys = (("variant",) if variants else ()) + keys
     return Sweep(p, name, raw, tuple(overrides), base, all_keys, tuple(points))
+
+
+def _check_override(p: Path, where: str, key: str, grid: dict[str, Any]) -> None:
+    """A fixed override (``set:`` or a variant's) must name a settable key outside the grid."""
+    why = "seeds go under the top-level seeds: key" if key == "seeds" else key_problem(key)
+    if why:
+        raise ConfigError(f"{p}: {where}: {why}")
+    clash = next((g for g in grid if _overlaps(key, g)), None)
+    if clash:
+        raise ConfigError(f"{p}: {where}: {clash} is also in the grid; set it in one place")
 
 
 def _check_grid(p: Path, grid: dict[str, Any]) -> None:

@@ -38,18 +38,24 @@ def _cross(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * by - ay * bx
 
 
+@nb.njit(cache=True, inline="always")
+def _segments_cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float,
+                    dx: float, dy: float) -> bool:
+    """Whether segments a-b and c-d properly cross (each one's ends on both sides of the other)."""
+    d1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
+    d2 = _cross(bx - ax, by - ay, dx - ax, dy - ay)
+    d3 = _cross(dx - cx, dy - cy, ax - cx, ay - cy)
+    d4 = _cross(dx - cx, dy - cy, bx - cx, by - cy)
+    return ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and (
+        (d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0))
+
+
 @nb.njit(cache=True)
 def segment_segment_distance(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float
 ) -> float:
     """Distance between segments a-b and c-d (0 when they intersect)."""
-    d1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
-    d2 = _cross(bx - ax, by - ay, dx - ax, dy - ay)
-    d3 = _cross(dx - cx, dy - cy, ax - cx, ay - cy)
-    d4 = _cross(dx - cx, dy - cy, bx - cx, by - cy)
-    if ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and (
-        (d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)
-    ):
+    if _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
         return 0.0
     m = point_segment_distance(ax, ay, cx, cy, dx, dy)
     m = min(m, point_segment_distance(bx, by, cx, cy, dx, dy))
@@ -83,13 +89,7 @@ def segments_within(ax: float, ay: float, bx: float, by: float, cx: float, cy: f
     if (min(ax, bx) - max(cx, dx) > lim or min(cx, dx) - max(ax, bx) > lim
             or min(ay, by) - max(cy, dy) > lim or min(cy, dy) - max(ay, by) > lim):
         return False
-    d1 = _cross(bx - ax, by - ay, cx - ax, cy - ay)
-    d2 = _cross(bx - ax, by - ay, dx - ax, dy - ay)
-    d3 = _cross(dx - cx, dy - cy, ax - cx, ay - cy)
-    d4 = _cross(dx - cx, dy - cy, bx - cx, by - cy)
-    if ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and (
-        (d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)
-    ):
+    if _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
         return True
     l2 = lim * lim
     return (_point_segment_dist2(ax, ay, cx, cy, dx, dy) <= l2
