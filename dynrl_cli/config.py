@@ -84,6 +84,9 @@ class DetectorConfig(_Model):
         "state", description="On detection reset Q(s, .) to its mean (paper), or also each "
                              "neighbour's Q(s', a') whose action a' leads into s.")
     period_episodes: int = Field(500, ge=1, description="Period of the `periodic` baseline.")
+    oracle_at: Literal["start", "end"] = Field(
+        "start", description="When the `oracle` resets the affected states: at the change start "
+                             "(t_ES), or at its end (t_EE, when a gradual change is complete).")
     page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
     adwin: AdwinConfig = AdwinConfig()
 

@@ -152,3 +152,16 @@ def test_reset_target_incoming() -> None:
     assert changed - {(s, a) for a in range(8)} == expected
     for c, a in expected:
         assert Q[0, c, a] == pytest.approx(before[0, c].mean())
+
+
+def test_oracle_at_the_end_of_a_gradual_change() -> None:
+    eng = Engine(WorldSpec(LAYOUT), n_slots=1)
+    n = int(eng.affected_mask("extend").sum())
+    spec = RunSpec(key="o", seed=0, episodes=7, detector_kind="oracle", oracle_at="end",
+                   change_start=2, change_duration=3, max_steps=3000)
+    res = next(iter(eng.run([spec])))
+    assert res.detections.tolist() == [0, 0, 0, 0, 0, n, 0]  # at t_EE = 5
+    abrupt = RunSpec(key="a", seed=0, episodes=4, detector_kind="oracle", oracle_at="end",
+                     change_kind="abrupt", change_start=2, change_duration=3, max_steps=3000)
+    res = next(iter(eng.run([abrupt])))
+    assert res.detections.tolist() == [0, 0, n, 0]  # an abrupt change ends where it starts

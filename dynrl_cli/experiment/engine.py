@@ -82,6 +82,7 @@ class RunSpec:
     adwin_min_window: int = 5
     adwin_grace: int = 10
     adwin_direction: str = "up"
+    oracle_at: str = "start"
     heading_noise_rad: float = 0.1
     reward: float = 10.0
     snapshot_episodes: tuple[int, ...] = ()
@@ -237,6 +238,9 @@ class Engine:
         pi[b, K.PI_AD_CLOCK], pi[b, K.PI_AD_MINLEN] = spec.adwin_clock, spec.adwin_min_window
         pi[b, K.PI_AD_GRACE] = spec.adwin_grace
         pi[b, K.PI_AD_BOTH] = int(spec.adwin_direction == "both")
+        gradual = spec.change_kind in ("extend", "retract")
+        pi[b, K.PI_ORACLE_EP] = spec.change_start + (
+            spec.change_duration if spec.oracle_at == "end" and gradual else 0)
         self.Q[b] = spec.q_init
         self.dfl[b] = 0.0
         self.dint[b] = 0

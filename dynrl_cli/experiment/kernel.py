@@ -42,8 +42,9 @@ N_PF = 13
 # per-slot int parameters
 (PI_DET_KIND, PI_THETA_T, PI_SIGLEN, PI_SIGKIND, PI_FEED, PI_RESET, PI_CHANGE_KIND,
  PI_CHANGE_START, PI_CHANGE_DUR, PI_CHANGE_HOLD, PI_SAMPLE, PI_RESET_TARGET, PI_PERIOD,
- PI_PH_MIN, PI_PH_MODE, PI_AD_CLOCK, PI_AD_MINLEN, PI_AD_GRACE, PI_AD_BOTH) = range(19)
-N_PI = 19
+ PI_PH_MIN, PI_PH_MODE, PI_AD_CLOCK, PI_AD_MINLEN, PI_AD_GRACE, PI_AD_BOTH,
+ PI_ORACLE_EP) = range(20)
+N_PI = 20
 # shared geometry
 (G_W, G_H, G_NX, G_NY, G_GX0, G_GY0, G_GX1, G_GY1, G_SX, G_SY, G_STEP, G_RADIUS,
  G_SUBSTEPS, G_CFX, G_CFY, G_C0X, G_C0Y, G_C1X, G_C1Y, G_MARGIN, G_AX0, G_AY0, G_AX1,
@@ -162,7 +163,7 @@ def _reset_state(g: np.ndarray, Q: np.ndarray, b: int, s: int, target: int) -> N
 @nb.njit(cache=True)
 def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     """Start slot b's current episode: agent at the start, wall and goal per the schedule,
-    and the baselines' resets (oracle at the change start, periodic every period)."""
+    and the baselines' resets (oracle at its episode, periodic every period)."""
     si, sf, pi, Q = st[0], st[1], st[2], st[4]
     affected = st[16]
     si[b, SI_STEP] = 0
@@ -172,7 +173,7 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     set_wall(g, si, sf, pi, b)
     e = si[b, SI_EPISODE]
     kind = pi[b, PI_DET_KIND]
-    if kind == DET_ORACLE and e == pi[b, PI_CHANGE_START]:
+    if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
         for s in range(Q.shape[1]):
             if affected[b, s]:
                 _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])

@@ -98,6 +98,7 @@ def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
         ph_alpha=d.page_hinkley.alpha, ph_mode=d.page_hinkley.mode, adwin_delta=d.adwin.delta,
         adwin_clock=d.adwin.clock, adwin_min_window=d.adwin.min_window_length,
         adwin_grace=d.adwin.grace_period, adwin_direction=d.adwin.direction,
+        oracle_at=d.oracle_at,
         heading_noise_rad=cfg.world.heading_noise_rad,
         snapshot_episodes=tuple(cfg.snapshot_episodes()),
     )
