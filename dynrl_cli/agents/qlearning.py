@@ -27,18 +27,18 @@ def boltzmann_probs(q: np.ndarray, tau: float) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def boltzmann_sample_into(q: np.ndarray, tau: float, u: float, scratch: np.ndarray) -> int:
-    """Action drawn from the Boltzmann policy by inverse CDF with the uniform ``u`` in
-    [0, 1); ``scratch`` (shape (A,)) holds the exponentials, so the hot loop allocates
-    nothing."""
-    n = q.shape[0]
-    m = q[0]
+def sample_at(Q: np.ndarray, b: int, s: int, tau: float, u: float, scratch: np.ndarray) -> int:
+    """Action drawn from the Boltzmann policy of ``Q[b, s]`` (Q of shape (B, S, A)) by
+    inverse CDF with the uniform ``u`` in [0, 1); ``scratch`` (A,) holds the
+    exponentials. Indexes the table in place: the hot loop creates no views."""
+    n = Q.shape[2]
+    m = Q[b, s, 0]
     for a in range(1, n):
-        if q[a] > m:
-            m = q[a]
+        if Q[b, s, a] > m:
+            m = Q[b, s, a]
     z = 0.0
     for a in range(n):
-        e = math.exp((q[a] - m) / tau)
+        e = math.exp((Q[b, s, a] - m) / tau)
         scratch[a] = e
         z += e
     thresh = u * z
@@ -51,31 +51,43 @@ def boltzmann_sample_into(q: np.ndarray, tau: float, u: float, scratch: np.ndarr
 
 
 @nb.njit(cache=True)
+def boltzmann_sample_into(q: np.ndarray, tau: float, u: float, scratch: np.ndarray) -> int:
+    """:func:`sample_at` for one state's row ``q`` (A,)."""
+    return sample_at(q.reshape(1, 1, q.shape[0]), 0, 0, tau, u, scratch)
+
+
+@nb.njit(cache=True)
 def boltzmann_sample(q: np.ndarray, tau: float, u: float) -> int:
     """Action drawn from the Boltzmann policy with the uniform draw ``u`` in [0, 1)."""
     return boltzmann_sample_into(q, tau, u, np.empty(q.shape[0]))
 
 
 @nb.njit(cache=True)
-def policy_entropy(q: np.ndarray, tau: float) -> float:
-    """Normalised entropy in [0, 1] of the Boltzmann policy of one state (eq. 4)."""
-    n = q.shape[0]
-    m = q[0]
+def entropy_at(Q: np.ndarray, b: int, s: int, tau: float) -> float:
+    """Normalised entropy in [0, 1] of the Boltzmann policy of ``Q[b, s]`` (eq. 4)."""
+    n = Q.shape[2]
+    m = Q[b, s, 0]
     for a in range(1, n):
-        if q[a] > m:
-            m = q[a]
+        if Q[b, s, a] > m:
+            m = Q[b, s, a]
     z = 0.0
     for a in range(n):
-        z += math.exp((q[a] - m) / tau)
+        z += math.exp((Q[b, s, a] - m) / tau)
     logz = math.log(z)
     h = 0.0
     for a in range(n):
-        x = (q[a] - m) / tau
+        x = (Q[b, s, a] - m) / tau
         p = math.exp(x) / z
         if p > 0.0:
             h -= p * (x - logz)
     h /= math.log(n)
     return min(1.0, max(0.0, h))
+
+
+@nb.njit(cache=True)
+def policy_entropy(q: np.ndarray, tau: float) -> float:
+    """Normalised entropy in [0, 1] of the Boltzmann policy of one state's row ``q`` (A,)."""
+    return entropy_at(q.reshape(1, 1, q.shape[0]), 0, 0, tau)
 
 
 @nb.njit(cache=True)

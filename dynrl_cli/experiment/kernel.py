@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 from dynrl_cli.agents.detector import macd_update
-from dynrl_cli.agents.qlearning import boltzmann_sample_into, policy_entropy, q_update, reset_to_mean
+from dynrl_cli.agents.qlearning import entropy_at, q_update, reset_to_mean, sample_at
 from dynrl_cli.agents.rivals import adwin_update, ph_update
 from dynrl_cli.world.geometry import segments_within
 from dynrl_cli.world.schedule import goal_moved, wall_progress
@@ -199,7 +199,7 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     tau = pf[b, PF_TAU]
     for k in range(nv):
         s = vis_list[b, k]
-        hsum += policy_entropy(Q[b, s], tau)
+        hsum += entropy_at(Q, b, s, tau)
         vis_flag[b, s] = 0
     rec_f[b, e, RF_ENTROPY] = hsum / nv if nv > 0 else np.nan
     si[b, SI_NVIS] = 0
@@ -245,21 +245,20 @@ def _finish_move(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, nx: float, n
     vis_flag, vis_list = st[9], st[10]
     s = si[b, SI_PEND_S]
     a = si[b, SI_PEND_A]
-    q_s = Q[b, s]
-    qmax = q_s[0]
-    for i in range(1, q_s.shape[0]):
-        if q_s[i] > qmax:
-            qmax = q_s[i]
-    greedy = q_s[a] >= qmax
+    n_act = Q.shape[2]
+    qmax = Q[b, s, 0]
+    for i in range(1, n_act):
+        if Q[b, s, i] > qmax:
+            qmax = Q[b, s, i]
+    greedy = Q[b, s, a] >= qmax
     reached = sf[b, SF_GX0] <= nx <= sf[b, SF_GX1] and sf[b, SF_GY0] <= ny <= sf[b, SF_GY1]
     r = pf[b, PF_REWARD] if reached else 0.0
     s2 = _cell(g, nx, ny)
-    q2 = Q[b, s2]
-    q2max = q2[0]
-    for i in range(1, q2.shape[0]):
-        if q2[i] > q2max:
-            q2max = q2[i]
-    q_update(q_s, a, r, q2max, reached, pf[b, PF_ALPHA], pf[b, PF_GAMMA])
+    q2max = Q[b, s2, 0]
+    for i in range(1, n_act):
+        if Q[b, s2, i] > q2max:
+            q2max = Q[b, s2, i]
+    q_update(Q[b, s], a, r, q2max, reached, pf[b, PF_ALPHA], pf[b, PF_GAMMA])
     si[b, SI_STEP] += 1
     si[b, SI_STEPS_TOTAL] += 1
     if vis_flag[b, s] == 0:
@@ -269,7 +268,7 @@ def _finish_move(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, nx: float, n
     kind = pi[b, PI_DET_KIND]
     if (kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN) and (  # noqa: SIM109 (numba)
             greedy or pi[b, PI_SAMPLE] == SAMPLE_ALL):
-        h = policy_entropy(q_s, pf[b, PF_TAU])
+        h = entropy_at(Q, b, s, pf[b, PF_TAU])
         if _detect(st, b, s, h):
             _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
             _record_detection(st, b, s)
@@ -325,7 +324,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             x = sf[b, SF_X]
             y = sf[b, SF_Y]
             s = _cell(g, x, y)
-            a = boltzmann_sample_into(Q[b, s], tau, unif[b, c], scratch)
+            a = sample_at(Q, b, s, tau, unif[b, c], scratch)
             theta = a * dtheta + sigma * norm[b, c]
             dx = step_len * math.cos(theta)
             dy = step_len * math.sin(theta)

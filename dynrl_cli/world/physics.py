@@ -90,6 +90,8 @@ class BatchPhysics:
         self._fields_v = pb.BodyFields.VELOCITY
         self._fields_p = pb.BodyFields.POSITION
         self._out = pb.Buffer()
+        self._got = np.zeros((0, 2))
+        self._got_key: tuple[int, int] | None = None
         self.fast = bool(fast and _FAST)
 
     @staticmethod
@@ -194,7 +196,13 @@ class BatchPhysics:
             self.space.step(1.0)
             self._out.clear()
             pb.get_space_bodies(self.space, self._fields_p, self._out)
-        return np.frombuffer(self._out.float_buf(), dtype=np.float64).reshape(-1, 2)
+        arr = self._out._float_arr
+        key = (int(_ffi.cast("uintptr_t", arr.arr)), arr.num) if self.fast else None
+        if key is None or key != self._got_key:
+            # a view of Pymunk's output array, re-made only when the array moved or resized
+            self._got = np.frombuffer(self._out.float_buf(), dtype=np.float64).reshape(-1, 2)
+            self._got_key = key
+        return self._got
 
     def _step_fast(self) -> None:
         """The same calls as the public path, without the per-call Python wrappers:
@@ -209,7 +217,10 @@ class BatchPhysics:
         fa.num = 0
         each(sp, self._c_set, d_pv)
         fa.num = n
-        self.space.step(1.0)  # the public step once: it validates newly added bodies
+        if self.space._bodies_to_check:
+            self.space.step(1.0)  # the public step: it validates newly added bodies
+        else:
+            step(sp, 1.0)
         for _ in range(self.substeps - 1):
             step(sp, 1.0)
         fv = d_v.floatArray
