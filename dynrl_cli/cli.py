@@ -50,7 +50,7 @@ def _root(version: Annotated[bool, typer.Option(
 def run(
     config: Annotated[Path, typer.Option("--config", "-c", help="Run config YAML file.")],
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Results folder (default: results/<name>-<config hash>).")] = None,
+        "--out", "-o", help="Results folder (default: results/NAME-HASH, from the config name and hash).")] = None,
     set_: SetOpt = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     force: Annotated[bool, typer.Option(
