@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= results/paper
 
-.PHONY: paper test setup lint typecheck unit clean
+.PHONY: paper test setup clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "dynrl needs Python >= 3.11")'
@@ -23,7 +23,7 @@ paper: $(STAMP)
 	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
 	$(BIN)/dynrl plot $(OUT) --out $(OUT)/figures
 
-## ruff, mypy and pytest.
+## ruff, mypy, pytest and the documentation build.
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
