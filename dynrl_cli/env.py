@@ -47,7 +47,8 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ## Arguments
     ``layout`` (path to a layout YAML; default: the paper room),
     ``change_start_episode`` (1500), ``change_duration_episodes`` (175),
-    ``change_kind`` ("extend" or "none"), ``heading_noise_rad`` (0.1),
+    ``change_kind`` ("extend", "abrupt", "retract", "goal" or "none"),
+    ``change_hold_episodes`` (500, for "retract"), ``heading_noise_rad`` (0.1),
     ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (2).
 
     ``info`` holds ``episode`` (0-based, counted across resets), ``wall_end_x``,
@@ -58,13 +59,15 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
 
     def __init__(self, layout: str | Path | None = None, change_start_episode: int = 1500,
                  change_duration_episodes: int = 175, change_kind: str = "extend",
+                 change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
                  step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = 2,
                  render_mode: str | None = None) -> None:
         if change_kind not in KINDS:
             raise ValueError(f"change_kind must be one of {sorted(KINDS)}, got {change_kind!r}")
-        if change_start_episode < 0 or change_duration_episodes < 0:
-            raise ValueError("change_start_episode and change_duration_episodes must be >= 0")
+        if change_start_episode < 0 or change_duration_episodes < 0 or change_hold_episodes < 0:
+            raise ValueError("change_start_episode, change_duration_episodes and "
+                             "change_hold_episodes must be >= 0")
         if heading_noise_rad < 0:
             raise ValueError("heading_noise_rad must be >= 0")
         if max_steps < 1:
@@ -73,6 +76,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         validate_layout(self.layout, agent_radius_mm)
         self.change_start = int(change_start_episode)
         self.change_duration = int(change_duration_episodes)
+        self.change_hold = int(change_hold_episodes)
         self.change_kind = KINDS[change_kind]
         self.sigma = float(heading_noise_rad)
         self.max_steps = int(max_steps)
@@ -99,7 +103,8 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._goal = lay.goal
 
     def _wall_at(self, episode: int) -> np.ndarray:
-        p = wall_progress(self.change_kind, episode, self.change_start, self.change_duration)
+        p = wall_progress(self.change_kind, episode, self.change_start, self.change_duration,
+                          self.change_hold)
         return self.layout.changing_segment(float(p))
 
     def _info(self) -> dict[str, Any]:

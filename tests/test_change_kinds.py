@@ -165,3 +165,10 @@ def test_oracle_at_the_end_of_a_gradual_change() -> None:
                      change_kind="abrupt", change_start=2, change_duration=3, max_steps=3000)
     res = next(iter(eng.run([abrupt])))
     assert res.detections.tolist() == [0, 0, n, 0]  # an abrupt change ends where it starts
+
+
+def test_env_retract_follows_the_engine_schedule() -> None:
+    env = gym.make("dynrl/DynamicPathPlanning-v0", change_kind="retract", change_start_episode=1,
+                   change_duration_episodes=2, change_hold_episodes=1)
+    walls = [env.reset(seed=0)[1]["wall_end_x"]] + [env.reset()[1]["wall_end_x"] for _ in range(6)]
+    assert walls == [350.0, 350.0, 425.0, 500.0, 500.0, 425.0, 350.0]
