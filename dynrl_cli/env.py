@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dynrl_cli.experiment import kernel as K
+from dynrl_cli.experiment.engine import WorldSpec, geometry_array
 from dynrl_cli.world.layout import load_layout, validate_layout
 from dynrl_cli.world.physics import BatchPhysics
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
@@ -85,13 +86,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self.render_mode = render_mode
         lay = self.layout
         self.physics = BatchPhysics(lay, 1, agent_radius_mm, substeps)
-        g = np.zeros(K.N_G)
-        g[K.G_W], g[K.G_H] = lay.room.width, lay.room.height
-        g[K.G_NX], g[K.G_NY] = lay.grid.nx, lay.grid.ny
-        gl = lay.goal
-        g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
-        g[K.G_RADIUS], g[K.G_MARGIN] = agent_radius_mm, 1e-6
-        self._g = g
+        self._g = geometry_array(WorldSpec(lay, self.step_mm, agent_radius_mm, self.substeps))
         self._segs = lay.fixed_segments()
         self.action_space = spaces.Discrete(8)
         self.observation_space = spaces.Box(
@@ -140,11 +135,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         dx, dy = self.step_mm * math.cos(theta), self.step_mm * math.sin(theta)
         x, y = float(self._pos[0]), float(self._pos[1])
         if K.move_is_free(self._g, self._segs, self._wall, x, y, dx, dy):
-            vx, vy = dx / self.substeps, dy / self.substeps
-            for _ in range(self.substeps):
-                x = x + vx * 1.0
-                y = y + vy * 1.0
-            self._pos = np.array([x, y])
+            self._pos = np.array(K.free_move(x, y, dx, dy, self.substeps))
         else:
             self._pos = self.physics.move(self._pos[None, :], np.array([[dx, dy]]))[0]
         self._steps += 1

@@ -77,11 +77,8 @@ def test_free_moves_match_pymunk_bit_for_bit(x: float, y: float, a: int, noise: 
     phys.set_changing_wall(0, segs[-1])
     phys.reset_slot(0, (x, y))
     got = phys.move(np.array([[x, y]]), np.array([[dx, dy]]))[0]
-    px, py = x, y
-    for _ in range(2):
-        px = px + (dx / 2) * 1.0
-        py = py + (dy / 2) * 1.0
-    assert (got[0], got[1]) == (px, py)
+    # the engine's and the env's free-move integration is exactly Pymunk's
+    assert (got[0], got[1]) == K.free_move(x, y, dx, dy, 2)
 
 
 def test_blocked_move_slides_along_the_wall() -> None:

@@ -106,6 +106,26 @@ class RunResult:
     wall_time_s: float = 0.0
 
 
+def geometry_array(world: WorldSpec) -> np.ndarray:
+    """The kernel's shared geometry (``kernel.G_*`` columns) of a world."""
+    lay = world.layout
+    g = np.zeros(K.N_G)
+    g[K.G_W], g[K.G_H] = lay.room.width, lay.room.height
+    g[K.G_NX], g[K.G_NY] = lay.grid.nx, lay.grid.ny
+    gl = lay.goal
+    g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
+    g[K.G_SX], g[K.G_SY] = lay.start
+    g[K.G_STEP], g[K.G_RADIUS], g[K.G_SUBSTEPS] = world.step_mm, world.radius_mm, world.substeps
+    ga = lay.goal_after or gl
+    g[K.G_AX0], g[K.G_AY0], g[K.G_AX1], g[K.G_AY1] = ga.x_min, ga.y_min, ga.x_max, ga.y_max
+    cw = lay.changing_wall
+    g[K.G_CFX], g[K.G_CFY] = cw.fixed_end
+    g[K.G_C0X], g[K.G_C0Y] = cw.free_end
+    g[K.G_C1X], g[K.G_C1Y] = cw.final_free_end
+    g[K.G_MARGIN] = 1e-6
+    return g
+
+
 def run_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     """The two random streams of a run: action selection, heading noise."""
     a, b = np.random.SeedSequence(seed).spawn(2)
@@ -131,21 +151,7 @@ class Engine:
         A = N_ACTIONS
         self.physics = BatchPhysics(lay, B, world.radius_mm, world.substeps,
                                     world.collision_slop_mm)
-        g = np.zeros(K.N_G)
-        g[K.G_W], g[K.G_H] = lay.room.width, lay.room.height
-        g[K.G_NX], g[K.G_NY] = lay.grid.nx, lay.grid.ny
-        gl = lay.goal
-        g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
-        g[K.G_SX], g[K.G_SY] = lay.start
-        g[K.G_STEP], g[K.G_RADIUS], g[K.G_SUBSTEPS] = world.step_mm, world.radius_mm, world.substeps
-        ga = lay.goal_after or gl
-        g[K.G_AX0], g[K.G_AY0], g[K.G_AX1], g[K.G_AY1] = ga.x_min, ga.y_min, ga.x_max, ga.y_max
-        cw = lay.changing_wall
-        g[K.G_CFX], g[K.G_CFY] = cw.fixed_end
-        g[K.G_C0X], g[K.G_C0Y] = cw.free_end
-        g[K.G_C1X], g[K.G_C1Y] = cw.final_free_end
-        g[K.G_MARGIN] = 1e-6
-        self.g = g
+        self.g = geometry_array(world)
         self.segs = lay.fixed_segments()
         self.si = np.zeros((B, K.N_SI), dtype=np.int64)
         self.si[:, K.SI_STATUS] = K.EMPTY

@@ -100,6 +100,18 @@ def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y:
     return not segments_within(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3], lim)
 
 
+@nb.njit(cache=True, inline="always")
+def free_move(x: float, y: float, dx: float, dy: float, n_sub: int) -> tuple[float, float]:
+    """Where a move that touches no wall ends: exactly Pymunk's integration, ``n_sub``
+    steps of p += v * dt with v = d / n_sub and dt = 1 (bit-identical to Pymunk)."""
+    vx = dx / n_sub
+    vy = dy / n_sub
+    for _ in range(n_sub):
+        x = x + vx * 1.0
+        y = y + vy * 1.0
+    return x, y
+
+
 @nb.njit(cache=True)
 def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: int) -> None:
     """Put slot b's changing wall and goal area where the schedule wants them in its
@@ -333,14 +345,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             sf[b, SF_DX] = dx
             sf[b, SF_DY] = dy
             if move_is_free(g, segs, wall, x, y, dx, dy):
-                # exactly Pymunk's integration: substeps of p += v * dt, dt = 1
-                vx = dx / n_sub
-                vy = dy / n_sub
-                px = x
-                py = y
-                for _ in range(n_sub):
-                    px = px + vx * 1.0
-                    py = py + vy * 1.0
+                px, py = free_move(x, y, dx, dy, n_sub)
                 _finish_move(g, st, b, px, py)
                 taken += 1
                 if si[b, SI_STATUS] != RUNNING:
