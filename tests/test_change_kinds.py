@@ -143,7 +143,8 @@ def test_reset_target_incoming() -> None:
     Q = rng.random((1, 400, 8))
     before = Q.copy()
     s = 10 * 20 + 10  # cell (10, 10)
-    K._reset_state(eng.g, Q, 0, s, K.TARGET_INCOMING)
+    pol_ok = np.ones((1, 400), dtype=np.int8)
+    K._reset_state(eng.g, Q, pol_ok, 0, s, K.TARGET_INCOMING)
     assert np.allclose(Q[0, s], before[0, s].mean())
     changed = {(int(c), int(a)) for c, a in zip(*np.nonzero(~np.isclose(Q[0], before[0])), strict=True)}
     # each of the 8 neighbours changed exactly in the action pointing into (10, 10)
@@ -152,6 +153,8 @@ def test_reset_target_incoming() -> None:
     assert changed - {(s, a) for a in range(8)} == expected
     for c, a in expected:
         assert Q[0, c, a] == pytest.approx(before[0, c].mean())
+    # the policy cache of exactly the changed states is marked stale
+    assert set(np.flatnonzero(pol_ok[0] == 0).tolist()) == {s} | {c for c, _ in expected}
 
 
 def test_oracle_at_the_end_of_a_gradual_change() -> None:

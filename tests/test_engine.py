@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -84,3 +85,32 @@ def test_corridor_known_answer(corridor_layout: Path) -> None:
         assert r.steps[:5].mean() > 5 * r.steps[-50:].mean()
         assert r.steps[-50:].mean() <= 10
     assert any((r.steps == 9).any() for r in res)
+
+
+def test_policy_cache_matches_q_table_bit_for_bit() -> None:
+    # The kernel caches each state's Boltzmann weights and entropy between visits. Every
+    # row it holds as current must be exactly what the reference functions compute from
+    # the Q-table now: a stale row (a Q write that forgot to clear it) would fail here.
+    from dynrl_cli.agents.qlearning import policy_entropy
+    from dynrl_cli.experiment import kernel as K
+
+    specs = [_spec(0, episodes=30, change_start=10, change_duration=5, snapshot_episodes=()),
+             _spec(1, episodes=30, change_start=10, change_duration=5, snapshot_episodes=(),
+                   reset_target="state_and_incoming", sample="all", theta_m=0.0)]
+    eng = Engine(WorldSpec(LAYOUT), n_slots=2)
+    done = list(eng.run(specs))  # each slot keeps its run's final tables
+    assert len(done) == 2 and done[1].detections.sum() > 0
+    checked = 0
+    for b in range(2):
+        n = eng.Q.shape[2]
+        tau = eng.pf[b, K.PF_TAU]
+        for s in np.flatnonzero(eng.pol_ok[b]):
+            q = eng.Q[b, s]
+            w = np.array([math.exp((v - q.max()) / tau) for v in q])  # libm, as the kernel
+            assert np.array_equal(eng.pol[b, s, :n], w)
+            assert eng.pol[b, s, n + K.POL_Z] == sum(w.tolist())
+            h = eng.pol[b, s, n + K.POL_H]
+            if h == h:
+                assert h == policy_entropy(q.copy(), tau)
+            checked += 1
+    assert checked > 100

@@ -167,6 +167,8 @@ class Engine:
         self.vis_list = np.zeros((B, S), dtype=np.int64)
         self.affected = np.zeros((B, S), dtype=np.int8)
         self.events = np.zeros((B, MAX_EVENTS, 2), dtype=np.int32)
+        self.pol = np.zeros((B, S, A + 3))  # policy cache (kernel.POL_*)
+        self.pol_ok = np.zeros((B, S), dtype=np.int8)
         self._affected_cache: dict[str, np.ndarray] = {}
         self._alloc_adwin(1)
         self.unif = np.zeros((B, RNG_BLOCK))
@@ -248,6 +250,7 @@ class Engine:
         pi[b, K.PI_ORACLE_EP] = spec.change_start + (
             spec.change_duration if spec.oracle_at == "end" and gradual else 0)
         self.Q[b] = spec.q_init
+        self.pol_ok[b] = 0
         self.dfl[b] = 0.0
         self.dint[b] = 0
         self.ring[b] = 0.0

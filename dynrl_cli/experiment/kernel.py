@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 from dynrl_cli.agents.detector import macd_update
-from dynrl_cli.agents.qlearning import entropy_at, q_update, reset_to_mean, sample_at
+from dynrl_cli.agents.qlearning import reset_to_mean
 from dynrl_cli.agents.rivals import adwin_update, ph_update
 from dynrl_cli.world.geometry import segments_within
 from dynrl_cli.world.schedule import goal_moved, wall_progress
@@ -66,7 +66,15 @@ TARGET_STATE, TARGET_INCOMING = 0, 1
 #: The arrays of the state tuple ``st``, in order (shapes: B slots, S states, A actions).
 STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count", "vis_flag",
                 "vis_list", "rec_i", "rec_f", "snap_eps", "snap_q", "snap_det", "affected",
-                "ad_sc", "ad_tot", "ad_var", "ad_cur", "events")
+                "ad_sc", "ad_tot", "ad_var", "ad_cur", "events", "pol", "pol_ok")
+
+# The policy cache ``pol`` (B, S, A + 3) of each state: the Boltzmann weights
+# exp((Q(s, a) - M) / tau) of its A actions, then their sum, M = max_a Q(s, a), and the
+# entropy (NaN until asked for). ``pol_ok[b, s]`` says whether the row matches Q[b, s];
+# every write to Q[b, s] clears it. The weights are the very numbers sample_at and
+# entropy_at compute, in the same order, so using them changes no result; it saves the
+# exponentials of the next visit and of the entropy (SPEC section 2, docs/performance.md).
+POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
 
 
 @nb.njit(cache=True, inline="always")
@@ -135,10 +143,73 @@ def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: i
     sf[b, SF_GY1] = g[o + 3]
 
 
+@nb.njit(cache=True, inline="always")
+def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
+                tau: float) -> None:
+    """Fill slot b's policy cache of state s from Q[b, s] unless it is up to date."""
+    if pol_ok[b, s] == 1:
+        return
+    n = Q.shape[2]
+    m = Q[b, s, 0]
+    for a in range(1, n):
+        if Q[b, s, a] > m:
+            m = Q[b, s, a]
+    z = 0.0
+    for a in range(n):
+        e = math.exp((Q[b, s, a] - m) / tau)
+        pol[b, s, a] = e
+        z += e
+    pol[b, s, n + POL_Z] = z
+    pol[b, s, n + POL_M] = m
+    pol[b, s, n + POL_H] = np.nan
+    pol_ok[b, s] = 1
+
+
+@nb.njit(cache=True, inline="always")
+def _sample(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int, tau: float,
+            u: float) -> int:
+    """:func:`~dynrl_cli.agents.qlearning.sample_at` through the policy cache (the same
+    weights, the same inverse CDF, so the same action)."""
+    _policy_row(Q, pol, pol_ok, b, s, tau)
+    n = Q.shape[2]
+    thresh = u * pol[b, s, n + POL_Z]
+    c = 0.0
+    for a in range(n):
+        c += pol[b, s, a]
+        if thresh < c:
+            return a
+    return n - 1
+
+
+@nb.njit(cache=True, inline="always")
+def _entropy(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
+             tau: float) -> float:
+    """:func:`~dynrl_cli.agents.qlearning.entropy_at` through the policy cache (the same
+    operations on the same numbers, so bit-identical)."""
+    _policy_row(Q, pol, pol_ok, b, s, tau)
+    n = Q.shape[2]
+    h = pol[b, s, n + POL_H]
+    if h == h:
+        return h
+    z = pol[b, s, n + POL_Z]
+    m = pol[b, s, n + POL_M]
+    logz = math.log(z)
+    h = 0.0
+    for a in range(n):
+        x = (Q[b, s, a] - m) / tau
+        p = pol[b, s, a] / z
+        if p > 0.0:
+            h -= p * (x - logz)
+    h /= math.log(n)
+    h = min(1.0, max(0.0, h))
+    pol[b, s, n + POL_H] = h
+    return h
+
+
 @nb.njit(cache=True)
-def _record_detection(st: tuple[np.ndarray, ...], b: int, s: int) -> None:
+def _record_detection(si: np.ndarray, det_count: np.ndarray, events: np.ndarray, b: int,
+                      s: int) -> None:
     """Count a detection in state s of slot b and log (episode, state) while there is room."""
-    si, det_count, events = st[0], st[8], st[21]
     det_count[b, s] += 1
     si[b, SI_DET_EP] += 1
     n = si[b, SI_NEV]
@@ -149,11 +220,13 @@ def _record_detection(st: tuple[np.ndarray, ...], b: int, s: int) -> None:
 
 
 @nb.njit(cache=True)
-def _reset_state(g: np.ndarray, Q: np.ndarray, b: int, s: int, target: int) -> None:
+def _reset_state(g: np.ndarray, Q: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
+                 target: int) -> None:
     """The reaction to a detection in state s: Q(s, .) to its mean; with TARGET_INCOMING
     also Q(s', a') to the mean of Q(s', .) for each neighbour cell s' whose action a'
-    points into s."""
+    points into s. Clears the policy cache of every state it changes."""
     reset_to_mean(Q[b, s])
+    pol_ok[b, s] = 0
     if target != TARGET_INCOMING:
         return
     nx = int(g[G_NX])
@@ -170,6 +243,7 @@ def _reset_state(g: np.ndarray, Q: np.ndarray, b: int, s: int, target: int) -> N
         if 0 <= i2 < nx and 0 <= j2 < ny and (di != 0 or dj != 0):
             q2 = Q[b, j2 * nx + i2]
             q2[a] = q2.mean()
+            pol_ok[b, j2 * nx + i2] = 0
 
 
 @nb.njit(cache=True)
@@ -188,12 +262,14 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
         for s in range(Q.shape[1]):
             if affected[b, s]:
-                _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
-                _record_detection(st, b, s)
+                _reset_state(g, Q, st[23], b, s, pi[b, PI_RESET_TARGET])
+                _record_detection(si, st[8], st[21], b, s)
     elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
+        pol_ok = st[23]
         for s in range(Q.shape[1]):
             reset_to_mean(Q[b, s])
-            _record_detection(st, b, s)
+            pol_ok[b, s] = 0
+            _record_detection(si, st[8], st[21], b, s)
 
 
 @nb.njit(cache=True)
@@ -211,7 +287,7 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     tau = pf[b, PF_TAU]
     for k in range(nv):
         s = vis_list[b, k]
-        hsum += entropy_at(Q, b, s, tau)
+        hsum += _entropy(Q, st[22], st[23], b, s, tau)
         vis_flag[b, s] = 0
     rec_f[b, e, RF_ENTROPY] = hsum / nv if nv > 0 else np.nan
     si[b, SI_NVIS] = 0
@@ -228,66 +304,25 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     begin_episode(g, st, b)
 
 
-@nb.njit(cache=True)
-def _detect(st: tuple[np.ndarray, ...], b: int, s: int, h: float) -> bool:
+@nb.njit(cache=True, inline="always")
+def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
+            ring: np.ndarray, ad_sc: np.ndarray, ad_tot: np.ndarray, ad_var: np.ndarray,
+            ad_cur: np.ndarray, b: int, s: int, h: float) -> bool:
     """Feed the entropy sample h of state s to slot b's detector; True on a detection."""
-    pi, pf = st[2], st[3]
     kind = pi[b, PI_DET_KIND]
     if kind == DET_MACD:
-        dfl, dint, ring = st[5], st[6], st[7]
         return macd_update(dfl[b, s], dint[b, s], ring[b, s], h, pi[b, PI_THETA_T],
                            pf[b, PF_THETA_M], pf[b, PF_KS], pf[b, PF_KL], pi[b, PI_SIGLEN],
                            pi[b, PI_SIGKIND], pi[b, PI_FEED], pi[b, PI_RESET] == 1)
     if kind == DET_PH:
-        dfl = st[5]
         return ph_update(dfl[b, s], h, pi[b, PI_PH_MIN], pf[b, PF_PH_DELTA],
                          pf[b, PF_PH_THRESH], pf[b, PF_PH_ALPHA], pi[b, PI_PH_MODE])
     if kind == DET_ADWIN:
-        ad_sc, ad_tot, ad_var, ad_cur = st[17], st[18], st[19], st[20]
         d = adwin_update(ad_sc[b, s], ad_tot[b, s], ad_var[b, s], ad_cur[b, s], h,
                          pf[b, PF_AD_DELTA], pi[b, PI_AD_CLOCK], pi[b, PI_AD_MINLEN],
                          pi[b, PI_AD_GRACE])
         return d > 0 or (d < 0 and pi[b, PI_AD_BOTH] == 1)
     return False
-
-
-@nb.njit(cache=True)
-def _finish_move(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, nx: float, ny: float) -> None:
-    si, sf, pi, pf, Q = st[0], st[1], st[2], st[3], st[4]
-    vis_flag, vis_list = st[9], st[10]
-    s = si[b, SI_PEND_S]
-    a = si[b, SI_PEND_A]
-    n_act = Q.shape[2]
-    qmax = Q[b, s, 0]
-    for i in range(1, n_act):
-        if Q[b, s, i] > qmax:
-            qmax = Q[b, s, i]
-    greedy = Q[b, s, a] >= qmax
-    reached = sf[b, SF_GX0] <= nx <= sf[b, SF_GX1] and sf[b, SF_GY0] <= ny <= sf[b, SF_GY1]
-    r = pf[b, PF_REWARD] if reached else 0.0
-    s2 = _cell(g, nx, ny)
-    q2max = Q[b, s2, 0]
-    for i in range(1, n_act):
-        if Q[b, s2, i] > q2max:
-            q2max = Q[b, s2, i]
-    q_update(Q[b, s], a, r, q2max, reached, pf[b, PF_ALPHA], pf[b, PF_GAMMA])
-    si[b, SI_STEP] += 1
-    si[b, SI_STEPS_TOTAL] += 1
-    if vis_flag[b, s] == 0:
-        vis_flag[b, s] = 1
-        vis_list[b, si[b, SI_NVIS]] = s
-        si[b, SI_NVIS] += 1
-    kind = pi[b, PI_DET_KIND]
-    if (kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN) and (  # noqa: SIM109 (numba)
-            greedy or pi[b, PI_SAMPLE] == SAMPLE_ALL):
-        h = entropy_at(Q, b, s, pf[b, PF_TAU])
-        if _detect(st, b, s, h):
-            _reset_state(g, Q, b, s, pi[b, PI_RESET_TARGET])
-            _record_detection(st, b, s)
-    sf[b, SF_X] = nx
-    sf[b, SF_Y] = ny
-    if reached or si[b, SI_STEP] >= si[b, SI_MAX_STEPS]:
-        _end_episode(g, st, b, reached)
 
 
 # flags returned by advance
@@ -304,30 +339,85 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
     positions ``got[rows[b]]``. At the end, ``pv`` (the physics move buffer, one row per
     body) holds the next move of every waiting slot and parks the others.
 
+    One agent step, in order: finish the pending move (Q update, entropy sample and
+    detector, end of episode), then choose the next action and either move freely or
+    wait for Pymunk. The per-step work is written out here, on arrays taken from ``st``
+    once, rather than in functions that take ``st``: passing the 24-array tuple to a
+    function costs more than the step itself.
+
     Returns:
         (steps taken, flags): F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY (a waiting slot's wall
         moved since Pymunk last saw it) or-ed together.
     """
-    si, sf, pf, Q = st[0], st[1], st[3], st[4]
+    si, sf, pi, pf, Q = st[0], st[1], st[2], st[3], st[4]
+    dfl, dint, ring, det_count = st[5], st[6], st[7], st[8]
+    vis_flag, vis_list = st[9], st[10]
+    ad_sc, ad_tot, ad_var, ad_cur, events, pol, pol_ok = (st[17], st[18], st[19], st[20],
+                                                          st[21], st[22], st[23])
     n_sub = int(g[G_SUBSTEPS])
     n_act = Q.shape[2]
     dtheta = 2.0 * math.pi / n_act
     step_len = g[G_STEP]
     K = unif.shape[1]
-    scratch = np.empty(n_act)
     taken = 0
     for b in range(si.shape[0]):
+        pending = False
+        nx = 0.0
+        ny = 0.0
         if has_got and si[b, SI_STATUS] == WAIT_PHYS:
             si[b, SI_STATUS] = RUNNING
             r = rows[b]
-            _finish_move(g, st, b, got[r, 0], got[r, 1])
-            taken += 1
+            nx = got[r, 0]
+            ny = got[r, 1]
+            pending = True
         if si[b, SI_STATUS] != RUNNING:
             continue
         tau = pf[b, PF_TAU]
         sigma = pf[b, PF_SIGMA]
-        wall = sf[b, SF_W0:SF_W3 + 1]
+        kind = pi[b, PI_DET_KIND]
+        watch = kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN  # noqa: SIM109
+        sample_all = pi[b, PI_SAMPLE] == SAMPLE_ALL
         while True:
+            if pending:
+                # finish the move that ended at (nx, ny)
+                pending = False
+                s = si[b, SI_PEND_S]
+                a = si[b, SI_PEND_A]
+                qmax = Q[b, s, 0]
+                for i in range(1, n_act):
+                    if Q[b, s, i] > qmax:
+                        qmax = Q[b, s, i]
+                greedy = Q[b, s, a] >= qmax
+                reached = (sf[b, SF_GX0] <= nx <= sf[b, SF_GX1]
+                           and sf[b, SF_GY0] <= ny <= sf[b, SF_GY1])
+                rew = pf[b, PF_REWARD] if reached else 0.0
+                s2 = _cell(g, nx, ny)
+                q2max = Q[b, s2, 0]
+                for i in range(1, n_act):
+                    if Q[b, s2, i] > q2max:
+                        q2max = Q[b, s2, i]
+                target = rew if reached else rew + pf[b, PF_GAMMA] * q2max
+                Q[b, s, a] += pf[b, PF_ALPHA] * (target - Q[b, s, a])  # q_update, eq. 1
+                pol_ok[b, s] = 0
+                si[b, SI_STEP] += 1
+                si[b, SI_STEPS_TOTAL] += 1
+                taken += 1
+                if vis_flag[b, s] == 0:
+                    vis_flag[b, s] = 1
+                    vis_list[b, si[b, SI_NVIS]] = s
+                    si[b, SI_NVIS] += 1
+                if watch and (greedy or sample_all):
+                    h = _entropy(Q, pol, pol_ok, b, s, tau)
+                    if _detect(pi, pf, dfl, dint, ring, ad_sc, ad_tot, ad_var, ad_cur, b, s, h):
+                        _reset_state(g, Q, pol_ok, b, s, pi[b, PI_RESET_TARGET])
+                        _record_detection(si, det_count, events, b, s)
+                sf[b, SF_X] = nx
+                sf[b, SF_Y] = ny
+                if reached or si[b, SI_STEP] >= si[b, SI_MAX_STEPS]:
+                    _end_episode(g, st, b, reached)
+                    if si[b, SI_STATUS] != RUNNING:
+                        break
+            # choose and make the next move
             c = si[b, SI_CURSOR]
             if c >= K:
                 si[b, SI_STATUS] = NEED_RNG
@@ -336,7 +426,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             x = sf[b, SF_X]
             y = sf[b, SF_Y]
             s = _cell(g, x, y)
-            a = sample_at(Q, b, s, tau, unif[b, c], scratch)
+            a = _sample(Q, pol, pol_ok, b, s, tau, unif[b, c])
             theta = a * dtheta + sigma * norm[b, c]
             dx = step_len * math.cos(theta)
             dy = step_len * math.sin(theta)
@@ -344,12 +434,9 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             si[b, SI_PEND_A] = a
             sf[b, SF_DX] = dx
             sf[b, SF_DY] = dy
-            if move_is_free(g, segs, wall, x, y, dx, dy):
-                px, py = free_move(x, y, dx, dy, n_sub)
-                _finish_move(g, st, b, px, py)
-                taken += 1
-                if si[b, SI_STATUS] != RUNNING:
-                    break
+            if move_is_free(g, segs, sf[b, SF_W0:SF_W3 + 1], x, y, dx, dy):
+                nx, ny = free_move(x, y, dx, dy, n_sub)
+                pending = True
             else:
                 si[b, SI_STATUS] = WAIT_PHYS
                 break
