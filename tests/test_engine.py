@@ -114,3 +114,25 @@ def test_policy_cache_matches_q_table_bit_for_bit() -> None:
                 assert h == policy_entropy(q.copy(), tau)
             checked += 1
     assert checked > 100
+
+
+def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
+    # The engine calls Chipmunk from its compiled loop; driving the same rounds from
+    # Python (the public batch path) must give the same runs, including while the wall
+    # moves (rounds that return to Python to move it) and when the compiled loop stops
+    # after a few rounds to report progress.
+    specs = [_spec(s, m, episodes=12, change_start=3, change_duration=4) for s in range(6)
+             for m in ("QL", "PD")]
+    results = {}
+    for native, rounds in ((False, 0), (True, 2000), (True, 3)):
+        eng = Engine(WorldSpec(LAYOUT), n_slots=5)
+        eng.native, eng.native_rounds = native, rounds
+        calls: list[int] = []
+        results[(native, rounds)] = {r.spec.key: r for r in eng.run(
+            specs, on_progress=lambda st, ep, ru: calls.append(st), progress_every_s=0.0)}
+        assert sum(calls) == sum(int(r.steps.sum()) for r in results[(native, rounds)].values())
+    ref = results[(False, 0)]
+    for key in ((True, 2000), (True, 3)):
+        assert results[key].keys() == ref.keys()
+        for k, r in ref.items():
+            assert _same(results[key][k], r), (key, k)

@@ -28,6 +28,7 @@ from dynrl_cli.world.physics import MAX_SLOTS, BatchPhysics
 from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 RNG_BLOCK = 4096
+NATIVE_ROUNDS = 2000  # Pymunk rounds per compiled call, between progress reports
 MAX_EVENTS = 32768  # detection events logged per run (episode, state); counts stay exact beyond
 N_ACTIONS = 8
 
@@ -177,6 +178,9 @@ class Engine:
         self._rngs: list[tuple[np.random.Generator, np.random.Generator] | None] = [None] * B
         self._specs: list[RunSpec | None] = [None] * B
         self._t0 = [0.0] * B
+        #: run the Pymunk rounds from the compiled loop (False: from Python, as a check)
+        self.native = True
+        self.native_rounds = NATIVE_ROUNDS
 
     def _alloc_adwin(self, n_states: int) -> None:
         """ADWIN's bucket rows are large (ROWS x 6 per state); only allocated when a run
@@ -349,10 +353,21 @@ class Engine:
             done_since = 0
             last = time.perf_counter()
 
+        native = self.native and phys.fast
+        step_first = False
         while True:
-            taken, flags = advance(self.g, self.segs, self._state(), self.unif, self.norm, got,
-                                   rows, pv, park, has_got)
-            has_got = False
+            if native:
+                h, n_pv, n_v, n_p, got = phys.native()
+                taken, flags, has_got = K.run_rounds(
+                    self.g, self.segs, self._state(), self.unif, self.norm, got, rows, pv,
+                    park, has_got, step_first, h, n_pv, n_v, n_p, self.native_rounds)
+                step_first = False
+                if flags & K.F_MOVED:
+                    raise RuntimeError("Pymunk moved its output buffer; cannot continue")
+            else:
+                taken, flags = advance(self.g, self.segs, self._state(), self.unif, self.norm,
+                                       got, rows, pv, park, has_got)
+                has_got = False
             pending_steps += int(taken)
             if flags & K.F_NEED_RNG:
                 for slot in np.flatnonzero(status == K.NEED_RNG).tolist():
@@ -369,6 +384,10 @@ class Engine:
                         self._load(slot, queue.popleft())
                 rows, pv = phys.rows, phys.pv  # bodies were replaced: new native order
                 continue
+            if has_got:  # the compiled loop used up its rounds; its last results wait
+                if on_progress is not None and time.perf_counter() - last >= progress_every_s:
+                    report()
+                continue
             if not flags & K.F_WAIT:
                 break
             if flags & K.F_DIRTY:
@@ -376,8 +395,11 @@ class Engine:
                 for slot in np.flatnonzero(dirty).tolist():
                     phys.set_changing_wall(slot, sf[slot, K.SF_W0:K.SF_W3 + 1])
                 dirty[:] = 0
-            got = phys.step_rows()
-            has_got = True
+            if native:
+                step_first = True
+            else:
+                got = phys.step_rows()
+                has_got = True
             if on_progress is not None and time.perf_counter() - last >= progress_every_s:
                 report()
         if on_progress is not None:

@@ -22,6 +22,7 @@ from dynrl_cli.agents.detector import macd_update
 from dynrl_cli.agents.qlearning import reset_to_mean
 from dynrl_cli.agents.rivals import adwin_update, ph_update
 from dynrl_cli.world.geometry import segments_within
+from dynrl_cli.world.physics import native_round
 from dynrl_cli.world.schedule import goal_moved, wall_progress
 
 # slot status
@@ -325,8 +326,8 @@ def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
     return False
 
 
-# flags returned by advance
-F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY = 1, 2, 4, 8
+# flags returned by advance (and run_rounds: F_MOVED, Pymunk's output array moved)
+F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY, F_MOVED = 1, 2, 4, 8, 16
 
 
 @nb.njit(cache=True)
@@ -462,3 +463,39 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             pv[r, 2] = 0.0
             pv[r, 3] = 0.0
     return taken, flags
+
+
+@nb.njit(cache=True)
+def run_rounds(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: np.ndarray,
+               norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
+               park: np.ndarray, has_got: bool, step_first: bool, h: np.ndarray,
+               n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray,
+               max_rounds: int) -> tuple[int, int, bool]:
+    """:func:`advance` and the Pymunk round (:func:`~dynrl_cli.world.physics.native_round`)
+    in turn, without returning to Python, until Python is needed: fresh random numbers,
+    a finished run, a changing wall to move in Pymunk, or no slot left waiting; or until
+    ``max_rounds`` rounds are done (so the caller can report progress).
+
+    ``step_first`` makes a Pymunk round before the first advance (after Python moved a
+    wall). ``got`` is the array the round writes the new positions into.
+
+    Returns:
+        (steps taken, flags of the last advance, whether ``got`` holds a round's results
+        that the next call must hand to advance: True only when ``max_rounds`` ran out).
+    """
+    total = 0
+    if step_first:
+        if not native_round(h, n_pv, n_v, n_p):
+            return total, F_MOVED, False
+        has_got = True
+    flags = 0
+    for _ in range(max_rounds):
+        taken, flags = advance(g, segs, st, unif, norm, got, rows, pv, park, has_got)
+        total += taken
+        has_got = False
+        if flags & (F_NEED_RNG | F_DONE | F_DIRTY) or not flags & F_WAIT:
+            return total, flags, False
+        if not native_round(h, n_pv, n_v, n_p):
+            return total, F_MOVED, False
+        has_got = True
+    return total, flags, has_got

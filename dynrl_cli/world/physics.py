@@ -13,14 +13,22 @@ whole overlap beyond ``collision_slop`` in one step, so a disc never ends a move
 more than ``collision_slop`` mm inside a wall.
 
 Positions and velocities cross into Pymunk for the whole batch at once through
-:mod:`pymunk.batch`.
+:mod:`pymunk.batch`. The engine's compiled loop can also make that round itself
+(:func:`native_round`): it calls the same Chipmunk functions, through their addresses,
+on the same buffers, so a run never returns to Python between Pymunk rounds.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+import numba as nb
 import numpy as np
 import pymunk
 import pymunk.batch as pb
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from dynrl_cli.world.layout import Layout
 
@@ -34,6 +42,12 @@ try:  # pymunk's own cffi handles: skip the Python wrappers on the hot path
 except ImportError:  # pragma: no cover - a pymunk without them takes the public API
     _FAST = False
 
+# rows of the handle array of :meth:`BatchPhysics.native`: the addresses native_round calls
+(H_SPACE, H_STEP, H_EACH, H_SET, H_GET, H_D_PV, H_D_V, H_D_P, H_N_PV, H_N_V, H_SUBSTEPS,
+ H_OUT) = range(12)
+N_H = 12
+
+_OUT_SPARE = 8
 MAX_SLOTS = 31  # 32 shape-filter categories: one for the shared walls, one per slot
 _SHARED = 1
 _ALL = 0xFFFFFFFF
@@ -90,8 +104,7 @@ class BatchPhysics:
         self._fields_v = pb.BodyFields.VELOCITY
         self._fields_p = pb.BodyFields.POSITION
         self._out = pb.Buffer()
-        self._got = np.zeros((0, 2))
-        self._got_key: tuple[int, int] | None = None
+        self._out_arr = np.zeros(0)
         self.fast = bool(fast and _FAST)
 
     @staticmethod
@@ -121,6 +134,9 @@ class BatchPhysics:
         cat = 1 << (b + 1)
         shape.filter = pymunk.ShapeFilter(categories=cat, mask=_SHARED | cat)
         self.space.add(body, shape)
+        # Space.step checks each new body's mass and moment once; this one has mass 1 and
+        # infinite moment, valid by construction, so the compiled round may step directly
+        self.space._bodies_to_check.discard(body)
         self._bodies[b] = body
         self._shapes[b] = shape
         self._order = None
@@ -150,6 +166,14 @@ class BatchPhysics:
         self._buf_pv.set_float_buf(self._pv)
         self._buf_v = pb.Buffer()
         self._buf_v.set_float_buf(self._zero_v)
+        # the output buffer is ours too: Pymunk pushes x, y of every body into it in
+        # place. Its push reallocates when fewer than 3 free slots are left, so the array
+        # has 8 spare ones; with a fixed body set it then never moves, and its view stays
+        # valid for the compiled round.
+        self._out_arr = np.zeros(2 * n_rows + _OUT_SPARE)
+        self._out = pb.Buffer()
+        self._out.set_float_buf(self._out_arr)
+        self._got = self._out_arr[: 2 * n_rows].reshape(-1, 2)
         if self.fast:
             self._c_space = self.space._space
             self._c_set = _ffi.addressof(_lib, "pmSpaceBodySetIteratorFuncBatched")
@@ -162,6 +186,19 @@ class BatchPhysics:
                 d.floatArray = b._float_arr
                 d.intArray = b._int_arr
                 self._c_data.append(d)
+            self._handles = np.array([
+                int(_ffi.cast("uintptr_t", self._c_space)),
+                int(_ffi.cast("uintptr_t", _ffi.addressof(_lib, "cpSpaceStep"))),
+                int(_ffi.cast("uintptr_t", _ffi.addressof(_lib, "cpSpaceEachBody"))),
+                int(_ffi.cast("uintptr_t", self._c_set)),
+                int(_ffi.cast("uintptr_t", self._c_get)),
+                *(int(_ffi.cast("uintptr_t", d)) for d in self._c_data),
+                self._c_data[0].floatArray.num, self._c_data[1].floatArray.num,
+                self.substeps, self._out_arr.ctypes.data], dtype=np.int64)
+            # each batch array's struct {int num, max; double *arr} as an int32 view: num
+            # is the element count (a cursor while setting), arr the data pointer
+            self._nums = [np.frombuffer(_ffi.buffer(d.floatArray, 16), dtype=np.int32)
+                          for d in self._c_data]
         self._order = self._rows
 
     @property
@@ -178,6 +215,17 @@ class BatchPhysics:
         if self._order is None:
             self._refresh()
         return self._pv
+
+    def native(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What :func:`native_round` needs: the handle array (``H_*`` rows), the three
+        ``num`` fields it resets, and the array Pymunk writes the new positions into,
+        (rows, 2). Valid until a slot's body is replaced (:meth:`reset_slot`)."""
+        if not self.fast:
+            raise RuntimeError("native rounds need pymunk's cffi batch functions")
+        if self._order is None:
+            self._refresh()
+        n_pv, n_v, n_p = self._nums
+        return self._handles, n_pv, n_v, n_p, self._got
 
     def step_rows(self) -> np.ndarray:
         """One move of every body from :attr:`pv`; return the new positions, (rows, 2).
@@ -196,12 +244,6 @@ class BatchPhysics:
             self.space.step(1.0)
             self._out.clear()
             pb.get_space_bodies(self.space, self._fields_p, self._out)
-        arr = self._out._float_arr
-        key = (int(_ffi.cast("uintptr_t", arr.arr)), arr.num) if self.fast else None
-        if key is None or key != self._got_key:
-            # a view of Pymunk's output array, re-made only when the array moved or resized
-            self._got = np.frombuffer(self._out.float_buf(), dtype=np.float64).reshape(-1, 2)
-            self._got_key = key
         return self._got
 
     def _step_fast(self) -> None:
@@ -243,3 +285,64 @@ class BatchPhysics:
         pv[rows, 0:2] = pos
         pv[rows, 2:4] = disp / self.substeps
         return self.step_rows()[rows].copy()
+
+
+_VOIDP = ir.IntType(8).as_pointer()
+
+
+def _c_step_typer(typingctx, fn, space, dt):  # type: ignore[no-untyped-def]
+    """Call ``void cpSpaceStep(cpSpace *, cpFloat)`` at address ``fn``."""
+    sig = types.void(types.int64, types.int64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        f, sp, dt_ = args
+        fnty = ir.FunctionType(ir.VoidType(), [_VOIDP, ir.DoubleType()])
+        builder.call(builder.inttoptr(f, fnty.as_pointer()), [builder.inttoptr(sp, _VOIDP), dt_])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_c_step: Any = intrinsic(_c_step_typer)
+
+
+def _c_each_typer(typingctx, fn, space, func, data):  # type: ignore[no-untyped-def]
+    """Call ``void cpSpaceEachBody(cpSpace *, cpSpaceBodyIteratorFunc, void *)`` at ``fn``."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        f, sp, fn_, d = args
+        fnty = ir.FunctionType(ir.VoidType(), [_VOIDP, _VOIDP, _VOIDP])
+        builder.call(builder.inttoptr(f, fnty.as_pointer()),
+                     [builder.inttoptr(sp, _VOIDP), builder.inttoptr(fn_, _VOIDP),
+                      builder.inttoptr(d, _VOIDP)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_c_each: Any = intrinsic(_c_each_typer)
+
+
+@nb.njit(cache=True)
+def native_round(h: np.ndarray, n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray) -> bool:
+    """:meth:`BatchPhysics.step_rows` from compiled code: the same Chipmunk calls on the
+    same buffers (set positions and velocities from ``pv``, ``substeps`` steps, zero the
+    velocities, the settle step, read the positions), with no Python in between.
+
+    Returns False if Pymunk moved the output array (it never should: see ``_OUT_SPARE``),
+    so the caller can stop instead of reading freed memory."""
+    sp = h[H_SPACE]
+    n_pv[0] = 0
+    _c_each(h[H_EACH], sp, h[H_SET], h[H_D_PV])
+    n_pv[0] = h[H_N_PV]
+    for _ in range(h[H_SUBSTEPS]):
+        _c_step(h[H_STEP], sp, 1.0)
+    n_v[0] = 0
+    _c_each(h[H_EACH], sp, h[H_SET], h[H_D_V])
+    n_v[0] = h[H_N_V]
+    _c_step(h[H_STEP], sp, 1.0)
+    n_p[0] = 0
+    _c_each(h[H_EACH], sp, h[H_GET], h[H_D_P])
+    addr = (np.int64(n_p[3]) << 32) | (np.int64(n_p[2]) & 0xFFFFFFFF)
+    return addr == h[H_OUT]
