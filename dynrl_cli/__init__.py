@@ -2,6 +2,10 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from dynrl_cli import _jitcache
+
+_jitcache.configure()  # before any module with compiled code is imported
+
 try:
     __version__ = version("dynrl")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
