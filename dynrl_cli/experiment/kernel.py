@@ -378,6 +378,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
         kind = pi[b, PI_DET_KIND]
         watch = kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN  # noqa: SIM109
         sample_all = pi[b, PI_SAMPLE] == SAMPLE_ALL
+        wall = sf[b, SF_W0:SF_W3 + 1]  # a view: it follows a wall moved at an episode end
         while True:
             if pending:
                 # finish the move that ended at (nx, ny)
@@ -435,7 +436,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             si[b, SI_PEND_A] = a
             sf[b, SF_DX] = dx
             sf[b, SF_DY] = dy
-            if move_is_free(g, segs, sf[b, SF_W0:SF_W3 + 1], x, y, dx, dy):
+            if move_is_free(g, segs, wall, x, y, dx, dy):
                 nx, ny = free_move(x, y, dx, dy, n_sub)
                 pending = True
             else:
