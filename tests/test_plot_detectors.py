@@ -174,3 +174,24 @@ def test_a_sweep_over_layouts_scores_each_against_its_own_room(tmp_path: Path) -
         assert rows[v]["affected_states"] == int(r.affected("extend", g.layout_path).sum())
         assert rows[v]["precision"] == rows[v]["recall"] == 1.0  # the oracle of its own room
     assert rows["paper"]["affected_states"] != rows["low"]["affected_states"]
+
+
+def test_policy_map_draws_the_goal_area_in_effect() -> None:
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+
+    from dynrl_cli.analysis.figures import plot_policy
+    from dynrl_cli.world.layout import load_layout
+
+    lay = load_layout(PAPER_LAYOUT)
+    assert lay.goal_after is not None
+    q, counts = np.zeros((lay.n_states, 8)), np.zeros(lay.n_states)
+
+    def goal_corner(moved: bool) -> tuple[float, float]:
+        ax = Figure().subplots()
+        plot_policy(lay, q, counts, ax, goal_moved=moved)
+        (patch,) = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_label() == "goal area"]
+        return patch.get_xy()
+
+    assert goal_corner(False) == (lay.goal.x_min, lay.goal.y_min)
+    assert goal_corner(True) == (lay.goal_after.x_min, lay.goal_after.y_min)

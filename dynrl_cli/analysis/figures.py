@@ -139,7 +139,9 @@ def plot_phases(phases: Phases, ax: Axes, *, end: float | None = None) -> Axes:
     return ax
 
 
-def _room(layout: Layout, ax: Axes, grid: bool = True) -> None:
+def _room(layout: Layout, ax: Axes, grid: bool = True, goal_moved: bool = False) -> None:
+    """Grid, fixed walls, start and goal area (the moved one, ``goal_after``, if
+    ``goal_moved``)."""
     w, h = layout.room.width, layout.room.height
     if grid:
         cw, ch = layout.cell_size()
@@ -147,7 +149,7 @@ def _room(layout: Layout, ax: Axes, grid: bool = True) -> None:
             ax.axvline(i * cw, color="0.88", linewidth=0.5, zorder=0)
         for j in range(1, layout.grid.ny):
             ax.axhline(j * ch, color="0.88", linewidth=0.5, zorder=0)
-    g = layout.goal
+    g = layout.goal_after if goal_moved and layout.goal_after is not None else layout.goal
     ax.add_patch(Rectangle((g.x_min, g.y_min), g.x_max - g.x_min, g.y_max - g.y_min,
                            facecolor="0.85", edgecolor="black", hatch="///", linewidth=0.8,
                            zorder=1, label="goal area"))
@@ -203,7 +205,7 @@ def plot_layout(layout: Layout, ax: Axes | None = None, *, progress: float = 0.0
 
 def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | None = None, *,
                 progress: float = 0.0, title: str | None = None, vmax: float | None = None,
-                marked: np.ndarray | None = None) -> Axes:
+                marked: np.ndarray | None = None, goal_moved: bool = False) -> Axes:
     """Greedy action per state as arrows over per-state detection counts (grey cells).
 
     Args:
@@ -213,6 +215,7 @@ def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | No
         vmax: count shown darkest (default: the largest count); cells stay mid-grey at
             most so that arrows remain visible.
         marked: bool (S,), states outlined (e.g. the states counted as affected).
+        goal_moved: draw the moved goal area (``layout.goal_after``) instead of the first.
     """
     ax = new_axes(ax, (5.6, 5.0))
     nx, ny = layout.grid.nx, layout.grid.ny
@@ -225,7 +228,7 @@ def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | No
     cb = ax.figure.colorbar(im, ax=ax, shrink=0.8)
     cb.set_label("detections per state")
     cb.ax.set_ylim(0, top)
-    _room(layout, ax, grid=True)
+    _room(layout, ax, grid=True, goal_moved=goal_moved)
     c = layout.changing_segment(progress)
     ax.plot([c[0], c[2]], [c[1], c[3]], zorder=4, **CHANGING_WALL)
     qa = np.asarray(q, dtype=np.float64)
@@ -397,7 +400,7 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     for ax, k, cnt in zip(axes, pick, counts, strict=True):
         e = int(eps[k])
         plot_policy(res.layout_of(g.layout_path), snaps[0]["q"][k], cnt, ax, progress=_progress(g, e + 1), vmax=top,
-                    marked=aff,
+                    marked=aff, goal_moved=g.kind == "goal" and e + 1 >= g.start,
                     title=f"after episode {e}: greedy actions (seed {g.seeds[0]})\n"
                           f"detections in episodes {prev + 1}-{e}, mean of {len(same)} runs")
         prev = e

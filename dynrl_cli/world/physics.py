@@ -39,6 +39,15 @@ try:  # pymunk's own cffi handles: skip the Python wrappers on the hot path
     _FAST = all(hasattr(_lib, n) for n in (
         "cpSpaceStep", "cpSpaceEachBody", "pmSpaceBodySetIteratorFuncBatched",
         "pmSpaceBodyGetIteratorFuncBatched"))
+    if _FAST:
+        # what the compiled round relies on: the C signatures it calls and the layout of
+        # pymunk's float array {int num, max; double *arr}
+        _fa = dict(_ffi.typeof("pmFloatArray").fields)
+        _FAST = (_ffi.typeof(_lib.cpSpaceStep).cname == "void(*)(struct cpSpace *, double)"
+                 and _ffi.typeof(_lib.cpSpaceEachBody).cname
+                 == "void(*)(struct cpSpace *, void(*)(struct cpBody *, void *), void *)"
+                 and _ffi.sizeof("pmFloatArray") == 16 and _fa["num"].offset == 0
+                 and _ffi.sizeof(_fa["num"].type) == 4 and _fa["arr"].offset == 8)
 except ImportError:  # pragma: no cover - a pymunk without them takes the public API
     _FAST = False
 
