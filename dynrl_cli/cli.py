@@ -117,6 +117,10 @@ def bench(
         "--reference-runs", min=2, help="Run the slow reference on only the first N runs.")] = None,
     scaling: Annotated[bool, typer.Option(
         "--scaling", help="Also time the engine on 31, 62, 124 and 248 runs.")] = False,
+    repeat: Annotated[int, typer.Option(
+        "--repeat", min=1, max=20,
+        help="Measure N side-by-side pairs (engine, then reference) and report the "
+             "median ratio; on a shared machine one pair can be off by a third.")] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
 ) -> None:
     """Agent steps per second of the batch engine and of the straightforward loop.
@@ -127,7 +131,7 @@ def bench(
 
     Example:
 
-        dynrl bench --runs 31 --episodes 20
+        dynrl bench --runs 31 --episodes 20 --repeat 3
     """
     import json
 
@@ -137,10 +141,18 @@ def bench(
     from dynrl_cli.world.layout import load_layout
 
     world = WorldSpec(load_layout(Path(__file__).parent / "layouts" / "paper.yaml"))
-    res = run_bench(world, runs, episodes, reference_runs)
+    pairs = []
+    for i in range(repeat):
+        pairs.append(run_bench(world, runs, episodes, reference_runs))
+        if repeat > 1 and not json_out:
+            p = pairs[-1]
+            typer.echo(f"pair {i + 1}/{repeat}: engine {p.engine_rate:,.0f} steps/s, reference "
+                       f"{p.reference_rate:,.0f} steps/s, ratio {p.ratio:.1f}", err=True)
+    ratios = [p.ratio for p in pairs]
+    res = sorted(pairs, key=lambda p: p.ratio)[(repeat - 1) // 2]  # the median pair
     rows = run_scaling(world, [31, 62, 124, 248], episodes) if scaling else []
     if json_out:
-        typer.echo(json.dumps({**res.as_dict(), "scaling": rows}, indent=2))
+        typer.echo(json.dumps({**res.as_dict(), "ratios": ratios, "scaling": rows}, indent=2))
         return
     ref_n = reference_runs or runs
     typer.echo(f"workload: {runs} runs x {episodes} episodes, PD, paper room "
@@ -149,7 +161,9 @@ def bench(
                f"({res.engine_steps:,} steps in {res.engine_s:.2f} s)")
     typer.echo(f"reference  {res.reference_rate:>12,.0f} agent steps/s  "
                f"({res.reference_steps:,} steps in {res.reference_s:.2f} s)")
-    typer.echo(f"ratio      {res.ratio:>12.1f} x")
+    typer.echo(f"ratio      {res.ratio:>12.1f} x" + (
+        f"  (median of {repeat} pairs: {', '.join(f'{r:.1f}' for r in ratios)})"
+        if repeat > 1 else ""))
     typer.echo(f"mean steps/episode: engine {res.engine_mean_steps:.1f}, reference "
                f"{res.reference_mean_steps:.1f} (difference {res.mean_diff_se:.2f} standard "
                f"errors; {res.identical_runs} of {ref_n} runs identical episode by episode)")

@@ -131,6 +131,7 @@ def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
         results[(native, rounds)] = {r.spec.key: r for r in eng.run(
             specs, on_progress=lambda st, ep, ru: calls.append(st), progress_every_s=0.0)}
         assert sum(calls) == sum(int(r.steps.sum()) for r in results[(native, rounds)].values())
+        assert len(calls) > 10  # progress flows during the run, not only at its end
     ref = results[(False, 0)]
     for key in ((True, 2000), (True, 3)):
         assert results[key].keys() == ref.keys()

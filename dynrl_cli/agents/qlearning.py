@@ -26,11 +26,14 @@ def boltzmann_probs(q: np.ndarray, tau: float) -> np.ndarray:
     return e / e.sum()
 
 
-@nb.njit(cache=True)
-def sample_at(Q: np.ndarray, b: int, s: int, tau: float, u: float, scratch: np.ndarray) -> int:
-    """Action drawn from the Boltzmann policy of ``Q[b, s]`` (Q of shape (B, S, A)) by
-    inverse CDF with the uniform ``u`` in [0, 1); ``scratch`` (A,) holds the
-    exponentials. Indexes the table in place: the hot loop creates no views."""
+@nb.njit(cache=True, inline="always")
+def boltzmann_weights(Q: np.ndarray, b: int, s: int, tau: float, W: np.ndarray, wb: int,
+                      ws: int) -> tuple[float, float]:
+    """The unnormalised Boltzmann weights of ``Q[b, s]`` (Q of shape (B, S, A)):
+    ``W[wb, ws, a] = exp((Q[b, s, a] - M) / tau)`` with M the largest Q-value (subtracted
+    for stability). Returns (sum of the weights, M). The one place the policy's
+    exponentials are computed: the draws, the entropy and the engine's policy cache all
+    use these numbers, so they agree bit for bit."""
     n = Q.shape[2]
     m = Q[b, s, 0]
     for a in range(1, n):
@@ -39,15 +42,49 @@ def sample_at(Q: np.ndarray, b: int, s: int, tau: float, u: float, scratch: np.n
     z = 0.0
     for a in range(n):
         e = math.exp((Q[b, s, a] - m) / tau)
-        scratch[a] = e
+        W[wb, ws, a] = e
         z += e
+    return z, m
+
+
+@nb.njit(cache=True, inline="always")
+def draw_from_weights(W: np.ndarray, wb: int, ws: int, n: int, z: float, u: float) -> int:
+    """Action drawn by inverse CDF from the weights ``W[wb, ws, :n]`` (sum ``z``) with the
+    uniform ``u`` in [0, 1)."""
     thresh = u * z
     c = 0.0
     for a in range(n):
-        c += scratch[a]
+        c += W[wb, ws, a]
         if thresh < c:
             return a
     return n - 1
+
+
+@nb.njit(cache=True, inline="always")
+def entropy_from_weights(Q: np.ndarray, b: int, s: int, tau: float, W: np.ndarray, wb: int,
+                         ws: int, z: float, m: float) -> float:
+    """Normalised entropy in [0, 1] (eq. 4) of the policy of ``Q[b, s]`` from its weights
+    (:func:`boltzmann_weights`): p_a = W_a / z, log p_a = (Q_a - M) / tau - log z."""
+    n = Q.shape[2]
+    logz = math.log(z)
+    h = 0.0
+    for a in range(n):
+        x = (Q[b, s, a] - m) / tau
+        p = W[wb, ws, a] / z
+        if p > 0.0:
+            h -= p * (x - logz)
+    h /= math.log(n)
+    return min(1.0, max(0.0, h))
+
+
+@nb.njit(cache=True)
+def sample_at(Q: np.ndarray, b: int, s: int, tau: float, u: float, scratch: np.ndarray) -> int:
+    """Action drawn from the Boltzmann policy of ``Q[b, s]`` (Q of shape (B, S, A)) by
+    inverse CDF with the uniform ``u`` in [0, 1); ``scratch`` (A,) holds the weights."""
+    n = Q.shape[2]
+    W = scratch.reshape(1, 1, n)
+    z, _ = boltzmann_weights(Q, b, s, tau, W, 0, 0)
+    return draw_from_weights(W, 0, 0, n, z, u)
 
 
 @nb.njit(cache=True)
@@ -65,23 +102,9 @@ def boltzmann_sample(q: np.ndarray, tau: float, u: float) -> int:
 @nb.njit(cache=True)
 def entropy_at(Q: np.ndarray, b: int, s: int, tau: float) -> float:
     """Normalised entropy in [0, 1] of the Boltzmann policy of ``Q[b, s]`` (eq. 4)."""
-    n = Q.shape[2]
-    m = Q[b, s, 0]
-    for a in range(1, n):
-        if Q[b, s, a] > m:
-            m = Q[b, s, a]
-    z = 0.0
-    for a in range(n):
-        z += math.exp((Q[b, s, a] - m) / tau)
-    logz = math.log(z)
-    h = 0.0
-    for a in range(n):
-        x = (Q[b, s, a] - m) / tau
-        p = math.exp(x) / z
-        if p > 0.0:
-            h -= p * (x - logz)
-    h /= math.log(n)
-    return min(1.0, max(0.0, h))
+    W = np.empty((1, 1, Q.shape[2]))
+    z, m = boltzmann_weights(Q, b, s, tau, W, 0, 0)
+    return entropy_from_weights(Q, b, s, tau, W, 0, 0, z, m)
 
 
 @nb.njit(cache=True)
@@ -90,12 +113,19 @@ def policy_entropy(q: np.ndarray, tau: float) -> float:
     return entropy_at(q.reshape(1, 1, q.shape[0]), 0, 0, tau)
 
 
+@nb.njit(cache=True, inline="always")
+def q_learned(q_sa: float, r: float, q_next_max: float, terminal: bool, alpha: float,
+              gamma: float) -> float:
+    """Q(s, a) after one Q-learning update (eq. 1); the target is r when terminal."""
+    target = r if terminal else r + gamma * q_next_max
+    return q_sa + alpha * (target - q_sa)
+
+
 @nb.njit(cache=True)
 def q_update(q_s: np.ndarray, a: int, r: float, q_next_max: float, terminal: bool,
              alpha: float, gamma: float) -> None:
     """In-place Q-learning update of ``q_s[a]`` (eq. 1); the target is r when terminal."""
-    target = r if terminal else r + gamma * q_next_max
-    q_s[a] += alpha * (target - q_s[a])
+    q_s[a] = q_learned(q_s[a], r, q_next_max, terminal, alpha, gamma)
 
 
 @nb.njit(cache=True)

@@ -369,6 +369,8 @@ class Engine:
                                        got, rows, pv, park, has_got)
                 has_got = False
             pending_steps += int(taken)
+            if on_progress is not None and time.perf_counter() - last >= progress_every_s:
+                report()
             if flags & K.F_NEED_RNG:
                 for slot in np.flatnonzero(status == K.NEED_RNG).tolist():
                     self._refill(slot)
@@ -385,8 +387,6 @@ class Engine:
                 rows, pv = phys.rows, phys.pv  # bodies were replaced: new native order
                 continue
             if has_got:  # the compiled loop used up its rounds; its last results wait
-                if on_progress is not None and time.perf_counter() - last >= progress_every_s:
-                    report()
                 continue
             if not flags & K.F_WAIT:
                 break
@@ -400,7 +400,5 @@ class Engine:
             else:
                 got = phys.step_rows()
                 has_got = True
-            if on_progress is not None and time.perf_counter() - last >= progress_every_s:
-                report()
         if on_progress is not None:
             report()

@@ -19,7 +19,13 @@ import numba as nb
 import numpy as np
 
 from dynrl_cli.agents.detector import macd_update
-from dynrl_cli.agents.qlearning import reset_to_mean
+from dynrl_cli.agents.qlearning import (
+    boltzmann_weights,
+    draw_from_weights,
+    entropy_from_weights,
+    q_learned,
+    reset_to_mean,
+)
 from dynrl_cli.agents.rivals import adwin_update, ph_update
 from dynrl_cli.world.geometry import segments_within
 from dynrl_cli.world.physics import native_round
@@ -151,15 +157,7 @@ def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: i
     if pol_ok[b, s] == 1:
         return
     n = Q.shape[2]
-    m = Q[b, s, 0]
-    for a in range(1, n):
-        if Q[b, s, a] > m:
-            m = Q[b, s, a]
-    z = 0.0
-    for a in range(n):
-        e = math.exp((Q[b, s, a] - m) / tau)
-        pol[b, s, a] = e
-        z += e
+    z, m = boltzmann_weights(Q, b, s, tau, pol, b, s)
     pol[b, s, n + POL_Z] = z
     pol[b, s, n + POL_M] = m
     pol[b, s, n + POL_H] = np.nan
@@ -169,41 +167,23 @@ def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: i
 @nb.njit(cache=True, inline="always")
 def _sample(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int, tau: float,
             u: float) -> int:
-    """:func:`~dynrl_cli.agents.qlearning.sample_at` through the policy cache (the same
-    weights, the same inverse CDF, so the same action)."""
+    """:func:`~dynrl_cli.agents.qlearning.sample_at` through the policy cache."""
     _policy_row(Q, pol, pol_ok, b, s, tau)
     n = Q.shape[2]
-    thresh = u * pol[b, s, n + POL_Z]
-    c = 0.0
-    for a in range(n):
-        c += pol[b, s, a]
-        if thresh < c:
-            return a
-    return n - 1
+    return draw_from_weights(pol, b, s, n, pol[b, s, n + POL_Z], u)
 
 
 @nb.njit(cache=True, inline="always")
 def _entropy(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
              tau: float) -> float:
-    """:func:`~dynrl_cli.agents.qlearning.entropy_at` through the policy cache (the same
-    operations on the same numbers, so bit-identical)."""
+    """:func:`~dynrl_cli.agents.qlearning.entropy_at` through the policy cache."""
     _policy_row(Q, pol, pol_ok, b, s, tau)
     n = Q.shape[2]
     h = pol[b, s, n + POL_H]
-    if h == h:
-        return h
-    z = pol[b, s, n + POL_Z]
-    m = pol[b, s, n + POL_M]
-    logz = math.log(z)
-    h = 0.0
-    for a in range(n):
-        x = (Q[b, s, a] - m) / tau
-        p = pol[b, s, a] / z
-        if p > 0.0:
-            h -= p * (x - logz)
-    h /= math.log(n)
-    h = min(1.0, max(0.0, h))
-    pol[b, s, n + POL_H] = h
+    if h != h:  # not computed since Q[b, s] last changed
+        h = entropy_from_weights(Q, b, s, tau, pol, b, s, pol[b, s, n + POL_Z],
+                                 pol[b, s, n + POL_M])
+        pol[b, s, n + POL_H] = h
     return h
 
 
@@ -398,8 +378,8 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                 for i in range(1, n_act):
                     if Q[b, s2, i] > q2max:
                         q2max = Q[b, s2, i]
-                target = rew if reached else rew + pf[b, PF_GAMMA] * q2max
-                Q[b, s, a] += pf[b, PF_ALPHA] * (target - Q[b, s, a])  # q_update, eq. 1
+                Q[b, s, a] = q_learned(Q[b, s, a], rew, q2max, reached, pf[b, PF_ALPHA],
+                                       pf[b, PF_GAMMA])  # eq. 1
                 pol_ok[b, s] = 0
                 si[b, SI_STEP] += 1
                 si[b, SI_STEPS_TOTAL] += 1
