@@ -128,8 +128,12 @@ def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
         eng = Engine(WorldSpec(LAYOUT), n_slots=5)
         eng.native, eng.native_rounds = native, rounds
         calls: list[int] = []
+
+        def progress(steps: int, episodes: int, runs: int, calls: list[int] = calls) -> None:
+            calls.append(steps)
+
         results[(native, rounds)] = {r.spec.key: r for r in eng.run(
-            specs, on_progress=lambda st, ep, ru: calls.append(st), progress_every_s=0.0)}
+            specs, on_progress=progress, progress_every_s=0.0)}
         assert sum(calls) == sum(int(r.steps.sum()) for r in results[(native, rounds)].values())
         assert len(calls) > 10  # progress flows during the run, not only at its end
     ref = results[(False, 0)]
