@@ -6,6 +6,8 @@ and moving through every move that cannot touch a wall (computed exactly as Pymu
 would: the same ``substeps`` additions of ``d / substeps``), until the slot needs
 Pymunk (status WAIT_PHYS), fresh random numbers (NEED_RNG), or has finished its run
 (DONE). Slots never interact, so a run's trajectory does not depend on its neighbours.
+:func:`run_rounds` alternates :func:`advance` and the batched Pymunk round until Python
+is needed.
 
 All state lives in arrays indexed by slot, passed around as one tuple ``st`` (see
 :data:`STATE_FIELDS`); the column constants below name their columns.
