@@ -126,6 +126,10 @@ class Results:
     run_layout: dict[str, Path] = field(default_factory=dict)
     """The layout of each run whose layout is not the results' one (a sweep over
     ``world.layout``), by run key."""
+    run_codes: np.ndarray | None = None
+    """Per row, the index of its run key in :attr:`run_names` (int32)."""
+    run_names: list[str] = field(default_factory=list)
+    """The distinct run keys, sorted."""
     _affected: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _layouts: dict[str, Layout] = field(default_factory=dict, repr=False)
     _paths: dict[str, tuple[float, float, float]] = field(default_factory=dict, repr=False)
@@ -277,7 +281,18 @@ def load_results(out: str | Path) -> Results:
                            "were they written by dynrl run?")
     if table.num_rows == 0:
         raise ResultsError(f"no results in {d} (the run files hold no episodes)")
-    cols = {n: table.column(n).to_numpy(zero_copy_only=False) for n in table.column_names}
+    cols: dict[str, np.ndarray] = {}
+    codes: np.ndarray | None = None
+    names: list[str] = []
+    for n in table.column_names:
+        col = table.column(n)
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            cols[n], c, u = _strings(col)
+            if n == "run_key":
+                codes, names = c, u
+        else:
+            cols[n] = col.to_numpy(zero_copy_only=False)
+    del table
     notes: list[str] = []
     try:
         config = store.read_config(d) or {}
@@ -287,17 +302,34 @@ def load_results(out: str | Path) -> Results:
     world = _find_world(config)
     layout, lp = _layout_for(d, world, notes)
     base = set(REQUIRED) | ALIASES
-    extras = sorted(c for c in table.column_names if c not in base)
+    extras = sorted(c for c in cols if c not in base)
     settings = _Settings(config, cols)
-    keys = cols["run_key"].astype(str)
+    keys = cols["run_key"]
+    assert codes is not None
     # the first row of every run (the table is sorted by run; a run split in blocks repeats)
-    first = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
+    first = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
     run_det = {str(keys[j]): settings.detector(int(j)) for j in first}
     run_hold = {str(keys[j]): settings.hold(int(j)) for j in first}
     run_layout = _run_layouts(d, lp, settings, keys, first, (world or {}).get("layout"), notes)
     extras = _drop_redundant(extras, cols, first, run_det, keys)
     return Results(d, cols, config, layout, lp, world or {}, extras, notes, run_det, run_hold,
-                   run_layout)
+                   run_layout, codes, names)
+
+
+def _strings(col: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """A string column as an object array in which equal values are one shared Python
+    string (8 bytes a row instead of a string object per row: this is what keeps a sweep
+    of millions of rows in memory), the per-row index of each value among the sorted
+    distinct values, and those values. Nulls become None (index -1)."""
+    enc = col.combine_chunks().dictionary_encode()
+    values = enc.dictionary.to_pylist()
+    order = sorted(range(len(values)), key=values.__getitem__)
+    rank = np.empty(len(values) + 1, dtype=np.int32)
+    rank[order] = np.arange(len(values), dtype=np.int32)
+    rank[-1] = -1
+    idx = enc.indices.fill_null(-1).to_numpy(zero_copy_only=False).astype(np.intp)
+    shared = np.array([*values, None], dtype=object)
+    return shared[idx], rank[idx], [values[i] for i in order]
 
 
 def _run_layouts(d: Path, base: Path, settings: _Settings, keys: np.ndarray, first: np.ndarray,
@@ -489,11 +521,14 @@ def _fmt(v: Any) -> str:
 def build_groups(res: Results, notes: list[str] | None = None) -> list[Group]:
     """Group the runs; each group's arrays are cut to its shortest run."""
     c = res.columns
-    keys = c["run_key"].astype(str)
+    if res.run_codes is not None:
+        codes, uk = res.run_codes, res.run_names
+    else:  # columns built by hand
+        uk_arr, codes = np.unique(c["run_key"].astype(str), return_inverse=True)
+        uk = [str(k) for k in uk_arr]
     runs: dict[tuple[Any, ...], dict[str, np.ndarray]] = {}
-    order = np.argsort(keys, kind="stable")
-    uk, first = np.unique(keys[order], return_index=True)
-    bounds = list(first) + [len(order)]
+    order = np.argsort(codes, kind="stable")
+    bounds = np.r_[0, np.cumsum(np.bincount(codes, minlength=len(uk)))]
     for i, _k in enumerate(uk):
         idx = order[bounds[i]:bounds[i + 1]]
         idx = idx[np.argsort(c["episode"][idx], kind="stable")]
