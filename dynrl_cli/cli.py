@@ -192,6 +192,33 @@ from dynrl_cli.commands_findings import findings as _findings  # noqa: E402
 app.command(name="findings")(_findings)
 
 
+def _reflow(doc: str) -> str:
+    """A docstring as help text the terminal can wrap: the lines of each paragraph joined
+    (the source keeps them under 92 columns, which a narrow terminal would break again
+    mid-line); indented blocks such as the examples stay as they are."""
+    out = []
+    for para in doc.split("\n\n"):
+        lines = para.split("\n")
+        out.append(para if any(ln.startswith(" ") for ln in lines)
+                   else " ".join(ln.strip() for ln in lines))
+    return "\n\n".join(out)
+
+
+def _reflow_help(t: typer.Typer) -> None:
+    import inspect
+
+    for info in t.registered_commands:
+        doc = info.help or (inspect.getdoc(info.callback) if info.callback else None)
+        if doc:
+            info.help = _reflow(doc)
+    for group in t.registered_groups:
+        if group.typer_instance is not None:
+            _reflow_help(group.typer_instance)
+
+
+_reflow_help(app)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

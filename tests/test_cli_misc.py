@@ -201,3 +201,17 @@ def test_completion_script_and_completions() -> None:
 def test_completion_options_are_on() -> None:
     res = runner.invoke(app, ["--help"])
     assert "--install-completion" in res.output and "--show-completion" in res.output
+
+
+def test_help_paragraphs_are_reflowed_and_examples_kept() -> None:
+    from dynrl_cli.cli import _reflow
+
+    doc = "First line\nof a paragraph.\n\nExample:\n\n    dynrl run --config a.yaml\n    dynrl plot x"
+    assert _reflow(doc) == ("First line of a paragraph.\n\nExample:\n\n"
+                            "    dynrl run --config a.yaml\n    dynrl plot x")
+    # and the registered commands carry the reflowed text: no paragraph breaks mid-line
+    from dynrl_cli.cli import app
+
+    run = next(c for c in app.registered_commands if c.callback and c.callback.__name__ == "run")
+    assert run.help is not None and "\nfile per seed" not in run.help
+    assert "one Parquet file per seed" in run.help
