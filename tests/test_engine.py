@@ -141,3 +141,18 @@ def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
         assert results[key].keys() == ref.keys()
         for k, r in ref.items():
             assert _same(results[key][k], r), (key, k)
+
+
+def test_runspec_defaults_are_the_config_defaults() -> None:
+    # RunSpec's defaults serve code that builds a run by hand (tests, dynrl bench); they
+    # must say what the config schema says, or a benchmark would measure another run
+    import dataclasses
+
+    from dynrl_cli.config import RunConfig
+    from dynrl_cli.experiment.runner import spec_for
+
+    from_config = spec_for(RunConfig(), 0, "k")
+    by_hand = RunSpec(key="k", seed=0)
+    differ = [f.name for f in dataclasses.fields(RunSpec)
+              if getattr(from_config, f.name) != getattr(by_hand, f.name)]
+    assert differ == ["snapshot_episodes"]  # recording is the runner's choice, not a run's
