@@ -117,8 +117,8 @@ def test_policy_cache_matches_q_table_bit_for_bit() -> None:
 
 
 def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
-    # The engine calls Chipmunk from its compiled loop; driving the same rounds from
-    # Python (the public batch path) must give the same runs, including while the wall
+    # The engine calls Chipmunk from its compiled loop; driving the rounds from Python
+    # through pymunk's public API must give the same runs, including while the wall
     # moves (rounds that return to Python to move it) and when the compiled loop stops
     # after a few rounds to report progress.
     specs = [_spec(s, m, episodes=12, change_start=3, change_duration=4) for s in range(6)
@@ -127,6 +127,7 @@ def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
     for native, rounds in ((False, 0), (True, 2000), (True, 3)):
         eng = Engine(WorldSpec(LAYOUT), n_slots=5)
         eng.native, eng.native_rounds = native, rounds
+        eng.physics.fast = native  # the Python-driven rounds take the public pymunk API
         calls: list[int] = []
 
         def progress(steps: int, episodes: int, runs: int, calls: list[int] = calls) -> None:

@@ -144,7 +144,7 @@ class BatchPhysics:
         shape.filter = pymunk.ShapeFilter(categories=cat, mask=_SHARED | cat)
         self.space.add(body, shape)
         # Space.step checks each new body's mass and moment once; this one has mass 1 and
-        # infinite moment, valid by construction, so the compiled round may step directly
+        # infinite moment, valid by construction, so both fast paths call cpSpaceStep directly
         self.space._bodies_to_check.discard(body)
         self._bodies[b] = body
         self._shapes[b] = shape
@@ -244,7 +244,12 @@ class BatchPhysics:
         if self._order is None:
             self._refresh()
         if self.fast:
-            self._step_fast()
+            # the compiled round, called from Python: the same Chipmunk calls as the public
+            # path below, without its per-call wrappers (this space has no callbacks or
+            # deferred removals)
+            h, n_pv, n_v, n_p, _ = self.native()
+            if not native_round(h, n_pv, n_v, n_p):
+                raise RuntimeError("Pymunk moved its output buffer")
         else:
             pb.set_space_bodies(self.space, self._fields_pv, self._buf_pv)
             for _ in range(self.substeps):
@@ -254,34 +259,6 @@ class BatchPhysics:
             self._out.clear()
             pb.get_space_bodies(self.space, self._fields_p, self._out)
         return self._got
-
-    def _step_fast(self) -> None:
-        """The same calls as the public path, without the per-call Python wrappers:
-        pymunk.batch's iterators on reused structs, and cpSpaceStep directly (this space
-        has no callbacks or deferred removals)."""
-        sp = self._c_space
-        d_pv, d_v, d_p = self._c_data
-        step = _lib.cpSpaceStep
-        each = _lib.cpSpaceEachBody
-        fa = d_pv.floatArray
-        n = fa.num
-        fa.num = 0
-        each(sp, self._c_set, d_pv)
-        fa.num = n
-        if self.space._bodies_to_check:
-            self.space.step(1.0)  # the public step: it validates newly added bodies
-        else:
-            step(sp, 1.0)
-        for _ in range(self.substeps - 1):
-            step(sp, 1.0)
-        fv = d_v.floatArray
-        n = fv.num
-        fv.num = 0
-        each(sp, self._c_set, d_v)
-        fv.num = n
-        step(sp, 1.0)
-        d_p.floatArray.num = 0
-        each(sp, self._c_get, d_p)
 
     def move(self, pos: np.ndarray, disp: np.ndarray) -> np.ndarray:
         """Move every slot's agent from ``pos`` by ``disp`` (both (n_slots, 2), mm).
