@@ -63,7 +63,7 @@ def sweep(
         dynrl sweep --config configs/paper.yaml --workers 8 --set episodes=1000
     """
     from dynrl_cli.config import ConfigError
-    from dynrl_cli.experiment import parallel, store
+    from dynrl_cli.experiment import parallel, runner, store
     from dynrl_cli.experiment import sweep as sweep_mod
     from dynrl_cli.progress import EpisodeProgress
     from dynrl_cli.world.layout import LayoutError
@@ -101,6 +101,11 @@ def sweep(
         def on_todo(todo: list[PreparedRun]) -> None:
             if len(todo) < n_total:
                 typer.echo(f"{n_total - len(todo)} of {n_total} runs already in {out}", err=True)
+            reused = len(todo) - len(runner.same_runs(todo))
+            if reused:
+                typer.echo(f"{reused} runs compute exactly what another run of this sweep "
+                           "computes (QL ignores the detector's settings): each is computed "
+                           "once and written under every key", err=True)
             eps = sum(r.spec.episodes for r in todo)
             bars.append(stack.enter_context(
                 EpisodeProgress(eps, len(todo), label=sw.name, quiet=quiet or not todo)))

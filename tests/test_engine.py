@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -157,3 +158,31 @@ def test_runspec_defaults_are_the_config_defaults() -> None:
     differ = [f.name for f in dataclasses.fields(RunSpec)
               if getattr(from_config, f.name) != getattr(by_hand, f.name)]
     assert differ == ["snapshot_episodes"]  # recording is the runner's choice, not a run's
+
+
+# every detector setting, each set away from its default
+_DETECTOR_ALT: dict[str, list[object]] = {
+    "theta_t": [3], "theta_m": [0.05], "ema_short": [5], "ema_long": [10], "signal": [4],
+    "signal_kind": ["ema"], "feed": ["mean"], "reset_history": [True],
+    "detector_kind": ["page_hinkley", "adwin", "oracle", "periodic"], "sample": ["all"],
+    "reset_target": ["state_and_incoming"], "period": [2], "ph_min_instances": [5],
+    "ph_delta": [0.1], "ph_threshold": [0.2], "ph_alpha": [0.9], "ph_mode": ["both"],
+    "adwin_delta": [0.1], "adwin_clock": [4], "adwin_min_window": [2], "adwin_grace": [3],
+    "adwin_direction": ["both"], "oracle_at": ["end"]}
+
+
+def test_ql_records_ignore_every_detector_setting() -> None:
+    # what lets a sweep compute a QL run once for all detector settings (runner.identity)
+    from dynrl_cli.experiment.runner import DETECTOR_FIELDS, identity
+
+    assert sorted(_DETECTOR_ALT) == sorted(DETECTOR_FIELDS)
+    base = _spec(0, "QL", episodes=6, change_start=2, change_duration=2)
+    specs = [base] + [dataclasses.replace(base, key=f"{f}={v}", **{f: v})
+                      for f, vs in _DETECTOR_ALT.items() for v in vs]
+    assert len({identity(s) for s in specs}) == 1
+    res = _run(specs, 31)
+    for s in specs[1:]:
+        assert _same(res[s.key], res[base.key]), s.key
+    # while for PD they are settings that matter
+    pd_spec = dataclasses.replace(base, method="PD")
+    assert identity(dataclasses.replace(pd_spec, theta_m=0.05)) != identity(pd_spec)

@@ -384,3 +384,46 @@ def test_variant_key_clashing_with_the_grid_is_refused(tmp_path: Path) -> None:
     p = write_sweep(tmp_path, grid={"change.start_episode": [1]}, variants={"a": {"agent.colour": 1}})
     with pytest.raises(ConfigError, match="unknown key"):
         load_sweep(p)
+
+
+def test_identical_runs_are_computed_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # QL crossed with a detector setting: the QL runs of both settings compute the same
+    # thing. Each is computed once, written under both keys, and equal to a single run.
+    from dynrl_cli.experiment import runner
+
+    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "detector.theta_m": [0.005, 0.02]},
+                     seeds=[0, 1])
+    runs = load_sweep(sw).runs()
+    assert len(runs) == 8 and len(runner.same_runs(runs)) == 6
+    for workers in (1, 2, 4):  # the two copies always land in one task
+        for t in parallel.plan_tasks(runs, workers):
+            for r in runs:
+                twins = {o.key for o in runs if runner.identity(o.spec) == runner.identity(r.spec)}
+                assert twins <= {o.key for o in t} or not twins & {o.key for o in t}
+    computed: list[str] = []
+    real_run = runner.Engine.run
+
+    def counting_run(self: Any, specs: Any, **kw: Any) -> Any:
+        specs = list(specs)
+        computed.extend(s.key for s in specs)
+        return real_run(self, specs, **kw)
+
+    monkeypatch.setattr(runner.Engine, "run", counting_run)
+    out = tmp_path / "out"
+    res = sweep_ok("--config", sw, "--out", out, "--workers", "1")
+    assert "2 runs compute exactly what another run" in res.output
+    assert len(computed) == 6
+    table = store.read_results(out)
+    assert len(store.completed_keys(out)) == 8 and table.num_rows == 8 * 6
+    ql = table.filter(pa.compute.equal(table.column("method"), "QL"))
+    low = ql.filter(pa.compute.equal(ql.column("detector.theta_m"), 0.005)).select(DATA_COLUMNS)
+    high = ql.filter(pa.compute.equal(ql.column("detector.theta_m"), 0.02)).select(DATA_COLUMNS)
+    record = [c for c in DATA_COLUMNS if c not in ("run_key", "config_hash")]
+    assert low.select(record).equals(high.select(record))
+    assert low.column("run_key").to_pylist() != high.column("run_key").to_pylist()
+    single = tmp_path / "single"
+    r = invoke("run", "--config", sw.parent / "base.yaml", "--out", single, "--quiet",
+               "--set", "seeds=[0,1]", "--set", "agent.method=QL", "--set", "detector.theta_m=0.02")
+    assert r.exit_code == 0, r.output
+    assert store.read_results(single).select(DATA_COLUMNS).equals(high)
+    assert len(parallel.read_manifest(out)) == 8

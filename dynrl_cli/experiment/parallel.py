@@ -54,22 +54,27 @@ def plan_tasks(runs: Sequence[runner.PreparedRun], n_workers: int, max_batch: in
 
     Tasks are as large as possible (full lockstep batches are the fastest) but no
     larger than needed to give each of ``n_workers`` workers work: the size is
-    ``min(max_batch, ceil(len(runs) / n_workers))``. A world's runs are dealt round-robin
-    over its tasks so that tasks cost about the same; the order within a task does not
-    change any result.
+    ``min(max_batch, ceil(units / n_workers))`` computations, where runs with the same
+    :func:`~dynrl_cli.experiment.runner.identity` are one computation and share a task.
+    A world's computations are dealt round-robin over its tasks so that tasks cost about
+    the same; the order within a task does not change any result.
     """
     if not runs:
         return []
-    size = max(1, min(max_batch, math.ceil(len(runs) / max(1, n_workers))))
-    groups: dict[str, list[runner.PreparedRun]] = {}
-    for r in runs:
-        groups.setdefault(r.world_key, []).append(r)
-    tasks: list[Task] = []
-    for rs in groups.values():
-        n = math.ceil(len(rs) / size)
-        tasks.extend(rs[j::n] for j in range(n))
-    tasks.sort(key=lambda t: -sum(r.spec.episodes for r in t))
-    return tasks
+    # runs that compute the same thing (runner.identity) stay together, computed once
+    units = runner.same_runs(runs)
+    size = max(1, min(max_batch, math.ceil(len(units) / max(1, n_workers))))
+    groups: dict[str, list[list[runner.PreparedRun]]] = {}
+    for u in units:
+        groups.setdefault(u[0].world_key, []).append(u)
+    tasks: list[tuple[int, Task]] = []
+    for us in groups.values():
+        n = math.ceil(len(us) / size)
+        for j in range(n):
+            part = us[j::n]
+            tasks.append((sum(u[0].spec.episodes for u in part), [r for u in part for r in u]))
+    tasks.sort(key=lambda t: -t[0])
+    return [t for _, t in tasks]
 
 
 def write_run(out: Path, run: runner.PreparedRun, res: RunResult) -> dict[str, Any]:

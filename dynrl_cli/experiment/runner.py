@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -146,19 +146,58 @@ def write_result(out: Path, res: RunResult, config_hash: str,
     store.write_table(result_table(res, config_hash, columns), store.run_path(out, res.spec.key))
 
 
+#: The RunSpec fields only a detector reads: method QL runs none, so a QL run's records do
+#: not depend on them (``tests/test_engine.py`` checks each one).
+DETECTOR_FIELDS = ("theta_t", "theta_m", "ema_short", "ema_long", "signal", "signal_kind",
+                   "feed", "reset_history", "detector_kind", "sample", "reset_target", "period",
+                   "ph_min_instances", "ph_delta", "ph_threshold", "ph_alpha", "ph_mode",
+                   "adwin_delta", "adwin_clock", "adwin_min_window", "adwin_grace",
+                   "adwin_direction", "oracle_at")
+_BLANK = RunSpec(key="", seed=0)
+
+
+def identity(spec: RunSpec) -> RunSpec:
+    """What a run computes: its spec without its key and, for method QL, without the
+    detector's settings. Runs of one world with the same identity give the same records,
+    so a sweep computes each identity once (a QL baseline crossed with detector
+    parameters, for instance)."""
+    s = replace(spec, key="")
+    if s.method == "QL":
+        s = replace(s, **{f: getattr(_BLANK, f) for f in DETECTOR_FIELDS})
+    return s
+
+
+def same_runs(runs: Sequence[PreparedRun]) -> list[list[PreparedRun]]:
+    """``runs`` grouped by world and :func:`identity`, in first-seen order."""
+    groups: dict[tuple[str, RunSpec], list[PreparedRun]] = {}
+    for r in runs:
+        groups.setdefault((r.world_key, identity(r.spec)), []).append(r)
+    return list(groups.values())
+
+
 def execute(runs: Sequence[PreparedRun],
             on_result: Callable[[PreparedRun, RunResult], None],
             on_progress: Callable[[int, int, int], None] | None = None,
             n_slots: int = MAX_SLOTS) -> None:
-    """Run ``runs`` in this process, packing runs that share a world into batches."""
-    groups: dict[str, list[PreparedRun]] = {}
-    for r in runs:
-        groups.setdefault(r.world_key, []).append(r)
-    for rs in groups.values():
-        by_key = {r.key: r for r in rs}
-        eng = Engine(rs[0].world, n_slots=max(1, min(n_slots, len(rs))))
-        for res in eng.run([r.spec for r in rs], on_progress=on_progress):
-            on_result(by_key[res.spec.key], res)
+    """Run ``runs`` in this process, packing runs that share a world into batches.
+
+    Runs with the same world and :func:`identity` are computed once; each of them gets
+    the result under its own spec (its key, its config hash and columns when written),
+    and counts as a finished run for ``on_progress``.
+    """
+    worlds: dict[str, list[list[PreparedRun]]] = {}
+    for same in same_runs(runs):
+        worlds.setdefault(same[0].world_key, []).append(same)
+    for units in worlds.values():
+        by_key = {u[0].key: u for u in units}
+        eng = Engine(units[0][0].world, n_slots=max(1, min(n_slots, len(units))))
+        for res in eng.run([u[0].spec for u in units], on_progress=on_progress):
+            first, *others = by_key[res.spec.key]
+            on_result(first, res)
+            for r in others:
+                on_result(r, replace(res, spec=r.spec))
+                if on_progress is not None:
+                    on_progress(0, len(res.steps), 1)
 
 
 def iter_results(runs: Sequence[PreparedRun], n_slots: int = MAX_SLOTS) -> Iterator[RunResult]:
