@@ -426,4 +426,11 @@ def test_identical_runs_are_computed_once(tmp_path: Path, monkeypatch: pytest.Mo
                "--set", "seeds=[0,1]", "--set", "agent.method=QL", "--set", "detector.theta_m=0.02")
     assert r.exit_code == 0, r.output
     assert store.read_results(single).select(DATA_COLUMNS).equals(high)
-    assert len(parallel.read_manifest(out)) == 8
+    rows = parallel.read_manifest(out)
+    assert len(rows) == 8
+    copies = [r for r in rows if "computed_as" in r]
+    assert len(copies) == 2  # each names the run that computed it, one of the QL runs
+    keys = {r["key"]: r for r in rows}
+    for c in copies:
+        orig = keys[c["computed_as"]]
+        assert "computed_as" not in orig and orig["seed"] == c["seed"] and orig["steps"] == c["steps"]

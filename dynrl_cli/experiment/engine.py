@@ -105,6 +105,7 @@ class RunResult:
     events: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int32))  # (n, 2)
     events_dropped: int = 0
     wall_time_s: float = 0.0
+    computed_as: str = ""  # the key of the run that computed these records, if another
 
 
 def geometry_array(world: WorldSpec) -> np.ndarray:

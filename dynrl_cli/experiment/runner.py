@@ -195,7 +195,7 @@ def execute(runs: Sequence[PreparedRun],
             first, *others = by_key[res.spec.key]
             on_result(first, res)
             for r in others:
-                on_result(r, replace(res, spec=r.spec))
+                on_result(r, replace(res, spec=r.spec, computed_as=first.key))
                 if on_progress is not None:
                     on_progress(0, len(res.steps), 1)
 
@@ -214,4 +214,5 @@ def manifest_row(run: PreparedRun, res: RunResult) -> dict[str, Any]:
     return {"key": run.key, "config_hash": run.config_hash, "seed": run.spec.seed,
             "wall_time_s": round(res.wall_time_s, 3), "steps": int(res.steps.sum()),
             "process_peak_rss_mb": round(peak_mb, 1),
-            "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "version": __version__}
+            "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "version": __version__,
+            **({"computed_as": res.computed_as} if res.computed_as else {})}
