@@ -248,10 +248,8 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
                 _reset_state(g, Q, st[23], b, s, pi[b, PI_RESET_TARGET])
                 _record_detection(si, st[8], st[21], b, s)
     elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
-        pol_ok = st[23]
-        for s in range(Q.shape[1]):
-            reset_to_mean(Q[b, s])
-            pol_ok[b, s] = 0
+        for s in range(Q.shape[1]):  # every state, itself only (no incoming actions)
+            _reset_state(g, Q, st[23], b, s, TARGET_STATE)
             _record_detection(si, st[8], st[21], b, s)
 
 
