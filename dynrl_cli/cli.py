@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -29,8 +29,9 @@ SetOpt = Annotated[list[str] | None, typer.Option(
 
 
 def fail(msg: str) -> NoReturn:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(1)
+    from dynrl_cli.cli_errors import fail as _fail
+
+    _fail(msg)
 
 
 def _version(value: bool) -> None:
@@ -65,48 +66,9 @@ def run(
 
         dynrl run --config configs/pd.yaml --set episodes=300 --set change.start_episode=100
     """
-    from dynrl_cli.config import ConfigError, load_run_config
-    from dynrl_cli.experiment import runner, store
-    from dynrl_cli.experiment.summary import format_summary, summarize
-    from dynrl_cli.progress import EpisodeProgress
-    from dynrl_cli.world.layout import LayoutError
+    from dynrl_cli.commands_run import run_command
 
-    try:
-        cfg, base = load_run_config(config, set_ or [])
-        prep = runner.prepare(cfg, base)
-    except (ConfigError, LayoutError) as exc:
-        fail(str(exc))
-    out = out or Path("results") / f"{cfg.name}-{prep.hash}"
-    saved = {"dynrl_version": __version__, "config_hash": prep.hash, "config": prep.resolved()}
-    try:
-        store.check_results_dir(out, saved, force)
-    except store.ResultsDirError as exc:
-        fail(str(exc))
-    old = store.read_config(out)
-    if force and old is not None and not store.same_config(old, saved):
-        store.clear_results(out)
-    out.mkdir(parents=True, exist_ok=True)
-    store.write_yaml(saved, out / store.CONFIG)
-    done = store.completed_keys(out)
-    todo = [r for r in prep.runs() if r.key not in done]
-    if len(todo) < len(cfg.seeds):
-        typer.echo(f"{len(cfg.seeds) - len(todo)} of {len(cfg.seeds)} runs already in {out}",
-                   err=True)
-
-    def on_result(r: runner.PreparedRun, res: Any) -> None:
-        runner.write_result(out, res, r.config_hash, r.columns)
-
-    total_eps = sum(r.spec.episodes for r in todo)
-    with EpisodeProgress(total_eps, len(todo), label=cfg.name, quiet=quiet) as bar:
-        runner.execute(todo, on_result, on_progress=bar.update)
-    table = store.read_results(out)
-    typer.echo(format_summary(summarize(table)))
-    if bar.steps:
-        dt = max(1e-9, __import__("time").perf_counter() - bar.t0)
-        typer.echo(f"{bar.steps:,} agent steps in {dt:.1f} s ({bar.steps / dt:,.0f}/s); "
-                   f"results in {out}")
-    else:
-        typer.echo(f"results in {out}")
+    run_command(config, out, set_ or [], quiet, force)
 
 
 @app.command()

@@ -40,6 +40,8 @@ def findings(
             frames.append(store.read_results(d).to_pandas())
         except FileNotFoundError as exc:
             fail(str(exc))
+        except OSError as exc:  # a damaged run file (store.ResultsReadError)
+            fail(f"cannot read the results in {d}: {exc}")
     df = pd.concat(frames, ignore_index=True)
     need = {"method", "change_kind", "change_start", "change_duration", "seed", "episode",
             "steps", "detections"}

@@ -27,9 +27,9 @@ config_app = typer.Typer(
 
 def fail(msg: str) -> NoReturn:
     """Print ``msg`` (one line per problem, each prefixed ``error:``) to stderr; exit 1."""
-    for line in msg.splitlines() or [""]:
-        typer.echo(f"error: {line}", err=True)
-    raise typer.Exit(1)
+    from dynrl_cli.cli_errors import fail as _fail
+
+    _fail(msg)
 
 
 class _Dumper(yaml.SafeDumper):
@@ -57,12 +57,15 @@ def show(
 
         dynrl config show configs/pd.yaml --set episodes=300
     """
-    from dynrl_cli.config import ConfigError, load_run_config
+    from dynrl_cli.cli_errors import warn
+    from dynrl_cli.config import ConfigError, config_warnings, load_run_config
 
     try:
         cfg, _ = load_run_config(file, set_ or [])
     except ConfigError as exc:
         fail(str(exc))
+    for w in config_warnings(cfg):
+        warn(w)
     typer.echo(yaml.dump(cfg.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False), nl=False)
 
 
@@ -109,6 +112,11 @@ def layout(
         validate_layout(lay, radius, where=str(file))
     except LayoutError as exc:
         fail(str(exc) + _run_config_hint(file))
+    from dynrl_cli.cli_errors import warn
+    from dynrl_cli.world.layout import layout_warnings
+
+    for w in layout_warnings(lay, str(file)):
+        warn(w)
     before = shortest_path_length(lay, 0.0, radius)
     after = shortest_path_length(lay, 1.0, radius)
     cw = lay.changing_wall
@@ -151,9 +159,11 @@ def _unwritable(path: Path) -> str | None:
 
 def _run_config_hint(file: Path) -> str:
     """A second line when ``file`` is a run config given where a layout belongs."""
+    from dynrl_cli.yamlio import YamlError, read_yaml_file
+
     try:
-        data = yaml.safe_load(file.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = read_yaml_file(file)
+    except YamlError:
         return ""
     if isinstance(data, dict) and {"world", "agent", "episodes", "seeds"} & set(data):
         return (f"\n{file} looks like a run config, not a layout: its room is the file named by "

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
@@ -23,8 +24,9 @@ class Format(StrEnum):
 
 
 def _fail(msg: str) -> NoReturn:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(1)
+    from dynrl_cli.cli_errors import fail
+
+    fail(msg)
 
 
 def _cell(v: Any) -> str:
@@ -97,9 +99,7 @@ def plot(
 
         dynrl plot results/pd-3e2fa9501fdb --smooth 50 --log-y --format pdf
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    from dynrl_cli.analysis import figures, report
+    from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
 
     try:
@@ -112,6 +112,21 @@ def plot(
         figdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         _fail(f"cannot create {figdir}: {exc.strerror or exc}")
+    if not os.access(figdir, os.W_OK | os.X_OK):
+        _fail(f"cannot write in {figdir}: permission denied (give another --out)")
+    try:
+        _draw(res, figdir, fmt, log_y, mp, cp)
+    except OSError as exc:
+        from dynrl_cli.cli_errors import os_error
+
+        _fail(os_error(exc))
+
+
+def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from dynrl_cli.analysis import figures, report
+
     notes = list(res.notes)
     groups = report.build_groups(res, notes)
     varying = report.varying_conditions(groups)

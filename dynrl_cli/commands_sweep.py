@@ -25,8 +25,9 @@ SetOpt = Annotated[list[str] | None, typer.Option(
 
 
 def fail(msg: str) -> NoReturn:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(1)
+    from dynrl_cli.cli_errors import fail as _fail
+
+    _fail(msg)
 
 
 def sweep(
@@ -62,16 +63,25 @@ def sweep(
 
         dynrl sweep --config configs/paper.yaml --workers 8 --set episodes=1000
     """
-    from dynrl_cli.config import ConfigError
+    from dynrl_cli import cli_errors
+    from dynrl_cli.config import ConfigError, config_warnings
     from dynrl_cli.experiment import parallel, runner, store
     from dynrl_cli.experiment import sweep as sweep_mod
     from dynrl_cli.progress import EpisodeProgress
-    from dynrl_cli.world.layout import LayoutError
+    from dynrl_cli.world.layout import LayoutError, layout_warnings
 
     try:
         sw = sweep_mod.load_sweep(config, set_ or [])
     except (ConfigError, LayoutError) as exc:
         fail(str(exc))
+    warned: set[str] = set()
+    for p in sw.points:
+        lay = f"layout {p.prepared.layout_path.name}"
+        for w in config_warnings(p.prepared.cfg) + layout_warnings(p.prepared.layout, lay):
+            if w not in warned:
+                warned.add(w)
+                cli_errors.warn(f"grid point ({p.label() or 'base'}): {w}" if p.values and
+                                w.startswith("change") else w)
     out = out or Path("results") / sw.name
     try:
         sweep_mod.check_dir(out, sw, force)
@@ -114,15 +124,19 @@ def sweep(
             bars[0].update(steps, episodes, runs)
 
         try:
-            sweep_mod.run_sweep(sw, out, backend, force=force, on_progress=on_progress, on_todo=on_todo)
-        except (store.ResultsDirError, parallel.SweepError) as exc:
+            with cli_errors.sigterm_as_interrupt():
+                sweep_mod.run_sweep(sw, out, backend, force=force, on_progress=on_progress,
+                                    on_todo=on_todo, on_note=cli_errors.note)
+        except (store.ResultsDirError, parallel.SweepError, store.ResultsReadError) as exc:
+            stack.close()
             fail(str(exc))
-        except KeyboardInterrupt:
+        except OSError as exc:
+            stack.close()
+            fail(cli_errors.os_error(exc, "write" if out.is_dir() else "create"))
+        except KeyboardInterrupt as exc:
             stack.close()  # stop the progress bar before printing
             n_done = len(store.completed_keys(out))
-            typer.echo(f"interrupted; {n_done} of {n_total} runs are saved in {out}, "
-                       "run the same command to resume", err=True)
-            raise typer.Exit(130) from None
+            cli_errors.interrupted(exc, f"{n_done} of {n_total} runs are saved in {out}")
     text, n_rows = format_points(sw, out)
     typer.echo(text)
     steps = bars[0].steps if bars else 0

@@ -10,11 +10,19 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
+import re
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from dynrl_cli.yamlio import YamlError, parse_yaml, read_yaml_file, show
+
+#: Largest seed (numpy takes any size, but the results table stores seeds as int64).
+MAX_SEED = 2**63 - 1
+#: Largest episode number or step count a config may name.
+MAX_COUNT = 1_000_000_000
 
 
 class ConfigError(ValueError):
@@ -22,7 +30,9 @@ class ConfigError(ValueError):
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: "30" is not an integer, "0.1" not a number, "yes" not a flag (an int is a
+    # valid float); allow_inf_nan=False: every number is finite.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class AgentConfig(_Model):
@@ -33,7 +43,8 @@ class AgentConfig(_Model):
     alpha: float = Field(0.1, gt=0.0, le=1.0, description="Learning rate alpha_Q, in (0, 1].")
     tau: float = Field(0.1, gt=0.0, description="Boltzmann temperature tau, > 0.")
     gamma: float = Field(0.9, ge=0.0, le=1.0, description="Discount factor gamma, in [0, 1].")
-    q_init: float = Field(5.0, description="Initial Q-value of every state-action pair.")
+    q_init: float = Field(5.0, ge=-1e6, le=1e6,
+                          description="Initial Q-value of every state-action pair, in [-1e6, 1e6].")
 
 
 class PageHinkleyConfig(_Model):
@@ -105,9 +116,11 @@ class ChangeConfig(_Model):
         "extend", description="extend: the wall's free end moves linearly (paper); abrupt: the "
                               "same change in one episode; retract: extends, holds, returns; "
                               "goal: the goal area moves to the layout's goal_after; none.")
-    start_episode: int = Field(1500, ge=0, description="t_ES, the episode (from 0) the change starts.")
-    duration_episodes: int = Field(175, ge=0, description="Episodes from t_ES to t_EE.")
-    hold_episodes: int = Field(500, ge=0, description="retract: episodes the wall stays extended.")
+    start_episode: int = Field(1500, ge=0, le=MAX_COUNT,
+                               description="t_ES, the episode (from 0) the change starts.")
+    duration_episodes: int = Field(175, ge=0, le=MAX_COUNT, description="Episodes from t_ES to t_EE.")
+    hold_episodes: int = Field(500, ge=0, le=MAX_COUNT,
+                               description="retract: episodes the wall stays extended.")
 
 
 class WorldConfig(_Model):
@@ -119,9 +132,23 @@ class WorldConfig(_Model):
                                      description="Std. dev. of Gaussian heading noise, radians.")
     step_mm: float = Field(25.0, gt=0.0, le=100.0, description="Length of one move, mm.")
     agent_radius_mm: float = Field(25.0, gt=0.0, le=100.0, description="Agent radius, mm.")
-    substeps: int = Field(2, ge=1, le=16, description="Pymunk steps per move (no tunnelling at >= 2).")
+    substeps: int = Field(2, ge=1, le=16,
+                          description="Pymunk steps per move; one sub-step (step_mm / substeps) "
+                                      "must be shorter than agent_radius_mm, or the disc can "
+                                      "pass through a wall.")
     collision_slop_mm: float = Field(0.01, ge=0.0, le=1.0,
                                      description="Overlap Pymunk tolerates at a contact, mm.")
+
+    @model_validator(mode="after")
+    def _no_tunnelling(self) -> WorldConfig:
+        sub = self.step_mm / self.substeps
+        if sub >= self.agent_radius_mm:
+            need = math.floor(self.step_mm / self.agent_radius_mm) + 1
+            raise ValueError(
+                f"one physics sub-step, step_mm / substeps = {sub:g} mm, must be shorter than "
+                f"agent_radius_mm ({self.agent_radius_mm:g} mm), or the agent can pass through "
+                f"walls; set substeps to at least {need}")
+        return self
 
 
 class RecordConfig(_Model):
@@ -135,11 +162,13 @@ class RecordConfig(_Model):
 class RunConfig(_Model):
     """One experiment: a method, a change schedule, and its seeds."""
 
-    name: str = Field("run", description="A label for the experiment.")
+    name: str = Field("run", description="A label for the experiment (letters, digits, '.', "
+                      "'_' and '-'; it names the default results folder).")
     episodes: int = Field(5000, ge=1, le=10_000_000, description="Episodes per run.")
     seeds: list[int] = Field(default_factory=lambda: list(range(20)),
-                             description="One run per seed; each seed >= 0.")
-    max_steps: int = Field(20_000, ge=1, description="Step cap per episode; a cut episode is truncated.")
+                             description="One run per seed; each seed in [0, 2**63 - 1].")
+    max_steps: int = Field(20_000, ge=1, le=MAX_COUNT,
+                           description="Step cap per episode; a cut episode is truncated.")
     agent: AgentConfig = AgentConfig()
     detector: DetectorConfig = DetectorConfig()
     change: ChangeConfig = ChangeConfig()
@@ -153,8 +182,18 @@ class RunConfig(_Model):
             raise ValueError("needs at least one seed")
         if any(s < 0 for s in v):
             raise ValueError("seeds must be >= 0")
+        if any(s > MAX_SEED for s in v):
+            raise ValueError("seeds must be < 2**63")
         if len(set(v)) != len(v):
             raise ValueError("seeds must be distinct")
+        return v
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        problem = name_problem(v)
+        if problem:
+            raise ValueError(problem)
         return v
 
     def snapshot_episodes(self) -> list[int]:
@@ -167,31 +206,45 @@ class RunConfig(_Model):
         return sorted({e for e in eps if 0 <= e < self.episodes})
 
 
-def format_validation_error(exc: ValidationError, where: str) -> str:
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+
+
+def name_problem(name: str) -> str | None:
+    """Why ``name`` cannot label an experiment (it names a folder under results/), or None."""
+    if not _NAME.fullmatch(name) or ".." in name:
+        return ("must be 1 to 100 letters, digits, '.', '_' or '-', starting with a letter or "
+                "digit, without '..' (it names the results folder)")
+    return None
+
+
+def format_validation_error(exc: ValidationError, where: str, key: str | None = None) -> str:
+    """Pydantic errors as one line each: ``WHERE: FIELD: PROBLEM (got VALUE)``.
+
+    The value shown is cut short (:func:`dynrl_cli.yamlio.show`); the field is left out
+    when it is ``key`` (the caller's ``where`` names it already).
+    """
     lines = []
     for e in exc.errors():
         loc = ".".join(str(x) for x in e["loc"]) or "(top level)"
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
-        inp = e.get("input")
-        shown = "" if e["type"] in ("extra_forbidden", "missing") else f" (got {inp!r})"
-        lines.append(f"{where}: {loc}: {msg}{shown}")
+        elif e["type"] == "finite_number":
+            msg = "Input should be a finite number (not .nan or .inf)"
+        shown = "" if e["type"] in ("extra_forbidden", "missing") else f" (got {show(e.get('input'))})"
+        lines.append(f"{where}: {msg}{shown}" if loc == key else f"{where}: {loc}: {msg}{shown}")
     return "\n".join(lines)
 
 
 def read_yaml(path: Path) -> dict[str, Any]:
-    """Read a YAML mapping, raising ConfigError with the file name on any problem."""
+    """Read a YAML mapping, raising ConfigError with the file name on any problem
+    (an empty file gives an empty mapping)."""
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path} is not valid YAML{at}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path} is not a text file") from None
+        data = read_yaml_file(path)
+    except YamlError as exc:
+        raise ConfigError(str(exc)) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -200,24 +253,30 @@ def read_yaml(path: Path) -> dict[str, Any]:
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str], where: str = "--set") -> dict[str, Any]:
-    """Apply ``KEY=VALUE`` overrides (dotted keys, YAML values) to a nested dict copy."""
+    """Apply ``KEY=VALUE`` overrides (dotted keys, YAML values) to a nested dict copy.
+
+    A mapping value is merged into the section it names, key by key, as a sweep's
+    ``set:`` is: ``agent={tau: 0.2}`` sets ``agent.tau`` and keeps the other keys.
+    """
     out = copy.deepcopy(data)
     for item in overrides:
         if "=" not in item:
-            raise ConfigError(f"{where} {item!r}: expected KEY=VALUE, e.g. agent.tau=0.2")
+            raise ConfigError(f"{where} {show(item)}: expected KEY=VALUE, e.g. agent.tau=0.2")
         key, raw = item.split("=", 1)
         key = key.strip()
         if not key:
-            raise ConfigError(f"{where} {item!r}: empty key")
+            raise ConfigError(f"{where} {show(item)}: empty key")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
-        except yaml.YAMLError:
-            raise ConfigError(f"{where} {key}: value {raw!r} is not valid YAML") from None
+            value = parse_yaml(raw, f"{where} {key}: value {show(raw)}") if raw.strip() else ""
+        except YamlError as exc:
+            raise ConfigError(str(exc)) from None
         set_dotted(out, key, value, where)
     return out
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any, where: str = "--set") -> None:
+    """Set ``data[a][b]... = value`` for ``key = "a.b..."``; a mapping value is merged
+    into an existing section key by key."""
     parts = key.split(".")
     node = data
     for p in parts[:-1]:
@@ -225,7 +284,12 @@ def set_dotted(data: dict[str, Any], key: str, value: Any, where: str = "--set")
         if not isinstance(nxt, dict):
             raise ConfigError(f"{where} {key}: {p} is not a section")
         node = nxt
-    node[parts[-1]] = value
+    old = node.get(parts[-1])
+    if isinstance(value, dict) and isinstance(old, dict):
+        for k, v in value.items():
+            set_dotted(old, str(k), v, where)
+    else:
+        node[parts[-1]] = value
 
 
 def get_dotted(data: dict[str, Any], key: str) -> Any:
@@ -242,10 +306,20 @@ def validate_run_config(data: dict[str, Any], where: str) -> RunConfig:
         raise ConfigError(format_validation_error(exc, where)) from None
 
 
-def load_run_config(path: str | Path, overrides: list[str] | None = None) -> tuple[RunConfig, Path]:
-    """Load a run config file with overrides; return it and the folder it came from."""
+def load_run_config(path: str | Path, overrides: list[str] | None = None,
+                    allow_empty: bool = True) -> tuple[RunConfig, Path]:
+    """Load a run config file with overrides; return it and the folder it came from.
+
+    With ``allow_empty=False`` (``dynrl run``) an empty file is refused: it would run the
+    whole default experiment (20 seeds of 5000 episodes), which is rarely what an empty
+    file means. (``dynrl config show`` of an empty file prints the defaults.)
+    """
     p = Path(path)
-    data = apply_overrides(read_yaml(p), overrides or [])
+    raw = read_yaml(p)
+    if not raw and not allow_empty:
+        raise ConfigError(f"{p} is empty; write at least one key (e.g. name: my-run; every "
+                          "other key has a default, see dynrl config show)")
+    data = apply_overrides(raw, overrides or [])
     return validate_run_config(data, str(p)), p.resolve().parent
 
 
@@ -273,3 +347,29 @@ def config_hash(cfg: RunConfig, layout_text: str) -> str:
     d["world"]["layout"] = hashlib.sha256(layout_text.encode()).hexdigest()
     blob = json.dumps(d, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:12]
+
+
+def check_fields(model: type[_Model], where: str, **values: Any) -> _Model:
+    """Validate ``values`` as a ``model`` (e.g. an env's arguments as a WorldConfig), with
+    the ranges and finiteness rules of the config schema.
+
+    Raises:
+        ConfigError: one line per problem, naming ``where`` and the field.
+    """
+    try:
+        return model.model_validate(values)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, where)) from None
+
+
+def config_warnings(cfg: RunConfig) -> list[str]:
+    """Settings that are legal but probably a mistake, one sentence each."""
+    out = []
+    c = cfg.change
+    if c.kind != "none" and c.start_episode >= cfg.episodes:
+        out.append(f"change.start_episode ({c.start_episode}) is not before the last episode "
+                   f"({cfg.episodes - 1}): the environment never changes")
+    elif c.kind in ("extend", "retract") and c.start_episode + c.duration_episodes > cfg.episodes:
+        out.append(f"the change ends at episode {c.start_episode + c.duration_episodes}, after "
+                   f"the last episode ({cfg.episodes - 1}): it is cut short")
+    return out

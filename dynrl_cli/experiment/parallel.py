@@ -18,9 +18,13 @@ import contextlib
 import json
 import math
 import multiprocessing as mp
+import os
 import queue as queue_mod
+import re
 import signal
 import socket
+import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
@@ -34,7 +38,7 @@ from dynrl_cli.experiment.engine import RunResult
 from dynrl_cli.world.physics import MAX_SLOTS
 
 MANIFEST = "manifest.jsonl"
-MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run; not under runs/, which holds only Parquet
+MANIFEST_ROWS = store.MANIFEST_ROWS  # one JSON row per finished run; not under runs/, which holds only Parquet
 
 Progress = Callable[[int, int, int], None]
 Task = list[runner.PreparedRun]
@@ -129,11 +133,43 @@ def read_manifest(out: str | Path) -> list[dict[str, Any]]:
 _QUEUE: Any = None  # the local pool's progress queue, set in each worker process
 
 
-def _init_worker(q: Any) -> None:
+#: Seconds between a worker's checks that its parent is still alive.
+PARENT_CHECK_S = 0.5
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this process when the process ``parent`` ends, however it ends (SIGKILL and
+    the OOM killer included), so no worker writes into a folder whose lock is gone.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``PR_SET_PDEATHSIG``);
+    everywhere a daemon thread also checks every :data:`PARENT_CHECK_S` seconds that the
+    parent is still this process's parent.
+    """
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_CHECK_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="dynrl-parent-watch", daemon=True).start()
+
+
+def _init_worker(q: Any, parent: int | None = None) -> None:
     global _QUEUE
     _QUEUE = q
     # Ctrl-C goes to the whole process group: let the main process alone handle it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent is not None:
+        _die_with_parent(parent)
 
 
 class _Sink:
@@ -225,7 +261,7 @@ def run_local(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progre
     ctx = mp.get_context("spawn")  # no fork: the parent has numba and Pymunk state
     q = ctx.Queue()
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
-                               initializer=_init_worker, initargs=(q,))
+                               initializer=_init_worker, initargs=(q, os.getpid()))
     clean = False
     try:
         pending: set[Future[list[dict[str, Any]]]] = {pool.submit(run_task, str(out), t) for t in tasks}
@@ -242,6 +278,8 @@ def run_local(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progre
             for p in list(getattr(pool, "_processes", {}).values()):
                 p.terminate()
         pool.shutdown(wait=clean, cancel_futures=True)
+        q.close()  # free the queue's semaphores now, not in a finalizer that may not run
+        q.join_thread()
 
 
 def _task_result(f: Future[list[dict[str, Any]]]) -> list[dict[str, Any]]:
@@ -261,13 +299,33 @@ def _task_result(f: Future[list[dict[str, Any]]]) -> list[dict[str, Any]]:
 CONNECT_TIMEOUT_S = 10.0
 
 
+_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+
+
+def address_problem(address: str) -> str | None:
+    """Why ``address`` is not a Dask scheduler address (``[tcp://]HOST:PORT``), or None."""
+    m = _ADDRESS.fullmatch(address.strip())
+    if m is None:
+        return "expected [tcp://]HOST:PORT"
+    if not 1 <= int(m.group(2)) <= 65535:
+        return "the port must be in 1..65535"
+    return None
+
+
 def connect(address: str, timeout_s: float | None = None) -> Any:
     """A ``distributed.Client`` connected to the scheduler at ``address``.
 
     Raises:
-        SweepError: when Dask is not installed or the scheduler does not answer within
-            ``timeout_s`` seconds (default :data:`CONNECT_TIMEOUT_S`).
+        SweepError: when the address is malformed, Dask is not installed or the
+            scheduler does not answer within ``timeout_s`` seconds (default
+            :data:`CONNECT_TIMEOUT_S`).
     """
+    from dynrl_cli.yamlio import show
+
+    problem = address_problem(address)
+    if problem:  # checked first: a half-made Client prints a traceback when collected
+        raise SweepError(f"--scheduler {show(address)}: not a scheduler address ({problem}), "
+                         "e.g. tcp://10.0.0.5:8786")
     try:
         import distributed
     except ImportError:

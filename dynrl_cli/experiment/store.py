@@ -8,14 +8,20 @@ Layout of a results directory::
                                and every detection of the run as (episode, state)
 
 Every file is written to a hidden temporary name in the same folder and then renamed,
-so a reader never sees half a file: a run is complete exactly when its Parquet exists.
+so a reader never sees half a file. Files get the permissions the umask allows, as any
+other file the user creates. A run counts as finished only when its Parquet reads back
+with the expected number of episodes and agrees with its manifest row
+(:func:`check_runs`); anything else is recomputed.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +33,7 @@ import yaml
 RUNS = "runs"
 SNAPSHOTS = "snapshots"
 CONFIG = "config.yaml"
+MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run of a sweep
 
 #: Columns every results table has, with their Arrow types.
 BASE_SCHEMA = pa.schema([
@@ -47,18 +54,39 @@ BASE_SCHEMA = pa.schema([
 ])
 
 
+@functools.cache
+def _umask() -> int:
+    try:  # Linux: read it without changing it
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+def file_mode() -> int:
+    """The mode a new file gets from ``open``: 0o666 less the umask."""
+    return 0o666 & ~_umask()
+
+
 def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, file_mode())  # mkstemp makes it 0600: readable by the owner only
         write(tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename in (tmp, None) and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None  # name the file meant
         raise
 
 
@@ -91,11 +119,68 @@ def run_path(out: Path, key: str) -> Path:
 
 
 def completed_keys(out: Path) -> set[str]:
-    """Keys of the runs whose results are on disk (temporary files do not count)."""
+    """Keys of the runs whose result files are on disk (temporary files do not count);
+    see :func:`check_runs` for whether they are whole."""
     d = out / RUNS
     if not d.is_dir():
         return set()
     return {p.stem for p in d.glob("*.parquet") if not p.name.startswith(".")}
+
+
+def run_problem(out: Path, key: str, episodes: int) -> str | None:
+    """Why the result file of run ``key`` is not a finished run of ``episodes`` episodes,
+    or None when it is: it must read back (footer and the steps column), hold one row per
+    episode, and agree with its manifest row (if any) on the total steps."""
+    p = run_path(out, key)
+    try:
+        if p.stat().st_size == 0:
+            return "empty file"
+        meta = pq.read_metadata(p)
+        if meta.num_rows != episodes:
+            return f"{meta.num_rows} episodes instead of {episodes}"
+        t = pq.read_table(p, columns=["run_key", "steps"])
+    except (pa.ArrowException, OSError) as exc:
+        return f"unreadable: {str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__}"
+    except KeyError:  # pragma: no cover - a column missing
+        return "lacks the steps column"
+    if t.num_rows and t.column("run_key")[0].as_py() != key:
+        return "holds another run"
+    row_file = out / MANIFEST_ROWS / f"{key}.json"
+    if row_file.is_file():
+        try:
+            row = json.loads(row_file.read_text())
+            want = int(row["steps"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return "its manifest row is damaged"
+        got = int(pa.compute.sum(t.column("steps")).as_py() or 0)
+        if got != want:
+            return f"{got} steps where its manifest row says {want}"
+    return None
+
+
+def check_runs(out: Path, expected: Mapping[str, int]) -> tuple[set[str], dict[str, str]]:
+    """Sort the result files of ``out`` for the runs ``expected`` (key -> episodes).
+
+    Returns the keys of the finished runs and, for each damaged file, why; the damaged
+    files (and their manifest rows) are deleted, so they are recomputed and never read.
+    """
+    import pyarrow.compute  # noqa: F401 - registers pa.compute
+
+    done, bad = set(), {}
+    for key in completed_keys(out) & set(expected):
+        why = run_problem(out, key, expected[key])
+        if why is None:
+            done.add(key)
+            continue
+        bad[key] = why
+        for f in (run_path(out, key), out / MANIFEST_ROWS / f"{key}.json"):
+            with contextlib.suppress(FileNotFoundError):
+                f.unlink()
+    return done, bad
+
+
+class ResultsReadError(OSError):
+    """A result file that does not read back; the message names it and the fix."""
 
 
 def read_results(out: str | Path, columns: list[str] | None = None, pattern: str = "*") -> pa.Table:
@@ -112,26 +197,52 @@ def read_results(out: str | Path, columns: list[str] | None = None, pattern: str
     tables = []
     for p in files:
         cols = None
-        if columns is not None:
-            names = set(pq.read_schema(p).names)
-            cols = [c for c in columns if c in names]
-        tables.append(pq.read_table(p, columns=cols))
+        try:
+            if columns is not None:
+                names = set(pq.read_schema(p).names)
+                cols = [c for c in columns if c in names]
+            tables.append(pq.read_table(p, columns=cols))
+        except (pa.ArrowException, OSError) as exc:
+            first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+            raise ResultsReadError(
+                f"{p} is damaged ({first}); delete it and run the same command again to "
+                "recompute it") from None
     table = pa.concat_tables(tables, promote_options="default")
     if "run_key" in table.column_names and "episode" in table.column_names:
         table = table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
     return table
 
 
+class ResultsDirError(ValueError):
+    """A results folder that cannot take these results; the message is for the user."""
+
+
+class DamagedConfigError(OSError):
+    """A results folder's ``config.yaml`` that does not read back; the message is for the user."""
+
+
 def read_config(out: str | Path) -> dict[str, Any] | None:
+    """The ``config.yaml`` of a results folder, or None when it has none.
+
+    Raises:
+        DamagedConfigError: when the file is there but damaged.
+    """
+    from dynrl_cli.yamlio import YamlError, read_yaml_file
+
     p = Path(out) / CONFIG
     if not p.is_file():
         return None
-    data = yaml.safe_load(p.read_text())
-    return data if isinstance(data, dict) else None
+    try:
+        data = read_yaml_file(p)
+    except YamlError as exc:
+        raise DamagedConfigError(f"{exc}; the folder's config.yaml is damaged: use another "
+                              "--out, or --force to replace its results") from None
+    if not isinstance(data, dict):
+        raise DamagedConfigError(f"{p} is damaged (not a mapping): use another --out, or --force "
+                              "to replace its results")
+    return data
 
 
-class ResultsDirError(ValueError):
-    """A results folder that cannot take these results; the message is for the user."""
 
 
 def _comparable(d: Any, parent: str = "") -> Any:
@@ -161,7 +272,12 @@ def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:
     """
     if out.exists() and not out.is_dir():
         raise ResultsDirError(f"--out {out} exists and is not a folder")
-    old = read_config(out)
+    try:
+        old = read_config(out)
+    except DamagedConfigError as exc:
+        if force:
+            return
+        raise ResultsDirError(str(exc)) from None
     if old is None:
         if completed_keys(out) and not force:
             raise ResultsDirError(f"{out} holds results but no config.yaml; use another --out or --force")
@@ -171,9 +287,17 @@ def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:
                               "or --force to replace them")
 
 
+def config_or_damaged(out: Path) -> dict[str, Any] | None:
+    """:func:`read_config`, with a damaged file read as no config (for ``--force``)."""
+    try:
+        return read_config(out)
+    except DamagedConfigError:
+        return None
+
+
 def clear_results(out: Path) -> None:
     """Remove the runs and snapshots of a results folder (for ``--force``)."""
     import shutil
 
-    for sub in (RUNS, SNAPSHOTS, "manifest.d"):
+    for sub in (RUNS, SNAPSHOTS, MANIFEST_ROWS):
         shutil.rmtree(out / sub, ignore_errors=True)

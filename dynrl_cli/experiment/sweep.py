@@ -46,7 +46,7 @@ from dynrl_cli.config import (
     set_dotted,
     validate_run_config,
 )
-from dynrl_cli.experiment import parallel, runner, store
+from dynrl_cli.experiment import lock, parallel, runner, store
 from dynrl_cli.experiment.parallel import SweepError
 
 __all__ = ["Sweep", "SweepError", "SweepFile", "SweepPoint", "check_dir", "load_sweep", "run_sweep"]
@@ -57,7 +57,7 @@ _NOT_SWEEPABLE = {
     "name": "name is a label, not a parameter; it cannot be swept",
 }
 
-LOCK = ".lock"
+LOCK = lock.LOCK
 
 
 class SweepFile(_Model):
@@ -295,32 +295,19 @@ def _check_grid(p: Path, grid: dict[str, Any]) -> None:
 
 @contextlib.contextmanager
 def dir_lock(out: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``out`` so two sweeps never write the same folder.
-
-    The OS drops the lock when the process dies, so a killed sweep never blocks its
-    resume.
-    """
+    """Hold the lock of the results folder ``out`` (:func:`lock.results_lock`), so no two
+    commands ever write it at once; SweepError when another holds it."""
     try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    fh = open(out / LOCK, "a")  # noqa: SIM115 - held for the block's duration
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise SweepError(f"another dynrl sweep is writing to {out}; wait for it or use another --out"
-                             ) from None
-        yield
-    finally:
-        fh.close()
+        with lock.results_lock(out):
+            yield
+    except lock.LockedError as exc:
+        raise SweepError(str(exc)) from None
 
 
 def remove_stale_temp_files(out: Path) -> int:
     """Delete temporary files a killed writer left behind (never read as results)."""
     n = 0
-    for d in (out, out / store.RUNS, out / store.SNAPSHOTS, out / "manifest.d"):
+    for d in (out, out / store.RUNS, out / store.SNAPSHOTS, out / store.MANIFEST_ROWS):
         if d.is_dir():
             for f in d.glob(".*.tmp"):
                 with contextlib.suppress(FileNotFoundError):
@@ -344,12 +331,14 @@ Backend = Callable[[Path, list[runner.PreparedRun], Progress], None]
 
 def run_sweep(sw: Sweep, out: Path, backend: Backend, force: bool = False,
               on_progress: Progress | None = None,
-              on_todo: Callable[[list[runner.PreparedRun]], None] | None = None) -> list[runner.PreparedRun]:
+              on_todo: Callable[[list[runner.PreparedRun]], None] | None = None,
+              on_note: Callable[[str], None] | None = None) -> list[runner.PreparedRun]:
     """Run the runs of ``sw`` not yet complete in ``out``; resume what a killed sweep left.
 
     ``backend(out, runs, on_progress)`` executes the runs and writes each one as it
     finishes (see :mod:`dynrl_cli.experiment.parallel`). ``on_todo(runs)`` is told the
-    runs still to do before they start. The manifest is rebuilt while runs finish and
+    runs still to do before they start; ``on_note(text)`` of each damaged result file
+    found (it is deleted and recomputed). The manifest is rebuilt while runs finish and
     at the end. With ``force``, results of another config in ``out`` are deleted first.
 
     Returns:
@@ -364,15 +353,20 @@ def run_sweep(sw: Sweep, out: Path, backend: Backend, force: bool = False,
     store.check_results_dir(out, saved, force)
     out.mkdir(parents=True, exist_ok=True)
     with dir_lock(out):
-        old = store.read_config(out)
+        store.check_results_dir(out, saved, force)  # again: another writer may have been first
+        old = store.config_or_damaged(out)
         if force and (old is None or not store.same_config(old, saved)):
             store.clear_results(out)
             with contextlib.suppress(FileNotFoundError):
                 (out / parallel.MANIFEST).unlink()
         remove_stale_temp_files(out)
         store.write_yaml(saved, out / store.CONFIG)
-        done = store.completed_keys(out)
-        todo = [r for r in sw.runs() if r.key not in done]
+        runs = sw.runs()
+        done, damaged = store.check_runs(out, {r.key: r.spec.episodes for r in runs})
+        for key, why in sorted(damaged.items()):
+            if on_note is not None:
+                on_note(f"{store.run_path(out, key)} was damaged ({why}); it is recomputed")
+        todo = [r for r in runs if r.key not in done]
         if on_todo is not None:
             on_todo(todo)
         parallel.rebuild_manifest(out)

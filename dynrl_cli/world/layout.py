@@ -11,22 +11,26 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Point = tuple[float, float]
 Segment = tuple[Point, Point]
 
 
+#: Largest room side, mm: the path checks walk a 2.5 mm grid over the room.
+MAX_ROOM_MM = 5000.0
+
+
 class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # every coordinate finite: a NaN or infinite wall end would silently remove the wall
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Room(_Frozen):
     """Size of the rectangular room, in mm."""
 
-    width: float = Field(500.0, gt=0, description="Room width in mm.")
-    height: float = Field(500.0, gt=0, description="Room height in mm.")
+    width: float = Field(500.0, gt=0, le=MAX_ROOM_MM, description="Room width in mm, in (0, 5000].")
+    height: float = Field(500.0, gt=0, le=MAX_ROOM_MM, description="Room height in mm, in (0, 5000].")
 
 
 class Grid(_Frozen):
@@ -103,20 +107,46 @@ def load_layout(path: str | Path) -> Layout:
     """Read and validate a layout YAML file (schema only; see :func:`validate_layout`)."""
     from pydantic import ValidationError
 
+    from dynrl_cli.yamlio import YamlError, read_yaml_file, show
+
     p = Path(path)
     if not p.is_file():
         raise LayoutError(f"layout file not found: {p}")
     try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise LayoutError(f"layout file {p} is not valid YAML: {exc}") from None
+        data = read_yaml_file(p, f"layout file {p}")
+    except YamlError as exc:
+        raise LayoutError(str(exc)) from None
     if not isinstance(data, dict):
         raise LayoutError(f"layout file {p} must hold a mapping (start, goal, walls, ...)")
     try:
         return Layout.model_validate(data)
     except ValidationError as exc:
-        msgs = [f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}" for e in exc.errors()]
-        raise LayoutError(f"layout file {p}: " + "; ".join(msgs)) from None
+        lines = []
+        for e in exc.errors():
+            msg = e["msg"]
+            if e["type"] == "finite_number":
+                msg = "Input should be a finite number (not .nan or .inf)"
+            got = "" if e["type"] in ("missing", "extra_forbidden") else f" (got {show(e.get('input'))})"
+            lines.append(f"layout file {p}: {'.'.join(str(x) for x in e['loc'])}: {msg}{got}")
+        raise LayoutError("\n".join(lines)) from None
+
+
+def layout_warnings(layout: Layout, where: str = "layout") -> list[str]:
+    """Walls that are legal but probably a mistake: a fixed wall of zero length, or any wall
+    reaching outside the room (a changing wall of zero length is a room without one)."""
+    w, h = layout.room.width, layout.room.height
+    out = []
+    cw = layout.changing_wall
+    named = [(f"walls[{i}]", seg) for i, seg in enumerate(layout.walls)]
+    named += [("changing_wall (initial)", (cw.fixed_end, cw.free_end)),
+              ("changing_wall (final)", (cw.fixed_end, cw.final_free_end))]
+    for label, (a, b) in named:
+        if a == b and label.startswith("walls"):  # a changing wall may start (or stay) at zero
+            out.append(f"{where}: {label} has zero length; it is no wall")
+        elif not all(0.0 <= x <= w and 0.0 <= y <= h for x, y in (a, b)):
+            out.append(f"{where}: {label} {a} -> {b} reaches outside the room "
+                       f"(0..{w:g} x 0..{h:g} mm); the agent never meets that part")
+    return out
 
 
 def validate_layout(layout: Layout, radius: float, where: str = "layout") -> None:
