@@ -115,8 +115,8 @@ def layout(
     from dynrl_cli.cli_errors import warn
     from dynrl_cli.world.layout import layout_warnings
 
-    for w in layout_warnings(lay, str(file)):
-        warn(w)
+    for warning in layout_warnings(lay, str(file)):
+        warn(warning)
     before = shortest_path_length(lay, 0.0, radius)
     after = shortest_path_length(lay, 1.0, radius)
     cw = lay.changing_wall

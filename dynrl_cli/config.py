@@ -369,7 +369,7 @@ def config_warnings(cfg: RunConfig) -> list[str]:
     if c.kind != "none" and c.start_episode >= cfg.episodes:
         out.append(f"change.start_episode ({c.start_episode}) is not before the last episode "
                    f"({cfg.episodes - 1}): the environment never changes")
-    elif c.kind in ("extend", "retract") and c.start_episode + c.duration_episodes > cfg.episodes:
+    elif c.kind in ("extend", "retract") and c.start_episode + c.duration_episodes >= cfg.episodes:
         out.append(f"the change ends at episode {c.start_episode + c.duration_episodes}, after "
                    f"the last episode ({cfg.episodes - 1}): it is cut short")
     return out

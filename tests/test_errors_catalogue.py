@@ -248,7 +248,7 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`--set '=X': empty key`": lambda c: (c.show("=3"), ["--set '=3': empty key"]),
     "`--set KEY: value 'V' is not valid YAML`": lambda c: (c.show("agent.tau=[1"),
                                                            ["--set agent.tau: value '[1' is not valid YAML"]),
-    "`--set KEY: P is not a section`": lambda c: (c.show("agent.method.x=1"), ["--set agent.method.x: method is not a section"]),
+    "`--set KEY: P is not a section`": lambda c: (c.show("episodes.x=1"), ["--set episodes.x: episodes is not a section"]),
     "`warning: change.start_episode (S) is not before the last episode (L): the environment never changes`":
         lambda c: (c.cli("run", "-c", c.cfg, "-o", c.tmp / "w1", "-q", "--set", "change.start_episode=50",
                          "--set", "episodes=2", "--set", "seeds=[0]"),
@@ -302,7 +302,7 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
         lambda c: (c.layout(CORRIDOR, "--out", c.tmp) + c.layout(CORRIDOR, "--out", c.cfg / "x.png"),
                    ["is a folder; give a file name such as room.png", "is a file, not a folder"]),
     "`warning: WHERE: walls[i] has zero length; it is no wall`":
-        lambda c: (c.layout(_layout_with(walls=[[[100.0, 10.0], [100.0, 10.0]]])), ["walls[0] has zero length; it is no wall"]),
+        lambda c: (c.layout(_layout_with(walls=[[[5.0, 5.0], [5.0, 5.0]]])), ["walls[0] has zero length; it is no wall"]),
     "`warning: WHERE: walls[i] (X1, Y1) -> (X2, Y2) reaches outside the room ...`":
         lambda c: (c.layout(_layout_with(walls=[[[100.0, 0.0], [100.0, -10.0]]])),
                    ["warning: ", "walls[0] (100.0, 0.0) -> (100.0, -10.0) reaches outside the room"]),
@@ -357,9 +357,9 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
                    ["--set agent.tau: agent.tau is swept by the grid of ", "remove it from the grid or from --set"]),
     "`FILE: grid.KEY[i]: ...` / `FILE: grid point (...): ...`":
         lambda c: (c.sweep({"grid": {"agent.tau": [0.1, -1]}}) +
-                   c.sweep({"grid": {"detector.ema_short": [12, 30], "detector.ema_long": [26, 40]}}),
-                   ["grid.agent.tau[1]: Input should be greater than 0", "grid point (detector.ema_short=30, "
-                    "detector.ema_long=26): detector: ema_short (30) must be smaller than ema_long (26)"]),
+                   c.sweep({"grid": {"detector.ema_short": [12, 20], "detector.ema_long": [26, 15]}}),
+                   ["grid.agent.tau[1]: Input should be greater than 0", "grid point (detector.ema_long=15, detector.ema_short=20): "
+                    "detector: ema_short (20) must be smaller than ema_long (15)"]),
     "`FILE: grid points (A) and (B) are the same experiment; remove the repeated value`":
         lambda c: (c.sweep({"grid": {"agent.tau": [1, 1.0]}}), ["are the same experiment; remove the repeated value"]),
     "`--scheduler ADDRESS: not a scheduler address (...), e.g. tcp://10.0.0.5:8786`":
@@ -381,7 +381,8 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
         lambda c: (_dask_task_failed(c), ["a run task failed on the cluster: RuntimeError: worker lost; finished runs "
                                           "are saved, run the same command to resume"]),
     "`results folder not found: DIR` / `DIR is not a folder`":
-        lambda c: (c.cli("plot", c.tmp / "none") + c.cli("plot", c.cfg), ["results folder not found: ", "is not a folder"]),
+        lambda c: (c.cli("plot", c.tmp / "none") + _raised(lambda: __import__("dynrl_cli.analysis.report").analysis.report.load_results(c.cfg)),
+                   ["results folder not found: ", "is not a folder"]),
     "`no results in DIR (expected DIR/runs/*.parquet from dynrl run)`":
         lambda c: (c.cli("plot", c.tmp), ["no results in ", "(expected ", "*.parquet from dynrl run)"]),
     "`no results in DIR (the run files hold no episodes)`":
@@ -396,8 +397,8 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`--param ITEM: expected metric.NAME=VALUE or classify.NAME=VALUE` / `--param KEY: unknown; known: ...` / `--param KEY: V is not a T`":
         lambda c: (c.cli("plot", c.done, "-p", "x") + c.cli("plot", c.done, "-p", "metric.zz=1") +
                    c.cli("plot", c.done, "-p", "metric.tol=abc"),
-                   ["--param x: expected metric.NAME=VALUE or classify.NAME=VALUE", "--param metric.zz: unknown; known: ",
-                    "--param metric.tol: abc is not a "]),
+                   ["--param 'x': expected metric.NAME=VALUE or classify.NAME=VALUE", "--param metric.zz: unknown; known: ",
+                    "--param metric.tol: 'abc' is not a "]),
     "`cannot create FIGDIR: ...`": lambda c: (c.cli("plot", c.done, "-o", c.cfg / "figs"), ["cannot create "]),
     "`cannot write in FIGDIR: permission denied (give another --out)`": lambda c: (_ro_figs(c), [
         "cannot write in ", ": permission denied (give another --out)"]),
@@ -447,7 +448,7 @@ def _ro_figs(c: Ctx) -> str:
     figs.mkdir()
     real = os.access
     mp = pytest.MonkeyPatch()
-    mp.setattr(os, "access", lambda p, mode: False if Path(p) == figs else real(p, mode))
+    mp.setattr(os, "access", lambda p, mode: False if Path(p) == figs and mode & os.W_OK else real(p, mode))
     try:
         return c.cli("plot", c.done, "-o", figs)
     finally:

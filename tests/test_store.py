@@ -205,7 +205,7 @@ def test_plot_into_a_read_only_folder(done_run: tuple[Path, Path, pa.Table], tmp
     figs = tmp_path / "figs"
     figs.mkdir()
     real = os.access
-    monkeypatch.setattr(os, "access", lambda p, mode: False if Path(p) == figs else real(p, mode))
+    monkeypatch.setattr(os, "access", lambda p, mode: False if Path(p) == figs and mode & os.W_OK else real(p, mode))
     res = invoke("plot", out, "-o", figs)
     assert res.exit_code == 1
     assert res.output.strip() == f"error: cannot write in {figs}: permission denied (give another --out)"
