@@ -301,3 +301,23 @@ def test_a_malformed_scheduler_address_is_one_error_line(tmp_path: Path) -> None
         assert res.output.strip().splitlines()[-1].startswith(
             "error: --scheduler"), res.output
         assert "not a scheduler address" in res.output and "Traceback" not in res.output
+
+
+def test_a_sweep_name_cannot_escape_the_results_folder(tmp_path: Path) -> None:
+    from test_sweep import write_sweep
+
+    sw = write_sweep(tmp_path)
+    spec = yaml.safe_load(sw.read_text())
+    sw.write_text(yaml.safe_dump({**spec, "name": "../../escaped"}))
+    os.chdir(tmp_path)
+    res = runner.invoke(app, ["sweep", "-c", str(sw), "-q", "-w", "1"])
+    assert res.exit_code == 1 and "name: must be 1 to 100 letters" in res.output, res.output
+    assert not (tmp_path.parent / "escaped").exists() and not (tmp_path / "results").exists()
+
+
+def test_a_huge_grid_value_is_shown_cut_short(tmp_path: Path) -> None:
+    from test_sweep import write_sweep
+
+    sw = write_sweep(tmp_path, grid={"agent.tau": [list(range(50_000))]})
+    res = runner.invoke(app, ["sweep", "-c", str(sw), "-q", "-w", "1", "-o", str(tmp_path / "o")])
+    assert res.exit_code == 1 and len(res.output) < 400 and "..." in res.output, res.output

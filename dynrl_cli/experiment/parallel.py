@@ -290,6 +290,10 @@ def _task_result(f: Future[list[dict[str, Any]]]) -> list[dict[str, Any]]:
                          "run the same command to resume") from None
     except SweepError:
         raise
+    except OSError as exc:  # a full disk or a folder that became unwritable, in a worker
+        from dynrl_cli.cli_errors import os_error
+
+        raise SweepError(os_error(exc)) from exc
     except Exception as exc:
         raise SweepError(f"a run task failed: {type(exc).__name__}: {exc}; finished runs are saved "
                          "(use --workers 1 to see the full traceback)") from exc

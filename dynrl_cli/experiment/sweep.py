@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError, field_validator
 
 from dynrl_cli import __version__
 from dynrl_cli.config import (
@@ -42,12 +42,14 @@ from dynrl_cli.config import (
     apply_overrides,
     format_validation_error,
     get_dotted,
+    name_problem,
     read_yaml,
     set_dotted,
     validate_run_config,
 )
 from dynrl_cli.experiment import lock, parallel, runner, store
 from dynrl_cli.experiment.parallel import SweepError
+from dynrl_cli.yamlio import show
 
 __all__ = ["Sweep", "SweepError", "SweepFile", "SweepPoint", "check_dir", "load_sweep", "run_sweep"]
 
@@ -70,6 +72,14 @@ class SweepFile(_Model):
     seeds: list[int] | None = Field(None, description="Seeds of every grid point; default: the base's.")
     fixed: dict[str, Any] = Field(default_factory=dict, alias="set",
                                   description="Dotted config key -> value, applied to the base.")
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str | None) -> str | None:
+        problem = None if v is None else name_problem(v)
+        if problem:
+            raise ValueError(problem)
+        return v
+
     variants: dict[str, dict[str, Any]] = Field(
         default_factory=dict,
         description="Named sets of dotted overrides, crossed with the grid; the name is the "
@@ -174,14 +184,9 @@ def _overlaps(a: str, b: str) -> bool:
 
 
 def _errors(exc: ValidationError, where: str, key: str | None = None) -> str:
-    """Pydantic errors as one line each; the location is dropped when it is ``key``."""
-    lines = []
-    for e in exc.errors():
-        loc = ".".join(str(x) for x in e["loc"]) or "(top level)"
-        msg = e["msg"].removeprefix("Value error, ")
-        shown = "" if e["type"] in ("extra_forbidden", "missing") else f" (got {e.get('input')!r})"
-        lines.append(f"{where}: {msg}{shown}" if loc == key else f"{where}: {loc}: {msg}{shown}")
-    return "\n".join(lines)
+    """Pydantic errors as one line each (values cut short); the location is dropped when
+    it is ``key``."""
+    return format_validation_error(exc, where, key)
 
 
 def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
@@ -246,7 +251,7 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
             set_dotted(d, key, value)
         for key, value in zip(keys, combo, strict=True):
             set_dotted(d, key, value)
-        label = ", ".join(f"{k}={v!r}" for k, v in zip(keys, combo, strict=True))
+        label = ", ".join(f"{k}={show(v)}" for k, v in zip(keys, combo, strict=True))
         if vname:
             label = f"variant={vname}" + (", " + label if label else "")
         try:
@@ -284,7 +289,7 @@ def _check_grid(p: Path, grid: dict[str, Any]) -> None:
         if why:
             raise ConfigError(f"{p}: grid.{key}: {why}")
         if not isinstance(values, list):
-            raise ConfigError(f"{p}: grid.{key}: needs a list of values, e.g. [a, b] (got {values!r})")
+            raise ConfigError(f"{p}: grid.{key}: needs a list of values, e.g. [a, b] (got {show(values)})")
         if not values:
             raise ConfigError(f"{p}: grid.{key}: needs at least one value")
 
