@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError, field_validator
 
 from dynrl_cli import __version__
 from dynrl_cli.config import (
@@ -42,12 +42,14 @@ from dynrl_cli.config import (
     apply_overrides,
     format_validation_error,
     get_dotted,
+    name_problem,
     read_yaml,
     set_dotted,
     validate_run_config,
 )
-from dynrl_cli.experiment import parallel, runner, store
+from dynrl_cli.experiment import lock, parallel, runner, store
 from dynrl_cli.experiment.parallel import SweepError
+from dynrl_cli.yamlio import show
 
 __all__ = ["Sweep", "SweepError", "SweepFile", "SweepPoint", "check_dir", "load_sweep", "run_sweep"]
 
@@ -57,7 +59,7 @@ _NOT_SWEEPABLE = {
     "name": "name is a label, not a parameter; it cannot be swept",
 }
 
-LOCK = ".lock"
+LOCK = lock.LOCK
 
 
 class SweepFile(_Model):
@@ -70,6 +72,14 @@ class SweepFile(_Model):
     seeds: list[int] | None = Field(None, description="Seeds of every grid point; default: the base's.")
     fixed: dict[str, Any] = Field(default_factory=dict, alias="set",
                                   description="Dotted config key -> value, applied to the base.")
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str | None) -> str | None:
+        problem = None if v is None else name_problem(v)
+        if problem:
+            raise ValueError(problem)
+        return v
+
     variants: dict[str, dict[str, Any]] = Field(
         default_factory=dict,
         description="Named sets of dotted overrides, crossed with the grid; the name is the "
@@ -174,14 +184,9 @@ def _overlaps(a: str, b: str) -> bool:
 
 
 def _errors(exc: ValidationError, where: str, key: str | None = None) -> str:
-    """Pydantic errors as one line each; the location is dropped when it is ``key``."""
-    lines = []
-    for e in exc.errors():
-        loc = ".".join(str(x) for x in e["loc"]) or "(top level)"
-        msg = e["msg"].removeprefix("Value error, ")
-        shown = "" if e["type"] in ("extra_forbidden", "missing") else f" (got {e.get('input')!r})"
-        lines.append(f"{where}: {msg}{shown}" if loc == key else f"{where}: {loc}: {msg}{shown}")
-    return "\n".join(lines)
+    """Pydantic errors as one line each (values cut short); the location is dropped when
+    it is ``key``."""
+    return format_validation_error(exc, where, key)
 
 
 def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
@@ -246,7 +251,7 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
             set_dotted(d, key, value)
         for key, value in zip(keys, combo, strict=True):
             set_dotted(d, key, value)
-        label = ", ".join(f"{k}={v!r}" for k, v in zip(keys, combo, strict=True))
+        label = ", ".join(f"{k}={show(v)}" for k, v in zip(keys, combo, strict=True))
         if vname:
             label = f"variant={vname}" + (", " + label if label else "")
         try:
@@ -284,7 +289,7 @@ def _check_grid(p: Path, grid: dict[str, Any]) -> None:
         if why:
             raise ConfigError(f"{p}: grid.{key}: {why}")
         if not isinstance(values, list):
-            raise ConfigError(f"{p}: grid.{key}: needs a list of values, e.g. [a, b] (got {values!r})")
+            raise ConfigError(f"{p}: grid.{key}: needs a list of values, e.g. [a, b] (got {show(values)})")
         if not values:
             raise ConfigError(f"{p}: grid.{key}: needs at least one value")
 
@@ -295,32 +300,19 @@ def _check_grid(p: Path, grid: dict[str, Any]) -> None:
 
 @contextlib.contextmanager
 def dir_lock(out: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``out`` so two sweeps never write the same folder.
-
-    The OS drops the lock when the process dies, so a killed sweep never blocks its
-    resume.
-    """
+    """Hold the lock of the results folder ``out`` (:func:`lock.results_lock`), so no two
+    commands ever write it at once; SweepError when another holds it."""
     try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no lock
-        yield
-        return
-    fh = open(out / LOCK, "a")  # noqa: SIM115 - held for the block's duration
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise SweepError(f"another dynrl sweep is writing to {out}; wait for it or use another --out"
-                             ) from None
-        yield
-    finally:
-        fh.close()
+        with lock.results_lock(out):
+            yield
+    except lock.LockedError as exc:
+        raise SweepError(str(exc)) from None
 
 
 def remove_stale_temp_files(out: Path) -> int:
     """Delete temporary files a killed writer left behind (never read as results)."""
     n = 0
-    for d in (out, out / store.RUNS, out / store.SNAPSHOTS, out / "manifest.d"):
+    for d in (out, out / store.RUNS, out / store.SNAPSHOTS, out / store.MANIFEST_ROWS):
         if d.is_dir():
             for f in d.glob(".*.tmp"):
                 with contextlib.suppress(FileNotFoundError):
@@ -344,12 +336,14 @@ Backend = Callable[[Path, list[runner.PreparedRun], Progress], None]
 
 def run_sweep(sw: Sweep, out: Path, backend: Backend, force: bool = False,
               on_progress: Progress | None = None,
-              on_todo: Callable[[list[runner.PreparedRun]], None] | None = None) -> list[runner.PreparedRun]:
+              on_todo: Callable[[list[runner.PreparedRun]], None] | None = None,
+              on_note: Callable[[str], None] | None = None) -> list[runner.PreparedRun]:
     """Run the runs of ``sw`` not yet complete in ``out``; resume what a killed sweep left.
 
     ``backend(out, runs, on_progress)`` executes the runs and writes each one as it
     finishes (see :mod:`dynrl_cli.experiment.parallel`). ``on_todo(runs)`` is told the
-    runs still to do before they start. The manifest is rebuilt while runs finish and
+    runs still to do before they start; ``on_note(text)`` of each damaged result file
+    found (it is deleted and recomputed). The manifest is rebuilt while runs finish and
     at the end. With ``force``, results of another config in ``out`` are deleted first.
 
     Returns:
@@ -364,15 +358,20 @@ def run_sweep(sw: Sweep, out: Path, backend: Backend, force: bool = False,
     store.check_results_dir(out, saved, force)
     out.mkdir(parents=True, exist_ok=True)
     with dir_lock(out):
-        old = store.read_config(out)
+        store.check_results_dir(out, saved, force)  # again: another writer may have been first
+        old = store.config_or_damaged(out)
         if force and (old is None or not store.same_config(old, saved)):
             store.clear_results(out)
             with contextlib.suppress(FileNotFoundError):
                 (out / parallel.MANIFEST).unlink()
         remove_stale_temp_files(out)
         store.write_yaml(saved, out / store.CONFIG)
-        done = store.completed_keys(out)
-        todo = [r for r in sw.runs() if r.key not in done]
+        runs = sw.runs()
+        done, damaged = store.check_runs(out, {r.key: r.spec.episodes for r in runs})
+        for key, why in sorted(damaged.items()):
+            if on_note is not None:
+                on_note(f"{store.run_path(out, key)} was damaged ({why}); it is recomputed")
+        todo = [r for r in runs if r.key not in done]
         if on_todo is not None:
             on_todo(todo)
         parallel.rebuild_manifest(out)
