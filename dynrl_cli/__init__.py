@@ -19,6 +19,7 @@ def _register() -> None:
         gymnasium.register(
             id="dynrl/DynamicPathPlanning-v0",
             entry_point="dynrl_cli.env:DynamicPathPlanningEnv",
+            vector_entry_point="dynrl_cli.vector_env:DynamicPathPlanningVectorEnv",
         )
 
 

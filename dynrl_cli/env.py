@@ -4,6 +4,9 @@ It uses the same pieces as the batch engine: the free-move test and exact integr
 of :mod:`dynrl_cli.experiment.kernel`, and Pymunk through
 :class:`dynrl_cli.world.physics.BatchPhysics` for moves that touch a wall. The changing
 wall follows its schedule over the episodes counted across ``reset`` calls.
+
+The arguments are checked against the same ranges as the configuration schema
+(:mod:`dynrl_cli.config`): :func:`check_env_args` builds the config models from them.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from pydantic import ValidationError
 
 from dynrl_cli.experiment import kernel as K
 from dynrl_cli.experiment.engine import WorldSpec, geometry_array
@@ -23,6 +27,66 @@ from dynrl_cli.world.physics import BatchPhysics
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 
 DEFAULT_LAYOUT = Path(__file__).parent / "layouts" / "paper.yaml"
+
+#: The config field (section, name) behind each env argument: the env takes the ranges
+#: of the configuration schema, so both accept exactly the same values.
+ARG_FIELDS: dict[str, tuple[str, str]] = {
+    "change_start_episode": ("change", "start_episode"),
+    "change_duration_episodes": ("change", "duration_episodes"),
+    "change_kind": ("change", "kind"),
+    "change_hold_episodes": ("change", "hold_episodes"),
+    "heading_noise_rad": ("world", "heading_noise_rad"),
+    "max_steps": ("", "max_steps"),
+    "step_mm": ("world", "step_mm"),
+    "agent_radius_mm": ("world", "agent_radius_mm"),
+    "substeps": ("world", "substeps"),
+}
+
+
+def check_env_args(who: str, **args: Any) -> Any:
+    """Validate env arguments by building the config models from them.
+
+    Returns the validated :class:`~dynrl_cli.config.RunConfig` (its ``change``,
+    ``world`` and ``max_steps`` hold the arguments). Raises ``ValueError`` naming the
+    argument and what is allowed, as the CLI does for the config field.
+    """
+    from dynrl_cli.config import RunConfig
+
+    data: dict[str, Any] = {"seeds": [0]}
+    for name, value in args.items():
+        section, field = ARG_FIELDS[name]
+        if isinstance(value, bool) or isinstance(value, np.bool_):
+            raise ValueError(f"{who}: {name} must be a number, got {value!r}")
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, int) and not -2**62 < value < 2**62:
+            raise ValueError(f"{who}: {name} is too large (got {value:.3g})")
+        (data.setdefault(section, {}) if section else data)[field] = value
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as exc:
+        by_loc = {(s, f) if s else (f,): n for n, (s, f) in ARG_FIELDS.items()}
+        lines = []
+        for e in exc.errors():
+            loc = tuple(str(x) for x in e["loc"])
+            name = by_loc.get(loc, ".".join(loc))
+            msg = e["msg"].removeprefix("Value error, ")
+            shown = repr(e.get("input"))
+            shown = shown if len(shown) <= 40 else shown[:37] + "..."
+            lines.append(f"{who}: {name}: {msg} (got {shown})")
+        raise ValueError("\n".join(lines)) from None
+
+
+def check_episode(who: str, value: Any) -> int:
+    """``options["episode"]`` of ``reset``: an episode number, in the range of
+    ``change.start_episode``."""
+    if isinstance(value, bool) or isinstance(value, np.bool_):
+        raise ValueError(f"{who}: options['episode'] must be an integer >= 0, got {value!r}")
+    try:
+        cfg = check_env_args(who, change_start_episode=value)
+    except ValueError as exc:
+        raise ValueError(str(exc).replace("change_start_episode", "options['episode']")) from None
+    return int(cfg.change.start_episode)
 
 
 class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
@@ -52,8 +116,17 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ``change_hold_episodes`` (500, for "retract"), ``heading_noise_rad`` (0.1),
     ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (2).
 
-    ``info`` holds ``episode`` (0-based, counted across resets), ``wall_end_x``,
-    ``state`` (the 20 x 20 grid cell of the centre) and ``steps`` (in this episode).
+    Each is checked against the range of its configuration field (``change.*``,
+    ``world.*``, ``max_steps``; see :func:`check_env_args`); a bad value raises
+    ``ValueError`` naming the argument. ``change_kind="goal"`` needs a layout with a
+    ``goal_after`` area.
+
+    ``info`` holds ``change_episode`` (the schedule's episode, 0-based, counted across
+    resets; not ``episode``, the key where Gymnasium's and Stable-Baselines3's wrappers
+    put their episode statistics), ``wall_end_x``, ``state`` (the 20 x 20 grid cell of
+    the centre) and ``steps`` (in this episode).
+
+    After an episode has ended, ``step`` raises ``RuntimeError`` until ``reset``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -64,28 +137,30 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
                  step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = 2,
                  render_mode: str | None = None) -> None:
-        if change_kind not in KINDS:
-            raise ValueError(f"change_kind must be one of {sorted(KINDS)}, got {change_kind!r}")
-        if change_start_episode < 0 or change_duration_episodes < 0 or change_hold_episodes < 0:
-            raise ValueError("change_start_episode, change_duration_episodes and "
-                             "change_hold_episodes must be >= 0")
-        if heading_noise_rad < 0:
-            raise ValueError("heading_noise_rad must be >= 0")
-        if max_steps < 1:
-            raise ValueError("max_steps must be >= 1")
+        cfg = check_env_args(
+            "DynamicPathPlanningEnv", change_start_episode=change_start_episode,
+            change_duration_episodes=change_duration_episodes, change_kind=change_kind,
+            change_hold_episodes=change_hold_episodes, heading_noise_rad=heading_noise_rad,
+            max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm,
+            substeps=substeps)
+        ch, w = cfg.change, cfg.world
+        agent_radius_mm = float(w.agent_radius_mm)
         self.layout = load_layout(layout or DEFAULT_LAYOUT)
         validate_layout(self.layout, agent_radius_mm)
-        self.change_start = int(change_start_episode)
-        self.change_duration = int(change_duration_episodes)
-        self.change_hold = int(change_hold_episodes)
-        self.change_kind = KINDS[change_kind]
-        self.sigma = float(heading_noise_rad)
-        self.max_steps = int(max_steps)
-        self.step_mm = float(step_mm)
-        self.substeps = int(substeps)
+        if ch.kind == "goal" and self.layout.goal_after is None:
+            raise ValueError("DynamicPathPlanningEnv: change_kind 'goal' needs a layout with a "
+                             "goal_after area")
+        self.change_start = int(ch.start_episode)
+        self.change_duration = int(ch.duration_episodes)
+        self.change_hold = int(ch.hold_episodes)
+        self.change_kind = KINDS[ch.kind]
+        self.sigma = float(w.heading_noise_rad)
+        self.max_steps = int(cfg.max_steps)
+        self.step_mm = float(w.step_mm)
+        self.substeps = int(w.substeps)
         self.render_mode = render_mode
         lay = self.layout
-        self.physics = BatchPhysics(lay, 1, agent_radius_mm, substeps)
+        self.physics = BatchPhysics(lay, 1, agent_radius_mm, self.substeps)
         self._g = geometry_array(WorldSpec(lay, self.step_mm, agent_radius_mm, self.substeps))
         self._segs = lay.fixed_segments()
         self.action_space = spaces.Discrete(8)
@@ -94,6 +169,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._episode = -1
         self._pos = np.array(lay.start, dtype=np.float64)
         self._steps = 0
+        self._over = False
         self._wall = lay.changing_segment(0.0)
         self._goal = lay.goal
 
@@ -103,7 +179,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         return self.layout.changing_segment(float(p))
 
     def _info(self) -> dict[str, Any]:
-        return {"episode": self._episode, "wall_end_x": float(self._wall[2]),
+        return {"change_episode": self._episode, "wall_end_x": float(self._wall[2]),
                 "state": int(K.cell_of(self._g, self._pos[0], self._pos[1])),
                 "steps": self._steps}
 
@@ -114,7 +190,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
             self._episode = -1
         self._episode += 1
         if options and "episode" in options:
-            self._episode = int(options["episode"])
+            self._episode = check_episode("reset", options["episode"])
         self._wall = self._wall_at(self._episode)
         moved = goal_moved(self.change_kind, self._episode, self.change_start)
         self._goal = (self.layout.goal_after if moved and self.layout.goal_after is not None
@@ -123,6 +199,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self.physics.reset_slot(0, self.layout.start)
         self._pos = np.array(self.layout.start, dtype=np.float64)
         self._steps = 0
+        self._over = False
         return self._pos.copy(), self._info()
 
     def step(self, action: np.int64 | int) -> tuple[np.ndarray, SupportsFloat, bool, bool,
@@ -131,6 +208,9 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
             raise ValueError(f"action must be an int in 0..7, got {action!r}")
         if self._episode < 0:
             raise RuntimeError("call reset() before step()")
+        if self._over:
+            raise RuntimeError("the episode has ended (terminated or truncated); call reset() "
+                               "before step()")
         theta = int(action) * (math.pi / 4) + self.sigma * float(self.np_random.standard_normal())
         dx, dy = self.step_mm * math.cos(theta), self.step_mm * math.sin(theta)
         x, y = float(self._pos[0]), float(self._pos[1])
@@ -143,6 +223,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         terminated = bool(gl.x_min <= self._pos[0] <= gl.x_max
                           and gl.y_min <= self._pos[1] <= gl.y_max)
         truncated = (not terminated) and self._steps >= self.max_steps
+        self._over = terminated or truncated
         return self._pos.copy(), 10.0 if terminated else 0.0, terminated, truncated, self._info()
 
     def render(self) -> np.ndarray | None:

@@ -1,0 +1,46 @@
+"""``dynrl bench --vector``: the native vector env against Gymnasium's ``SyncVectorEnv``.
+
+Both step ``num_envs`` copies of the env with the same random actions, one after the
+other in this process, after a warm-up; the ratio is the native env's speed-up.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+ENV_ID = "dynrl/DynamicPathPlanning-v0"
+
+
+def _rate(venv: Any, actions: np.ndarray) -> float:
+    venv.reset(seed=0)
+    for a in actions[:50]:  # warm-up: compiled code loaded, buffers allocated
+        venv.step(a)
+    venv.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in actions:
+        venv.step(a)
+    dt = time.perf_counter() - t0
+    return actions.size / dt
+
+
+def vector_bench(num_envs: int = 31, steps: int = 2000, seed: int = 0,
+                 max_steps: int = 20_000) -> dict[str, float]:
+    """Agent steps per second of both vector envs on ``steps`` steps of ``num_envs`` envs."""
+    import gymnasium as gym
+
+    import dynrl_cli  # noqa: F401  (registers the env)
+
+    actions = np.random.default_rng(seed).integers(0, 8, size=(steps, num_envs))
+    native = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                          max_steps=max_steps)
+    sync = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync",
+                        max_steps=max_steps)
+    r_native = _rate(native, actions)
+    r_sync = _rate(sync, actions)
+    native.close()
+    sync.close()
+    return {"num_envs": num_envs, "steps": steps, "native_steps_per_s": r_native,
+            "sync_steps_per_s": r_sync, "ratio": r_native / r_sync}

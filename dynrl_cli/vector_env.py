@@ -1,0 +1,347 @@
+"""The room as a native Gymnasium vector env: many agents per Pymunk space.
+
+``gymnasium.make_vec("dynrl/DynamicPathPlanning-v0", num_envs=N,
+vectorization_mode="vector_entry_point")`` builds :class:`DynamicPathPlanningVectorEnv`.
+It steps all ``N`` agents at once on the batch engine's pieces: the compiled free-move
+test and exact integration of :mod:`dynrl_cli.experiment.kernel` for every agent in
+one call, and one :meth:`~dynrl_cli.world.physics.BatchPhysics.step_rows` round per
+Pymunk space for the moves that touch a wall. A space holds up to
+:data:`~dynrl_cli.world.physics.MAX_SLOTS` agents; more envs use more spaces.
+
+Sub-env ``i`` is the single :class:`~dynrl_cli.env.DynamicPathPlanningEnv` with the
+same arguments and the same seed, move for move: the same heading-noise stream (drawn
+in blocks from the same generator), the same schedule over its own episodes, the same
+physics (shape filters keep agents in one space apart). Autoreset follows Gymnasium
+1.x's default ``AutoresetMode.NEXT_STEP``: the step after an episode ends resets that
+sub-env (its action is ignored, reward 0, the observation and ``info`` of the reset).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numba as nb
+import numpy as np
+from numba.typed import List
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from dynrl_cli.env import DEFAULT_LAYOUT, check_env_args, check_episode
+from dynrl_cli.experiment import kernel as K
+from dynrl_cli.experiment.engine import WorldSpec, geometry_array
+from dynrl_cli.world.layout import load_layout, validate_layout
+from dynrl_cli.world.physics import N_H, BatchPhysics, native_round
+from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
+
+NOISE_BLOCK = 1024  # heading-noise draws taken from each sub-env's generator at a time
+
+
+@nb.njit(cache=True)
+def _moves(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, pos: np.ndarray,
+           actions: np.ndarray, moving: np.ndarray, noise: np.ndarray, cursor: np.ndarray,
+           sigma: float, step_len: float, n_sub: int, disp: np.ndarray,
+           blocked: np.ndarray) -> int:
+    """The heading and move of every moving sub-env, as the single env computes them;
+    free moves are made here, the others are marked ``blocked`` with their ``disp``.
+    Returns the number of blocked moves."""
+    n_blocked = 0
+    dtheta = math.pi / 4
+    for i in range(pos.shape[0]):
+        blocked[i] = False
+        if not moving[i]:
+            continue
+        theta = actions[i] * dtheta + sigma * noise[i, cursor[i]]
+        cursor[i] += 1
+        dx = step_len * math.cos(theta)
+        dy = step_len * math.sin(theta)
+        x = pos[i, 0]
+        y = pos[i, 1]
+        if K.move_is_free(g, segs, walls[i], x, y, dx, dy):
+            nx, ny = K.free_move(x, y, dx, dy, n_sub)
+            pos[i, 0] = nx
+            pos[i, 1] = ny
+        else:
+            disp[i, 0] = dx
+            disp[i, 1] = dy
+            blocked[i] = True
+            n_blocked += 1
+    return n_blocked
+
+
+@nb.njit(cache=True)
+def _rounds(blocked: np.ndarray, pos: np.ndarray, disp: np.ndarray, n_sub: int, h: np.ndarray,
+            rows: np.ndarray, pvs: Any, npvs: Any, nvs: Any, nps: Any, gots: Any) -> bool:
+    """The Pymunk move of every blocked sub-env in its own space: what
+    :meth:`~dynrl_cli.world.physics.BatchPhysics.move` does (fill the move buffer, one
+    :func:`~dynrl_cli.world.physics.native_round`, read the position), for all of them in
+    one compiled call. Returns False if Pymunk moved an output buffer."""
+    for i in range(blocked.shape[0]):
+        if not blocked[i]:
+            continue
+        pv = pvs[i]
+        r = rows[i]
+        pv[r, 0] = pos[i, 0]
+        pv[r, 1] = pos[i, 1]
+        pv[r, 2] = disp[i, 0] / n_sub
+        pv[r, 3] = disp[i, 1] / n_sub
+        if not native_round(h[i], npvs[i], nvs[i], nps[i]):
+            return False
+        got = gots[i]
+        pos[i, 0] = got[r, 0]
+        pos[i, 1] = got[r, 1]
+    return True
+
+
+@nb.njit(cache=True)
+def _outcome(g: np.ndarray, pos: np.ndarray, goals: np.ndarray, moving: np.ndarray,
+             steps: np.ndarray, max_steps: int, terminated: np.ndarray, truncated: np.ndarray,
+             rewards: np.ndarray, state: np.ndarray) -> None:
+    """Goal test, step cap, reward and grid cell of every sub-env."""
+    for i in range(pos.shape[0]):
+        x = pos[i, 0]
+        y = pos[i, 1]
+        state[i] = K.cell_of(g, x, y)
+        if not moving[i]:
+            continue
+        steps[i] += 1
+        term = goals[i, 0] <= x <= goals[i, 2] and goals[i, 1] <= y <= goals[i, 3]
+        terminated[i] = term
+        truncated[i] = (not term) and steps[i] >= max_steps
+        rewards[i] = 10.0 if term else 0.0
+
+
+class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """``num_envs`` copies of :class:`~dynrl_cli.env.DynamicPathPlanningEnv`, stepped together.
+
+    Takes the single env's arguments (checked the same way) plus ``num_envs`` (>= 1,
+    any size: every 31 sub-envs share one Pymunk space). ``reset(seed=s)`` seeds sub-env
+    ``i`` with ``s + i`` (a list gives one seed each), as ``SyncVectorEnv`` does;
+    ``options={"episode": e}`` sets every reset sub-env's schedule episode and
+    ``options={"reset_mask": mask}`` resets only some. ``info`` holds the single env's
+    keys as arrays (``change_episode``, ``wall_end_x``, ``state``, ``steps``), each with
+    its ``_key`` mask.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10,
+                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, layout: str | Path | None = None,
+                 change_start_episode: int = 1500, change_duration_episodes: int = 175,
+                 change_kind: str = "extend", change_hold_episodes: int = 500,
+                 heading_noise_rad: float = 0.1, max_steps: int = 20_000,
+                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = 2,
+                 render_mode: str | None = None) -> None:
+        who = "DynamicPathPlanningVectorEnv"
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
+                or not 1 <= num_envs <= 1_000_000:
+            raise ValueError(f"{who}: num_envs must be an integer in 1..1000000, got {num_envs!r}")
+        cfg = check_env_args(
+            who, change_start_episode=change_start_episode,
+            change_duration_episodes=change_duration_episodes, change_kind=change_kind,
+            change_hold_episodes=change_hold_episodes, heading_noise_rad=heading_noise_rad,
+            max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm,
+            substeps=substeps)
+        ch, w = cfg.change, cfg.world
+        lay = load_layout(layout or DEFAULT_LAYOUT)
+        validate_layout(lay, w.agent_radius_mm)
+        if ch.kind == "goal" and lay.goal_after is None:
+            raise ValueError(f"{who}: change_kind 'goal' needs a layout with a goal_after area")
+        n = int(num_envs)
+        self.num_envs = n
+        self.layout = lay
+        self.change_kind = KINDS[ch.kind]
+        self.change_start = int(ch.start_episode)
+        self.change_duration = int(ch.duration_episodes)
+        self.change_hold = int(ch.hold_episodes)
+        self.sigma = float(w.heading_noise_rad)
+        self.max_steps = int(cfg.max_steps)
+        self.step_mm = float(w.step_mm)
+        self.substeps = int(w.substeps)
+        self.render_mode = render_mode
+        self.autoreset_mode = AutoresetMode.NEXT_STEP
+        self.metadata = dict(self.metadata)
+
+        self.single_action_space = spaces.Discrete(8)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.single_observation_space = spaces.Box(
+            low=np.zeros(2), high=np.array([lay.room.width, lay.room.height]), dtype=np.float64)
+        self.observation_space = batch_space(self.single_observation_space, n)
+
+        self._g = geometry_array(WorldSpec(lay, self.step_mm, w.agent_radius_mm, self.substeps))
+        self._segs = lay.fixed_segments()
+        self.physics = [BatchPhysics(lay, 1, w.agent_radius_mm, self.substeps) for _ in range(n)]
+        self._fast = all(p.fast for p in self.physics)
+        # what _rounds needs of each space; an entry is renewed when its body is replaced
+        self._h = np.zeros((n, N_H), dtype=np.int64)
+        self._rows = np.zeros(n, dtype=np.int64)
+        self._pvs: Any = List()
+        self._npvs: Any = List()
+        self._nvs: Any = List()
+        self._nps: Any = List()
+        self._gots: Any = List()
+        if self._fast:
+            for i in range(n):
+                self._native(i, new=True)
+        self._start = np.array(lay.start, dtype=np.float64)
+        self._pos = np.tile(self._start, (n, 1))
+        self._walls = np.tile(lay.changing_segment(0.0), (n, 1))
+        g0 = lay.goal
+        self._goals = np.tile([g0.x_min, g0.y_min, g0.x_max, g0.y_max], (n, 1)).astype(np.float64)
+        self._episode = np.full(n, -1, dtype=np.int64)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._state = np.zeros(n, dtype=np.int64)
+        self._rewards = np.zeros(n, dtype=np.float64)
+        self._terminated = np.zeros(n, dtype=np.bool_)
+        self._truncated = np.zeros(n, dtype=np.bool_)
+        self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._disp = np.zeros((n, 2))
+        self._blocked = np.zeros(n, dtype=np.bool_)
+        self._noise = np.zeros((n, NOISE_BLOCK))
+        self._cursor = np.full(n, NOISE_BLOCK, dtype=np.int64)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._started = False
+
+    # -- the schedule and the reset of one sub-env --------------------------------------
+
+    def _rng(self, i: int) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:  # never seeded: a random seed, as the single env does
+            rng, self._seeds[i] = seeding.np_random()
+            self._rngs[i] = rng
+        return rng
+
+    def _reset_one(self, i: int) -> None:
+        e = int(self._episode[i])
+        p = wall_progress(self.change_kind, e, self.change_start, self.change_duration,
+                          self.change_hold)
+        wall = self.layout.changing_segment(float(p))
+        self._walls[i] = wall
+        lay = self.layout
+        gl = lay.goal_after if (goal_moved(self.change_kind, e, self.change_start)
+                                and lay.goal_after is not None) else lay.goal
+        self._goals[i] = (gl.x_min, gl.y_min, gl.x_max, gl.y_max)
+        phys = self.physics[i]
+        phys.set_changing_wall(0, wall)
+        phys.reset_slot(0, lay.start)  # a fresh body, as the single env's reset gives
+        if self._fast:
+            self._native(i)
+        self._pos[i] = self._start
+        self._steps[i] = 0
+        self._state[i] = K.cell_of(self._g, self._start[0], self._start[1])
+
+    def _native(self, i: int, new: bool = False) -> None:
+        phys = self.physics[i]
+        h, n_pv, n_v, n_p, got = phys.native()
+        self._h[i] = h
+        self._rows[i] = phys.rows[0]
+        for lst, arr in ((self._pvs, phys.pv), (self._npvs, n_pv), (self._nvs, n_v),
+                         (self._nps, n_p), (self._gots, got)):
+            if new:
+                lst.append(arr)
+            else:
+                lst[i] = arr
+
+    def _infos(self) -> dict[str, Any]:
+        mask = np.ones(self.num_envs, dtype=np.bool_)
+        return {"change_episode": self._episode.copy(), "_change_episode": mask,
+                "wall_end_x": self._walls[:, 2].copy(), "_wall_end_x": mask.copy(),
+                "state": self._state.copy(), "_state": mask.copy(),
+                "steps": self._steps.copy(), "_steps": mask.copy()}
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"reset: a list of seeds needs num_envs={n} entries, got {len(seeds)}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(n, dtype=np.bool_)
+        elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
+            raise ValueError(f"reset: options['reset_mask'] must be a bool array of shape ({n},)")
+        episode = check_episode("reset", options["episode"]) if "episode" in options else None
+        for i in np.flatnonzero(mask):
+            s = seeds[i]
+            if s is not None:
+                self._rngs[i], self._seeds[i] = seeding.np_random(s)
+                self._cursor[i] = NOISE_BLOCK
+                self._episode[i] = -1
+            self._rng(i)
+            self._episode[i] = episode if episode is not None else self._episode[i] + 1
+            self._reset_one(int(i))
+        self._terminated[mask] = False
+        self._truncated[mask] = False
+        self._autoreset[mask] = False
+        self._started = True
+        return self._pos.copy(), self._infos()
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        acts = np.asarray(actions)
+        if acts.shape != (self.num_envs,) or not np.issubdtype(acts.dtype, np.integer) \
+                or acts.min() < 0 or acts.max() > 7:
+            raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
+        acts = acts.astype(np.int64)
+        resetting = self._autoreset.copy()
+        moving = ~resetting
+        any_reset = bool(resetting.any())
+        if any_reset:
+            for i in np.flatnonzero(resetting):
+                self._episode[i] += 1
+                self._reset_one(int(i))
+        if self._cursor.max() >= NOISE_BLOCK:
+            for i in np.flatnonzero(moving & (self._cursor >= NOISE_BLOCK)):
+                self._noise[i] = self._rng(int(i)).standard_normal(NOISE_BLOCK)
+                self._cursor[i] = 0
+        n_blocked = _moves(self._g, self._segs, self._walls, self._pos, acts, moving, self._noise,
+                           self._cursor, self.sigma, self.step_mm, self.substeps, self._disp,
+                           self._blocked)
+        if n_blocked:
+            self._physics_round()
+        if any_reset:
+            self._rewards[resetting] = 0.0
+            self._terminated[resetting] = False
+            self._truncated[resetting] = False
+        _outcome(self._g, self._pos, self._goals, moving, self._steps, self.max_steps,
+                 self._terminated, self._truncated, self._rewards, self._state)
+        self._autoreset = self._terminated | self._truncated
+        return (self._pos.copy(), self._rewards.copy(), self._terminated.copy(),
+                self._truncated.copy(), self._infos())
+
+    def _physics_round(self) -> None:
+        """The Pymunk move of each blocked sub-env, in its own space (see the module
+        docstring for why the spaces are not shared)."""
+        if self._fast:
+            if not _rounds(self._blocked, self._pos, self._disp, self.substeps, self._h,
+                           self._rows, self._pvs, self._npvs, self._nvs, self._nps, self._gots):
+                raise RuntimeError("Pymunk moved its output buffer")
+            return
+        for i in np.flatnonzero(self._blocked):
+            self._pos[i] = self.physics[i].move(self._pos[i:i + 1], self._disp[i:i + 1])[0]
+
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]
+        """The seed of each sub-env's generator (``None`` before the first reset)."""
+        return tuple(self._seeds)
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from dynrl_cli.world.render import render_rgb
+
+        r = self.physics[0].radius
+        return tuple(render_rgb(self.layout, self._walls[i], self._pos[i], r)
+                     for i in range(self.num_envs))
