@@ -1,6 +1,13 @@
-"""dynrl: reinforcement learning in environments that change while the agent learns."""
+"""dynrl: reinforcement learning in environments that change while the agent learns.
+
+The Python API, at the top level and imported on first use (``import dynrl_cli`` stays
+light): :func:`~dynrl_cli.api.run`, :func:`~dynrl_cli.api.sweep` and
+:func:`~dynrl_cli.api.load_results`, each returning a pandas table. Importing the package
+also registers the Gymnasium env ``dynrl/DynamicPathPlanning-v0`` (single and vector).
+"""
 
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 from dynrl_cli import _jitcache
 
@@ -10,6 +17,19 @@ try:
     __version__ = version("dynrl")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
+
+__all__ = ["__version__", "load_results", "run", "sweep"]
+
+_API = ("run", "sweep", "load_results")
+
+
+def __getattr__(name: str) -> Any:
+    """``dynrl_cli.run`` and friends, imported from :mod:`dynrl_cli.api` when first used."""
+    if name in _API:
+        from dynrl_cli import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'dynrl_cli' has no attribute {name!r}")
 
 
 def _register() -> None:

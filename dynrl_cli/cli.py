@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -20,6 +20,7 @@ app = typer.Typer(
          "Example: dynrl run --config configs/pd.yaml --set episodes=300",
     no_args_is_help=True,
     add_completion=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     pretty_exceptions_enable=False,
 )
 
@@ -55,58 +56,30 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Replace results of a different config in --out.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run one experiment: every seed of a config; write the per-episode table.
 
-    Writes DIR/config.yaml (the resolved config and the package version) and one Parquet
-    file per seed under DIR/runs/; seeds already complete in DIR are skipped.
+    Writes DIR/config.yaml (the resolved config and the package version), one Parquet
+    file per seed under DIR/runs/ (with the resolved config in its metadata) and
+    DIR/manifest.jsonl; seeds already complete in DIR are skipped.
 
     Example:
 
         dynrl run --config configs/pd.yaml --set episodes=300 --set change.start_episode=100
     """
-    from dynrl_cli.config import ConfigError, load_run_config
-    from dynrl_cli.experiment import runner, store
-    from dynrl_cli.experiment.summary import format_summary, summarize
-    from dynrl_cli.progress import EpisodeProgress
+    from dynrl_cli.api import run_to_dir
+    from dynrl_cli.cli_output import run_summary
+    from dynrl_cli.config import ConfigError
+    from dynrl_cli.experiment.store import ResultsDirError
     from dynrl_cli.world.layout import LayoutError
 
     try:
-        cfg, base = load_run_config(config, set_ or [])
-        prep = runner.prepare(cfg, base)
-    except (ConfigError, LayoutError) as exc:
+        outcome = run_to_dir(config, overrides=set_ or [], out=out, force=force, quiet=quiet,
+                             echo=lambda m: typer.echo(m, err=True))
+    except (ConfigError, LayoutError, ResultsDirError) as exc:
         fail(str(exc))
-    out = out or Path("results") / f"{cfg.name}-{prep.hash}"
-    saved = {"dynrl_version": __version__, "config_hash": prep.hash, "config": prep.resolved()}
-    try:
-        store.check_results_dir(out, saved, force)
-    except store.ResultsDirError as exc:
-        fail(str(exc))
-    old = store.read_config(out)
-    if force and old is not None and not store.same_config(old, saved):
-        store.clear_results(out)
-    out.mkdir(parents=True, exist_ok=True)
-    store.write_yaml(saved, out / store.CONFIG)
-    done = store.completed_keys(out)
-    todo = [r for r in prep.runs() if r.key not in done]
-    if len(todo) < len(cfg.seeds):
-        typer.echo(f"{len(cfg.seeds) - len(todo)} of {len(cfg.seeds)} runs already in {out}",
-                   err=True)
-
-    def on_result(r: runner.PreparedRun, res: Any) -> None:
-        runner.write_result(out, res, r.config_hash, r.columns)
-
-    total_eps = sum(r.spec.episodes for r in todo)
-    with EpisodeProgress(total_eps, len(todo), label=cfg.name, quiet=quiet) as bar:
-        runner.execute(todo, on_result, on_progress=bar.update)
-    table = store.read_results(out)
-    typer.echo(format_summary(summarize(table)))
-    if bar.steps:
-        dt = max(1e-9, __import__("time").perf_counter() - bar.t0)
-        typer.echo(f"{bar.steps:,} agent steps in {dt:.1f} s ({bar.steps / dt:,.0f}/s); "
-                   f"results in {out}")
-    else:
-        typer.echo(f"results in {out}")
+    run_summary(outcome, json_out)
 
 
 @app.command()

@@ -1,22 +1,16 @@
 """``dynrl sweep``: a grid of config values times seeds, run locally or on Dask, one table.
 
 Registered on the app in :mod:`dynrl_cli.cli`. Thin wiring: the work is in
-:mod:`dynrl_cli.experiment.sweep` and :mod:`dynrl_cli.experiment.parallel`.
+:func:`dynrl_cli.api.sweep_to_dir` (the Python API's sweep), the printing in
+:mod:`dynrl_cli.cli_output`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, NoReturn
+from typing import Annotated, NoReturn
 
 import typer
-
-if TYPE_CHECKING:
-
-    from dynrl_cli.experiment.runner import PreparedRun
-    from dynrl_cli.experiment.sweep import Sweep
 
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", metavar="KEY=VALUE",
@@ -45,6 +39,7 @@ def sweep(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Replace results of a different config in --out.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run a sweep: every point of a grid of config values, times every seed.
 
@@ -62,103 +57,32 @@ def sweep(
 
         dynrl sweep --config configs/paper.yaml --workers 8 --set episodes=1000
     """
+    from dynrl_cli.api import sweep_to_dir
+    from dynrl_cli.cli_output import sweep_summary
     from dynrl_cli.config import ConfigError
-    from dynrl_cli.experiment import parallel, runner, store
-    from dynrl_cli.experiment import sweep as sweep_mod
-    from dynrl_cli.progress import EpisodeProgress
+    from dynrl_cli.experiment import parallel, store
     from dynrl_cli.world.layout import LayoutError
 
     try:
-        sw = sweep_mod.load_sweep(config, set_ or [])
-    except (ConfigError, LayoutError) as exc:
+        outcome = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
+                               overrides=set_ or [], force=force, quiet=quiet,
+                               echo=lambda m: typer.echo(m, err=True))
+    except (ConfigError, LayoutError, store.ResultsDirError, parallel.SweepError) as exc:
         fail(str(exc))
-    out = out or Path("results") / sw.name
-    try:
-        sweep_mod.check_dir(out, sw, force)
-    except store.ResultsDirError as exc:
-        fail(str(exc))
-
-    client: Any = None
-    if scheduler is not None:
-        try:
-            client = parallel.connect(scheduler)
-        except parallel.SweepError as exc:
-            fail(str(exc))
-
-    def backend(o: Path, runs: list[PreparedRun], prog: parallel.Progress) -> None:
-        if client is not None:
-            parallel.run_dask(o, runs, prog, client, workers)
-        else:
-            parallel.run_local(o, runs, prog, workers or sweep_mod.default_workers())
-
-    n_total = sum(len(p.prepared.cfg.seeds) for p in sw.points)
-    bars: list[EpisodeProgress] = []
-    t0 = time.perf_counter()
-    with contextlib.ExitStack() as stack:
-        if client is not None:
-            stack.callback(client.close)
-
-        def on_todo(todo: list[PreparedRun]) -> None:
-            if len(todo) < n_total:
-                typer.echo(f"{n_total - len(todo)} of {n_total} runs already in {out}", err=True)
-            reused = len(todo) - len(runner.same_runs(todo))
-            if reused:
-                typer.echo(f"{reused} runs compute exactly what another run of this sweep "
-                           "computes (QL ignores the detector's settings): each is computed "
-                           "once and written under every key", err=True)
-            eps = sum(r.spec.episodes for r in todo)
-            bars.append(stack.enter_context(
-                EpisodeProgress(eps, len(todo), label=sw.name, quiet=quiet or not todo)))
-
-        def on_progress(steps: int, episodes: int, runs: int) -> None:
-            bars[0].update(steps, episodes, runs)
-
-        try:
-            sweep_mod.run_sweep(sw, out, backend, force=force, on_progress=on_progress, on_todo=on_todo)
-        except (store.ResultsDirError, parallel.SweepError) as exc:
-            fail(str(exc))
-        except KeyboardInterrupt:
-            stack.close()  # stop the progress bar before printing
-            n_done = len(store.completed_keys(out))
-            typer.echo(f"interrupted; {n_done} of {n_total} runs are saved in {out}, "
-                       "run the same command to resume", err=True)
-            raise typer.Exit(130) from None
-    text, n_rows = format_points(sw, out)
-    typer.echo(text)
-    steps = bars[0].steps if bars else 0
-    dt = max(1e-9, time.perf_counter() - t0)
-    rate = f"{steps:,} agent steps in {dt:.1f} s ({steps / dt:,.0f}/s); " if steps else ""
-    typer.echo(f"{rate}{n_total} runs, {n_rows:,} rows in {out}")
+    except KeyboardInterrupt:
+        _interrupted(config, set_ or [], out)
+    sweep_summary(outcome, json_out)
 
 
-SUMMARY_COLUMNS = ["run_key", "method", "change_kind", "change_start", "change_duration", "seed",
-                   "episode", "steps", "detections", "truncated"]
-
-
-def format_points(sw: Sweep, out: Path, window: int = 100) -> tuple[str, int]:
-    """One line per grid point: its swept values and mean steps per episode over runs.
-
-    Reads one point's runs at a time (only the columns it needs), so the memory it takes
-    does not grow with the size of the sweep. Returns the text and the rows read.
-    """
+def _interrupted(config: Path, sets: list[str], out: Path | None) -> NoReturn:
+    """After Ctrl-C: how many runs are saved where, and how to resume."""
+    from dynrl_cli.api import load_sweep
     from dynrl_cli.experiment import store
-    from dynrl_cli.experiment.summary import summarize
 
-    labels = [", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in p.values) or "(base)"
-              for p in sw.points]
-    width = max([len(s) for s in labels] + [5])
-    lines = [f"mean steps per episode over runs, in windows of {window} episodes:",
-             f"{'point':<{width}} {'runs':>4} {'before':>8} {'after end':>9} {'last':>8} "
-             f"{'det/run':>8} {'trunc':>6}"]
-    n_rows = 0
-    for label, p in zip(labels, sw.points, strict=True):
-        try:
-            sub = store.read_results(out, SUMMARY_COLUMNS, pattern=f"{p.prepared.hash}-s*")
-        except FileNotFoundError:
-            continue
-        n_rows += sub.num_rows
-        r = summarize(sub, window)[0]
-        lines.append(f"{label:<{width}} {r['runs']:>4} {r['steps_before']:>8.1f} "
-                     f"{r['steps_after_end']:>9.1f} {r['steps_last']:>8.1f} "
-                     f"{r['detections_per_run']:>8.1f} {r['truncated']:>6}")
-    return "\n".join(lines), n_rows
+    sw = load_sweep(config, sets)  # it loaded before the sweep started
+    target = out or Path("results") / sw.name
+    n_total = sum(len(p.prepared.cfg.seeds) for p in sw.points)
+    n_done = len(store.completed_keys(target))
+    typer.echo(f"interrupted; {n_done} of {n_total} runs are saved in {target}, "
+               "run the same command to resume", err=True)
+    raise typer.Exit(130)

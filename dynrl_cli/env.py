@@ -55,7 +55,7 @@ def check_env_args(who: str, **args: Any) -> Any:
     data: dict[str, Any] = {"seeds": [0]}
     for name, value in args.items():
         section, field = ARG_FIELDS[name]
-        if isinstance(value, bool) or isinstance(value, np.bool_):
+        if isinstance(value, bool | np.bool_):
             raise ValueError(f"{who}: {name} must be a number, got {value!r}")
         if isinstance(value, np.generic):
             value = value.item()
@@ -65,7 +65,8 @@ def check_env_args(who: str, **args: Any) -> Any:
     try:
         return RunConfig.model_validate(data)
     except ValidationError as exc:
-        by_loc = {(s, f) if s else (f,): n for n, (s, f) in ARG_FIELDS.items()}
+        by_loc: dict[tuple[str, ...], str] = {(s, f) if s else (f,): n
+                                               for n, (s, f) in ARG_FIELDS.items()}
         lines = []
         for e in exc.errors():
             loc = tuple(str(x) for x in e["loc"])
@@ -80,7 +81,7 @@ def check_env_args(who: str, **args: Any) -> Any:
 def check_episode(who: str, value: Any) -> int:
     """``options["episode"]`` of ``reset``: an episode number, in the range of
     ``change.start_episode``."""
-    if isinstance(value, bool) or isinstance(value, np.bool_):
+    if isinstance(value, bool | np.bool_):
         raise ValueError(f"{who}: options['episode'] must be an integer >= 0, got {value!r}")
     try:
         cfg = check_env_args(who, change_start_episode=value)

@@ -24,11 +24,11 @@ from typing import Any
 
 import numba as nb
 import numpy as np
-from numba.typed import List
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from numba.typed import List
 
 from dynrl_cli.env import DEFAULT_LAYOUT, check_env_args, check_episode
 from dynrl_cli.experiment import kernel as K
@@ -261,7 +261,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(n)]
         else:
-            seeds = list(seed)
+            seeds = list(seed)  # type: ignore[arg-type]
             if len(seeds) != n:
                 raise ValueError(f"reset: a list of seeds needs num_envs={n} entries, got {len(seeds)}")
         options = dict(options or {})
@@ -271,7 +271,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
             raise ValueError(f"reset: options['reset_mask'] must be a bool array of shape ({n},)")
         episode = check_episode("reset", options["episode"]) if "episode" in options else None
-        for i in np.flatnonzero(mask):
+        for i in (int(j) for j in np.flatnonzero(mask)):
             s = seeds[i]
             if s is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(s)
@@ -279,7 +279,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                 self._episode[i] = -1
             self._rng(i)
             self._episode[i] = episode if episode is not None else self._episode[i] + 1
-            self._reset_one(int(i))
+            self._reset_one(i)
         self._terminated[mask] = False
         self._truncated[mask] = False
         self._autoreset[mask] = False

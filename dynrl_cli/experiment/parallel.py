@@ -83,7 +83,7 @@ def write_run(out: Path, run: runner.PreparedRun, res: RunResult) -> dict[str, A
     row["host"] = socket.gethostname()
     row["values"] = dict(run.columns)
     store.write_text(json.dumps(row) + "\n", out / MANIFEST_ROWS / f"{run.key}.json")
-    runner.write_result(out, res, run.config_hash, run.columns)
+    runner.write_result(out, res, run.config_hash, run.columns, run.metadata())
     return row
 
 

@@ -8,6 +8,7 @@ content), so a key names the same computation on any machine.
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -34,10 +35,15 @@ class PreparedRun:
     columns: tuple[tuple[str, Any], ...] = ()
     config_hash: str = ""
     world_key: str = ""
+    config_json: str = ""  # the resolved config, for the Parquet file's metadata
 
     @property
     def key(self) -> str:
         return self.spec.key
+
+    def metadata(self) -> dict[str, str]:
+        """Key-value metadata of the run's Parquet file: its resolved config (JSON)."""
+        return {store.CONFIG_METADATA_KEY: self.config_json} if self.config_json else {}
 
 
 @dataclass
@@ -61,8 +67,9 @@ class PreparedConfig:
         w = self.cfg.world
         wkey = hashlib.sha256(repr((self.layout_text, w.step_mm, w.agent_radius_mm,
                                     w.substeps, w.collision_slop_mm)).encode()).hexdigest()
+        cfg_json = json.dumps(self.resolved(), sort_keys=True)
         return [PreparedRun(spec_for(self.cfg, seed, f"{self.hash}-s{seed}"), world,
-                            self.columns, self.hash, wkey) for seed in self.cfg.seeds]
+                            self.columns, self.hash, wkey, cfg_json) for seed in self.cfg.seeds]
 
     def resolved(self) -> dict[str, Any]:
         """The config as saved with results: defaults filled in, layout path resolved."""
@@ -137,13 +144,20 @@ def result_table(res: RunResult, config_hash: str,
 
 
 def write_result(out: Path, res: RunResult, config_hash: str,
-                 columns: Sequence[tuple[str, Any]] = ()) -> None:
-    """Write one finished run: snapshots first, the Parquet (the completion mark) last."""
+                 columns: Sequence[tuple[str, Any]] = (),
+                 metadata: dict[str, str] | None = None) -> None:
+    """Write one finished run: snapshots first, the Parquet (the completion mark) last.
+
+    ``metadata`` goes into the Parquet file's key-value metadata (the resolved config,
+    see :meth:`PreparedRun.metadata`)."""
     store.write_npz(out / store.SNAPSHOTS / f"{res.spec.key}.npz",
                     episodes=np.array(res.snapshot_episodes, dtype=np.int64),
                     q=res.snapshot_q, detections=res.snapshot_detections,
                     events=res.events, events_dropped=np.array(res.events_dropped))
-    store.write_table(result_table(res, config_hash, columns), store.run_path(out, res.spec.key))
+    table = result_table(res, config_hash, columns)
+    if metadata:
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
+    store.write_table(table, store.run_path(out, res.spec.key))
 
 
 #: The RunSpec fields only a detector reads: method QL runs none, so a QL run's records do

@@ -27,6 +27,9 @@ import yaml
 RUNS = "runs"
 SNAPSHOTS = "snapshots"
 CONFIG = "config.yaml"
+#: Key of a run's Parquet metadata that holds its resolved config, as JSON
+#: (read it with :func:`read_run_config`).
+CONFIG_METADATA_KEY = "dynrl.config"
 
 #: Columns every results table has, with their Arrow types.
 BASE_SCHEMA = pa.schema([
@@ -120,6 +123,15 @@ def read_results(out: str | Path, columns: list[str] | None = None, pattern: str
     if "run_key" in table.column_names and "episode" in table.column_names:
         table = table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
     return table
+
+
+def read_run_config(path: str | Path) -> dict[str, Any] | None:
+    """The resolved config stored in one run's Parquet file, or None (older files)."""
+    import json
+
+    meta = pq.read_schema(path).metadata or {}
+    raw = meta.get(CONFIG_METADATA_KEY.encode())
+    return json.loads(raw) if raw else None
 
 
 def read_config(out: str | Path) -> dict[str, Any] | None:

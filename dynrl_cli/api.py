@@ -1,0 +1,353 @@
+"""The Python API: run an experiment or a sweep, load a results folder, as pandas tables.
+
+Exposed at the package top level (``dynrl_cli.run``, ``dynrl_cli.sweep``,
+``dynrl_cli.load_results``); the ``dynrl run`` and ``dynrl sweep`` commands call
+:func:`run_to_dir` and :func:`sweep_to_dir`, the same code, and only print.
+
+``config`` is a YAML file or a mapping with the same keys; ``overrides`` maps dotted keys
+to values (``{"episodes": 300, "agent.method": "QL"}``), as ``--set KEY=VALUE`` does on
+the command line (a list of ``"KEY=VALUE"`` strings, values parsed as YAML, is accepted
+too). Bad input raises :class:`~dynrl_cli.config.ConfigError`,
+:class:`~dynrl_cli.world.layout.LayoutError` or
+:class:`~dynrl_cli.experiment.store.ResultsDirError` (all ``ValueError``) with the
+message the CLI prints.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import json
+import re
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from dynrl_cli.config import RunConfig
+    from dynrl_cli.experiment.runner import PreparedConfig
+    from dynrl_cli.experiment.sweep import Sweep
+
+Overrides = Mapping[str, Any] | Sequence[str] | None
+Echo = Callable[[str], None]
+
+
+def _quiet_echo(_msg: str) -> None:
+    return None
+
+
+def override_strings(overrides: Overrides) -> list[str]:
+    """``overrides`` as ``--set`` strings: a mapping's values are written as JSON, which
+    YAML reads back as the same value."""
+    if overrides is None:
+        return []
+    if isinstance(overrides, Mapping):
+        return [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
+    if isinstance(overrides, str):
+        return [overrides]
+    return [str(o) for o in overrides]
+
+
+# ---------------------------------------------------------------------------------------
+# Error messages: "did you mean" and --set named as such
+
+
+def _model_at(loc: Sequence[str]) -> Any:
+    """The config model class at a dotted location of RunConfig (None if not a section)."""
+    from pydantic import BaseModel
+
+    from dynrl_cli.config import RunConfig
+
+    model: Any = RunConfig
+    for part in loc:
+        f = model.model_fields.get(part)
+        ann = getattr(f, "annotation", None)
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
+            return None
+        model = ann
+    return model
+
+
+def suggest_keys(message: str) -> str:
+    """Add "did you mean ...?" to each ``unknown key`` line of a config error, from the
+    keys the schema has at that place."""
+    out = []
+    for line in message.split("\n"):
+        m = re.match(r"^(?P<head>.*?: )?(?P<loc>[A-Za-z0-9_.]+): unknown key$", line)
+        if m:
+            parts = m["loc"].split(".")
+            model = _model_at(parts[:-1])
+            if model is not None:
+                close = difflib.get_close_matches(parts[-1], list(model.model_fields), n=1, cutoff=0.6)
+                if close:
+                    line += f" (did you mean {'.'.join([*parts[:-1], close[0]])}?)"
+        out.append(line)
+    return "\n".join(out)
+
+
+def _validate(data: dict[str, Any], where: str, sets: list[str]) -> RunConfig:
+    """Validate a run config; a problem in a field that ``--set`` gave is reported
+    against that ``--set`` rather than the file."""
+    from pydantic import ValidationError
+
+    from dynrl_cli.config import ConfigError, RunConfig, format_validation_error
+
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as exc:
+        text = format_validation_error(exc, where)
+        lines = text.split("\n")
+        keys = [s.split("=", 1)[0].strip() for s in sets]
+        errors = exc.errors()
+        if len(lines) == len(errors):
+            for i, e in enumerate(errors):
+                loc = ".".join(str(x) for x in e["loc"])
+                key = next((k for k in reversed(keys) if loc == k or loc.startswith(k + ".")), None)
+                if key is not None and lines[i].startswith(where + ": "):
+                    lines[i] = f"--set {key}: " + lines[i][len(where) + 2:]
+        raise ConfigError(suggest_keys("\n".join(lines))) from None
+
+
+def load_config(config: str | Path | Mapping[str, Any], overrides: Overrides = None
+                ) -> tuple[RunConfig, Path]:
+    """A run config from a file or a mapping, with overrides; and the folder relative
+    layout paths are taken from (the file's folder, or the working directory)."""
+    from dynrl_cli.config import ConfigError, apply_overrides, read_yaml
+
+    sets = override_strings(overrides)
+    if isinstance(config, Mapping):
+        data, where, base = dict(config), "config", Path.cwd()
+    else:
+        p = Path(config)
+        data, where, base = read_yaml(p), str(p), p.resolve().parent
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where} must hold a mapping of keys to values")
+    data = apply_overrides(data, sets)
+    return _validate(data, where, sets), base
+
+
+# ---------------------------------------------------------------------------------------
+# dynrl run
+
+
+@dataclass
+class RunOutcome:
+    """What :func:`run_to_dir` did: where, which config, how much work."""
+
+    out: Path
+    prepared: PreparedConfig
+    runs_total: int
+    runs_done_before: int
+    steps: int
+    seconds: float
+
+
+def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides = None,
+               out: str | Path | None = None, force: bool = False, quiet: bool = True,
+               echo: Echo = _quiet_echo) -> RunOutcome:
+    """Run every seed of a config into a results folder (see ``dynrl run``); seeds already
+    complete there are skipped. ``echo`` gets the notes the CLI prints on stderr."""
+    from dynrl_cli import __version__
+    from dynrl_cli.experiment import runner, store
+    from dynrl_cli.experiment.parallel import rebuild_manifest, write_run
+    from dynrl_cli.progress import EpisodeProgress
+
+    cfg, base = load_config(config, overrides)
+    prep = runner.prepare(cfg, base)
+    out_p = Path(out) if out is not None else Path("results") / f"{cfg.name}-{prep.hash}"
+    saved = {"dynrl_version": __version__, "config_hash": prep.hash, "config": prep.resolved()}
+    store.check_results_dir(out_p, saved, force)
+    old = store.read_config(out_p)
+    if force and old is not None and not store.same_config(old, saved):
+        store.clear_results(out_p)
+    out_p.mkdir(parents=True, exist_ok=True)
+    store.write_yaml(saved, out_p / store.CONFIG)
+    done = store.completed_keys(out_p)
+    todo = [r for r in prep.runs() if r.key not in done]
+    if len(todo) < len(cfg.seeds):
+        echo(f"{len(cfg.seeds) - len(todo)} of {len(cfg.seeds)} runs already in {out_p}")
+
+    def on_result(r: runner.PreparedRun, res: Any) -> None:
+        write_run(out_p, r, res)  # its manifest row, snapshots, then the Parquet
+
+    total_eps = sum(r.spec.episodes for r in todo)
+    try:
+        with EpisodeProgress(total_eps, len(todo), label=cfg.name, quiet=quiet) as bar:
+            runner.execute(todo, on_result, on_progress=bar.update)
+    finally:
+        rebuild_manifest(out_p)  # DIR/manifest.jsonl, as a sweep writes it
+    return RunOutcome(out_p, prep, len(cfg.seeds), len(cfg.seeds) - len(todo), bar.steps,
+                      time.perf_counter() - bar.t0)
+
+
+def run(config: str | Path | Mapping[str, Any], *, overrides: Overrides = None,
+        out: str | Path | None = None, force: bool = False, progress: bool = False
+        ) -> pd.DataFrame:
+    """Run one experiment (every seed of ``config``) and return its per-episode table.
+
+    Args:
+        config: a run config YAML file, or a mapping with its keys.
+        overrides: dotted keys to values, e.g. ``{"episodes": 300, "seeds": [0, 1]}``.
+        out: the results folder (default ``results/NAME-HASH``, as ``dynrl run``).
+        force: replace results of a different config in ``out``.
+        progress: show the progress bar on stderr.
+
+    Returns:
+        The table of :func:`load_results` for ``out``.
+    """
+    res = run_to_dir(config, overrides=overrides, out=out, force=force, quiet=not progress)
+    return load_results(res.out)
+
+
+# ---------------------------------------------------------------------------------------
+# dynrl sweep
+
+
+@dataclass
+class SweepOutcome:
+    """What :func:`sweep_to_dir` did."""
+
+    out: Path
+    sweep: Sweep
+    runs_total: int
+    steps: int
+    seconds: float
+
+
+@contextlib.contextmanager
+def _sweep_file(config: str | Path | Mapping[str, Any]) -> Iterator[Path]:
+    """A sweep given as a mapping is written to a temporary file (its ``base`` taken
+    from the working directory)."""
+    if not isinstance(config, Mapping):
+        yield Path(config)
+        return
+    import yaml
+
+    data = dict(config)
+    if isinstance(data.get("base"), str) and not Path(data["base"]).is_absolute():
+        data["base"] = str((Path.cwd() / data["base"]).resolve())
+    with tempfile.TemporaryDirectory(prefix="dynrl-sweep-") as d:
+        p = Path(d) / f"{data.get('name') or 'sweep'}.yaml"
+        p.write_text(yaml.safe_dump(data, sort_keys=False))
+        yield p
+
+
+def load_sweep(config: str | Path | Mapping[str, Any], overrides: Overrides = None) -> Sweep:
+    """A validated sweep from a file or a mapping, with overrides of its base."""
+    from dynrl_cli.config import ConfigError
+    from dynrl_cli.experiment import sweep as sweep_mod
+
+    with _sweep_file(config) as p:
+        try:
+            return sweep_mod.load_sweep(p, override_strings(overrides))
+        except ConfigError as exc:
+            raise ConfigError(suggest_keys(str(exc))) from None
+
+
+def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | None,
+                 workers: int | None = None, scheduler: str | None = None,
+                 overrides: Overrides = None, force: bool = False, quiet: bool = True,
+                 echo: Echo = _quiet_echo) -> SweepOutcome:
+    """Run the runs of a sweep not yet in ``out`` (see ``dynrl sweep``).
+
+    Raises:
+        ConfigError, LayoutError, ResultsDirError, SweepError: bad input, a folder that
+            holds other results, a failed worker or cluster.
+    """
+    from dynrl_cli.experiment import parallel, runner
+    from dynrl_cli.experiment import sweep as sweep_mod
+    from dynrl_cli.progress import EpisodeProgress
+
+    sw = load_sweep(config, overrides)
+    out_p = Path(out) if out is not None else Path("results") / sw.name
+    sweep_mod.check_dir(out_p, sw, force)
+    client: Any = None
+    if scheduler is not None:
+        client = parallel.connect(scheduler)
+
+    def backend(o: Path, runs: list[runner.PreparedRun], prog: parallel.Progress) -> None:
+        if client is not None:
+            parallel.run_dask(o, runs, prog, client, workers)
+        else:
+            parallel.run_local(o, runs, prog, workers or sweep_mod.default_workers())
+
+    n_total = sum(len(p.prepared.cfg.seeds) for p in sw.points)
+    bars: list[EpisodeProgress] = []
+    t0 = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        if client is not None:
+            stack.callback(client.close)
+
+        def on_todo(todo: list[runner.PreparedRun]) -> None:
+            if len(todo) < n_total:
+                echo(f"{n_total - len(todo)} of {n_total} runs already in {out_p}")
+            reused = len(todo) - len(runner.same_runs(todo))
+            if reused:
+                echo(f"{reused} runs compute exactly what another run of this sweep "
+                     "computes (QL ignores the detector's settings): each is computed "
+                     "once and written under every key")
+            eps = sum(r.spec.episodes for r in todo)
+            bars.append(stack.enter_context(
+                EpisodeProgress(eps, len(todo), label=sw.name, quiet=quiet or not todo,
+                                dask=client is not None)))
+
+        def on_progress(steps: int, episodes: int, runs: int) -> None:
+            bars[0].update(steps, episodes, runs)
+
+        sweep_mod.run_sweep(sw, out_p, backend, force=force, on_progress=on_progress,
+                            on_todo=on_todo)
+    steps = bars[0].steps if bars else 0
+    return SweepOutcome(out_p, sw, n_total, steps, time.perf_counter() - t0)
+
+
+def sweep(config: str | Path | Mapping[str, Any], *, out: str | Path,
+          workers: int | None = None, scheduler: str | None = None,
+          overrides: Overrides = None, force: bool = False, progress: bool = False
+          ) -> pd.DataFrame:
+    """Run a sweep (every grid point times every seed) and return its table.
+
+    Args:
+        config: a sweep YAML file, or a mapping with its keys (``base`` relative to the
+            working directory).
+        out: the results folder; runs already complete there are not run again.
+        workers: worker processes (default: the number of CPUs; 1 runs in this process).
+        scheduler: a Dask scheduler address, e.g. ``tcp://10.0.0.5:8786``.
+        overrides: dotted keys of the base config to values.
+        force: replace results of a different sweep in ``out``.
+        progress: show the progress bar on stderr.
+    """
+    res = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
+                       overrides=overrides, force=force, quiet=not progress)
+    return load_results(res.out)
+
+
+# ---------------------------------------------------------------------------------------
+# Reading results
+
+
+def column_name(name: str) -> str:
+    """The name :func:`load_results` gives a column: a swept key's dots become
+    underscores (``agent.method`` -> ``agent_method``), so it needs no quoting in
+    ``DataFrame.query`` or SQL."""
+    return name.replace(".", "_")
+
+
+def load_results(path: str | Path) -> pd.DataFrame:
+    """Every run of a results folder (``dynrl run`` or ``dynrl sweep``) as one pandas
+    table, one row per episode, sorted by run and episode.
+
+    The columns are those of ``DIR/runs/*.parquet`` (see the Results page); a swept
+    key's column is named with underscores for dots (:func:`column_name`).
+
+    Raises:
+        FileNotFoundError: when the folder holds no finished run.
+    """
+    from dynrl_cli.experiment import store
+
+    df = store.read_results(path).to_pandas()
+    return df.rename(columns={c: column_name(c) for c in df.columns if "." in c})
