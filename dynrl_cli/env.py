@@ -59,6 +59,8 @@ def check_env_args(who: str, **args: Any) -> Any:
             raise ValueError(f"{who}: {name} must be a number, got {value!r}")
         if isinstance(value, np.generic):
             value = value.item()
+        if name != "change_kind" and not isinstance(value, int | float):
+            raise ValueError(f"{who}: {name} must be a number, got {value!r}"[:200])
         if isinstance(value, int) and not -2**62 < value < 2**62:
             raise ValueError(f"{who}: {name} is too large (got {value:.3g})")
         (data.setdefault(section, {}) if section else data)[field] = value

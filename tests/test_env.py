@@ -21,7 +21,7 @@ def test_make_accepts_the_documented_kwargs_and_info() -> None:
                    change_duration_episodes=2, heading_noise_rad=0.0, layout=str(PAPER_LAYOUT))
     obs, info = env.reset(seed=0)
     assert obs.tolist() == [450.0, 50.0]
-    assert info["episode"] == 0 and info["wall_end_x"] == 350.0
+    assert info["change_episode"] == 0 and info["wall_end_x"] == 350.0
     obs, r, term, trunc, info = env.step(2)  # straight up, no noise
     assert obs.tolist() == [450.0, 75.0] and r == 0.0 and not term and not trunc
     walls = []
