@@ -1,0 +1,134 @@
+"""The Python API (dynrl_cli.run, sweep, load_results) and the CLI that calls it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+import yaml
+from conftest import PAPER_LAYOUT, REPO
+from typer.testing import CliRunner
+
+import dynrl_cli
+from dynrl_cli.cli import app
+from dynrl_cli.config import ConfigError
+from dynrl_cli.experiment import parallel, store
+
+SETS = {"episodes": 5, "seeds": [0, 1], "max_steps": 1500, "change.start_episode": 2,
+        "change.duration_episodes": 2}
+
+
+def _cli(*args: str | Path) -> str:
+    res = CliRunner().invoke(app, [str(a) for a in args])
+    assert res.exit_code == 0, res.output
+    return res.stdout
+
+
+def test_run_equals_dynrl_run_with_the_same_sets(tmp_path: Path) -> None:
+    cfg = REPO / "configs" / "pd.yaml"
+    df = dynrl_cli.run(cfg, overrides=SETS, out=tmp_path / "api")
+    sets = [a for k, v in SETS.items() for a in ("--set", f"{k}={v}")]
+    _cli("run", "-c", cfg, "-o", tmp_path / "cli", "-q", *sets)
+    cli_df = dynrl_cli.load_results(tmp_path / "cli")
+    assert isinstance(df, pd.DataFrame) and len(df) == 2 * 5
+    pd.testing.assert_frame_equal(df, cli_df)
+    # both wrote the same run files (the same keys), readable by pandas directly
+    assert store.completed_keys(tmp_path / "api") == store.completed_keys(tmp_path / "cli")
+    pd.testing.assert_frame_equal(df, pd.read_parquet(tmp_path / "cli" / "runs")
+                                  .sort_values(["run_key", "episode"]).reset_index(drop=True))
+
+
+def test_run_from_a_mapping_with_yaml_strings(tmp_path: Path) -> None:
+    data = yaml.safe_load((REPO / "configs" / "pd.yaml").read_text())
+    data["world"]["layout"] = str(PAPER_LAYOUT)
+    df = dynrl_cli.run(data, overrides=["episodes=3", "seeds=[4]", "agent.method=QL"],
+                       out=tmp_path / "m")
+    assert df.seed.unique().tolist() == [4] and (df.method == "QL").all() and len(df) == 3
+    with pytest.raises(ConfigError, match="did you mean agent.alpha"):
+        dynrl_cli.run(data, overrides={"agent.alpah": 0.2}, out=tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_run_folder_describes_itself(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    dynrl_cli.run(REPO / "configs" / "pd.yaml", overrides=SETS, out=out)
+    files = sorted((out / "runs").glob("*.parquet"))
+    saved = yaml.safe_load((out / "config.yaml").read_text())["config"]
+    for f in files:
+        meta = pq.read_schema(f).metadata
+        assert json.loads(meta[store.CONFIG_METADATA_KEY.encode()]) == json.loads(json.dumps(saved))
+        assert store.read_run_config(f)["episodes"] == 5
+    rows = parallel.read_manifest(out)
+    assert sorted(r["key"] for r in rows) == sorted(p.stem for p in files)
+    assert all(r["steps"] > 0 and r["seed"] in (0, 1) for r in rows)
+
+
+def _sweep_file(folder: Path) -> Path:
+    base = yaml.safe_load((REPO / "configs" / "pd.yaml").read_text())
+    base["world"]["layout"] = str(PAPER_LAYOUT)
+    (folder / "base.yaml").write_text(yaml.safe_dump(base))
+    p = folder / "sw.yaml"
+    p.write_text(yaml.safe_dump({"base": "base.yaml", "grid": {"agent.method": ["QL", "PD"]},
+                                 "seeds": [0, 1]}))
+    return p
+
+
+def test_sweep_equals_dynrl_sweep_and_names_need_no_quoting(tmp_path: Path) -> None:
+    sw = _sweep_file(tmp_path)
+    sets = {"episodes": 4, "max_steps": 1500}
+    df = dynrl_cli.sweep(sw, out=tmp_path / "api", workers=1, overrides=sets)
+    _cli("sweep", "-c", sw, "-o", tmp_path / "cli", "-q", "-w", "1", "--set", "episodes=4",
+         "--set", "max_steps=1500")
+    pd.testing.assert_frame_equal(df, dynrl_cli.load_results(tmp_path / "cli"))
+    assert "agent_method" in df.columns and "agent.method" not in df.columns
+    assert sorted(df.query("agent_method == 'QL'").seed.unique()) == [0, 1]
+    # on disk the column keeps its dotted name
+    assert "agent.method" in pq.read_schema(next((tmp_path / "api" / "runs").glob("*.parquet"))).names
+
+
+def test_json_summaries(tmp_path: Path) -> None:
+    out = json.loads(_cli("run", "-c", REPO / "configs" / "pd.yaml", "-o", tmp_path / "j", "-q",
+                          "--json", "--set", "episodes=3", "--set", "seeds=[0]",
+                          "--set", "max_steps=1500"))
+    assert out["runs"] == 1 and out["summary"][0]["method"] == "PD"
+    assert out["summary"][0]["steps_after_start"] is None  # the change (1500) never comes
+    sw = _sweep_file(tmp_path)
+    res = json.loads(_cli("sweep", "-c", sw, "-o", tmp_path / "js", "-q", "-w", "1", "--json",
+                          "--set", "episodes=3", "--set", "max_steps=1500"))
+    assert res["runs"] == 4 and [p["values"]["agent.method"] for p in res["points"]] == ["QL", "PD"]
+
+
+def test_cli_help_short_option_suggestions_and_set_errors(tmp_path: Path) -> None:
+    r = CliRunner()
+    for args in (["-h"], ["run", "-h"], ["sweep", "-h"], ["config", "-h"]):
+        res = r.invoke(app, args)
+        assert res.exit_code == 0 and "Usage" in res.output, args
+    res = r.invoke(app, ["run", "-c", str(REPO / "configs" / "pd.yaml"), "-o", str(tmp_path / "e"),
+                         "--set", "agent.metod=QL"])
+    assert res.exit_code == 1 and "did you mean agent.method?" in res.output
+    res = r.invoke(app, ["run", "-c", str(REPO / "configs" / "pd.yaml"), "-o", str(tmp_path / "e"),
+                         "--set", "agent.tau=-1"])
+    assert res.exit_code == 1
+    assert res.output.startswith("error: --set agent.tau:"), res.output
+    assert "pd.yaml" not in res.output.splitlines()[0]
+
+
+def test_warning_when_the_change_never_starts(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["run", "-c", str(REPO / "configs" / "pd.yaml"), "-o",
+                                   str(tmp_path / "w"), "-q", "--set", "episodes=3",
+                                   "--set", "seeds=[0]", "--set", "max_steps=1500"])
+    assert res.exit_code == 0
+    assert "warning:" in res.stderr and "never happens" in res.stderr
+
+
+def test_import_stays_light() -> None:
+    code = ("import sys, dynrl_cli; heavy = [m for m in ('pandas', 'pyarrow', 'numba', "
+            "'dynrl_cli.api', 'dynrl_cli.experiment.engine') if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    assert callable(dynrl_cli.run) and callable(dynrl_cli.sweep) and callable(dynrl_cli.load_results)
