@@ -5,6 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= results/paper
+NO_CHANGE ?= results/no_change
 
 .PHONY: paper test setup clean
 
@@ -18,9 +19,11 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 ## The paper's experiment end to end: 120 runs (QL and PD x 3 change starts x 20 seeds),
-## then its figures, metrics and classification in $(OUT)/figures.
+## the no-change control (40 runs, for `dynrl findings $(OUT) $(NO_CHANGE)`), then its
+## figures, metrics and classification in $(OUT)/figures.
 paper: $(STAMP)
 	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
+	$(BIN)/dynrl sweep --config configs/sweeps/no_change.yaml --out $(NO_CHANGE)
 	$(BIN)/dynrl plot $(OUT) --out $(OUT)/figures
 
 ## ruff, mypy, pytest and the documentation build.

@@ -1,13 +1,17 @@
 # The documentation site. Build: .venv/bin/mkdocs build --strict (part of `make test`);
-# preview: .venv/bin/mkdocs serve. The configuration and CLI references are generated
-# from the code at build time by docs/hooks/gen_reference.py.
+# preview: .venv/bin/mkdocs serve, or open site/index.html from disk (the built site
+# needs no network: equations are MathML rendered at build time by docs/hooks/math.py,
+# fonts are the system's, and links point to .html files). The configuration and CLI
+# references are generated from the code at build time by docs/hooks/gen_reference.py.
 site_name: dynrl
 site_description: Reinforcement learning in environments that change while the agent learns.
 docs_dir: docs
 site_dir: site
+use_directory_urls: false  # page links end in .html: the site works from file://
 
 theme:
   name: material
+  font: false  # system fonts: nothing loaded from Google Fonts
   features:
     - navigation.sections
     - navigation.top
@@ -21,6 +25,7 @@ theme:
 
 hooks:
   - docs/hooks/gen_reference.py
+  - docs/hooks/math.py
 
 # docs/hooks/ holds Python, not pages
 exclude_docs: |
@@ -38,6 +43,8 @@ plugins:
       handlers:
         python:
           options:
+            extensions:
+              - docs/hooks/griffe_roles.py:RolesToAutorefs
             docstring_style: google
             docstring_options:
               # macd_update documents two arguments on one line ("k_short, k_long: ...");
@@ -73,9 +80,6 @@ markdown_extensions:
 extra_css:
   - stylesheets/extra.css
 
-extra_javascript:
-  - javascripts/mathjax.js
-  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
 
 nav:
   - Home: index.md
@@ -90,6 +94,7 @@ nav:
       - Add a detector: howto/add-detector.md
       - Sweeps on Dask and Slurm: howto/dask.md
       - Use the Gymnasium env: howto/gymnasium.md
+      - Analyse results in Python: howto/analyse-python.md
   - Architecture: architecture.md
   - Sweeps: sweep.md
   - Metrics: metrics.md
@@ -102,7 +107,9 @@ nav:
       - dynrl_cli.world.layout: api/layout.md
       - dynrl_cli.world.schedule: api/schedule.md
       - dynrl_cli.world.physics: api/physics.md
+      - dynrl_cli (Python API): api/api.md
       - dynrl_cli.env: api/env.md
+      - dynrl_cli.vector_env: api/vector_env.md
       - dynrl_cli.agents.qlearning: api/qlearning.md
       - dynrl_cli.agents.detector: api/detector.md
       - dynrl_cli.experiment.engine: api/engine.md

@@ -65,7 +65,8 @@ TINY_RUN = ["--set", "change.start_episode=1", "--set", "change.duration_episode
 def _paper_commands(bin_dir: Path, out: Path) -> list[list[str]]:
     cmds = []
     for line in gen.make_recipe("paper"):
-        line = line.lstrip("@-+ ").replace("$(BIN)", str(bin_dir)).replace("$(OUT)", str(out))
+        line = (line.lstrip("@-+ ").replace("$(BIN)", str(bin_dir)).replace("$(OUT)", str(out))
+                .replace("$(NO_CHANGE)", str(out.parent / "no_change")))
         argv = shlex.split(line)
         if not argv or Path(argv[0]).name != "dynrl":
             continue
