@@ -95,6 +95,9 @@ def bench(
         help="Measure N side-by-side pairs (engine, then reference) and report the "
              "median ratio; on a shared machine one pair can be off by a third.")] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    vector: Annotated[bool, typer.Option(
+        "--vector", help="Instead: the native Gymnasium vector env against SyncVectorEnv, "
+                         "--runs envs, random actions.")] = False,
 ) -> None:
     """Agent steps per second of the batch engine and of the straightforward loop.
 
@@ -102,11 +105,19 @@ def bench(
     seeds and episodes) one after the other in this process, on one core; the ratio is
     the engine's speed-up. They also report mean steps per episode, which must agree.
 
+    With --vector: the same for the Gymnasium vector env (2000 steps of --runs envs).
+
     Example:
 
         dynrl bench --runs 31 --episodes 20 --repeat 3
     """
     import json
+
+    if vector:
+        from dynrl_cli.bench_vector import print_vector_bench
+
+        print_vector_bench(runs, repeat, json_out)
+        return
 
     from dynrl_cli.bench import run_bench
     from dynrl_cli.bench import scaling as run_scaling

@@ -114,6 +114,37 @@ def _outcome(g: np.ndarray, pos: np.ndarray, goals: np.ndarray, moving: np.ndarr
         rewards[i] = 10.0 if term else 0.0
 
 
+BAD_ACTION, BUFFER_MOVED, ANY_DONE, NEED_NOISE = 1, 2, 4, 8  # flags of _step_all
+
+
+@nb.njit(cache=True)
+def _step_all(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, goals: np.ndarray,
+              pos: np.ndarray, actions: np.ndarray, moving: np.ndarray, noise: np.ndarray,
+              cursor: np.ndarray, sigma: float, step_len: float, n_sub: int, max_steps: int,
+              disp: np.ndarray, blocked: np.ndarray, steps: np.ndarray, terminated: np.ndarray,
+              truncated: np.ndarray, rewards: np.ndarray, state: np.ndarray, h: np.ndarray,
+              rows: np.ndarray, pvs: Any, npvs: Any, nvs: Any, nps: Any, gots: Any) -> int:
+    """One step of every sub-env in one compiled call: :func:`_moves`, :func:`_rounds`
+    and :func:`_outcome`. Returns flags: ``BAD_ACTION`` (nothing was changed),
+    ``BUFFER_MOVED``, ``ANY_DONE`` (an episode ended), ``NEED_NOISE`` (a sub-env used
+    its last noise draw)."""
+    for i in range(actions.shape[0]):
+        if actions[i] < 0 or actions[i] > 7:
+            return BAD_ACTION
+    flags = 0
+    if _moves(g, segs, walls, pos, actions, moving, noise, cursor, sigma, step_len, n_sub,
+              disp, blocked) > 0:
+        if not _rounds(blocked, pos, disp, n_sub, h, rows, pvs, npvs, nvs, nps, gots):
+            return BUFFER_MOVED
+    _outcome(g, pos, goals, moving, steps, max_steps, terminated, truncated, rewards, state)
+    for i in range(pos.shape[0]):
+        if terminated[i] or truncated[i]:
+            flags |= ANY_DONE
+        if cursor[i] >= noise.shape[1]:
+            flags |= NEED_NOISE
+    return flags
+
+
 class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """``num_envs`` copies of :class:`~dynrl_cli.env.DynamicPathPlanningEnv`, stepped together.
 
@@ -205,6 +236,9 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._started = False
+        self._any_done = False  # some sub-env's episode ended: it resets on the next step
+        self._need_noise = True  # some sub-env needs new heading-noise draws
+        self._all_moving = np.ones(n, dtype=np.bool_)
 
     # -- the schedule and the reset of one sub-env --------------------------------------
 
@@ -283,6 +317,8 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._terminated[mask] = False
         self._truncated[mask] = False
         self._autoreset[mask] = False
+        self._any_done = bool(self._autoreset.any())
+        self._need_noise = True
         self._started = True
         return self._pos.copy(), self._infos()
 
@@ -291,46 +327,53 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         if not self._started:
             raise RuntimeError("call reset() before step()")
         acts = np.asarray(actions)
-        if acts.shape != (self.num_envs,) or not np.issubdtype(acts.dtype, np.integer) \
-                or acts.min() < 0 or acts.max() > 7:
+        if acts.shape != (self.num_envs,) or acts.dtype.kind not in "iu":
             raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
-        acts = acts.astype(np.int64)
-        resetting = self._autoreset.copy()
-        moving = ~resetting
-        any_reset = bool(resetting.any())
+        acts = acts.astype(np.int64, copy=False)
+        any_reset = self._any_done
         if any_reset:
+            resetting = self._autoreset.copy()
+            moving = ~resetting
             for i in np.flatnonzero(resetting):
                 self._episode[i] += 1
                 self._reset_one(int(i))
-        if self._cursor.max() >= NOISE_BLOCK:
-            for i in np.flatnonzero(moving & (self._cursor >= NOISE_BLOCK)):
-                self._noise[i] = self._rng(int(i)).standard_normal(NOISE_BLOCK)
-                self._cursor[i] = 0
-        n_blocked = _moves(self._g, self._segs, self._walls, self._pos, acts, moving, self._noise,
-                           self._cursor, self.sigma, self.step_mm, self.substeps, self._disp,
-                           self._blocked)
-        if n_blocked:
-            self._physics_round()
-        if any_reset:
             self._rewards[resetting] = 0.0
             self._terminated[resetting] = False
             self._truncated[resetting] = False
-        _outcome(self._g, self._pos, self._goals, moving, self._steps, self.max_steps,
-                 self._terminated, self._truncated, self._rewards, self._state)
-        self._autoreset = self._terminated | self._truncated
+        else:
+            moving = self._all_moving
+        if self._need_noise:
+            for i in np.flatnonzero(moving & (self._cursor >= NOISE_BLOCK)):
+                self._noise[i] = self._rng(int(i)).standard_normal(NOISE_BLOCK)
+                self._cursor[i] = 0
+        if self._fast:
+            flags = _step_all(self._g, self._segs, self._walls, self._goals, self._pos, acts,
+                              moving, self._noise, self._cursor, self.sigma, self.step_mm,
+                              self.substeps, self.max_steps, self._disp, self._blocked,
+                              self._steps, self._terminated, self._truncated, self._rewards,
+                              self._state, self._h, self._rows, self._pvs, self._npvs, self._nvs,
+                              self._nps, self._gots)
+            if flags & BAD_ACTION:
+                raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
+            if flags & BUFFER_MOVED:
+                raise RuntimeError("Pymunk moved its output buffer")
+        else:
+            if acts.min() < 0 or acts.max() > 7:
+                raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
+            if _moves(self._g, self._segs, self._walls, self._pos, acts, moving, self._noise,
+                      self._cursor, self.sigma, self.step_mm, self.substeps, self._disp,
+                      self._blocked):
+                for i in np.flatnonzero(self._blocked):
+                    self._pos[i] = self.physics[i].move(self._pos[i:i + 1], self._disp[i:i + 1])[0]
+            _outcome(self._g, self._pos, self._goals, moving, self._steps, self.max_steps,
+                     self._terminated, self._truncated, self._rewards, self._state)
+            flags = ANY_DONE | NEED_NOISE  # check both next time
+        self._any_done = bool(flags & ANY_DONE)
+        self._need_noise = bool(flags & NEED_NOISE)
+        if self._any_done or any_reset:
+            np.logical_or(self._terminated, self._truncated, out=self._autoreset)
         return (self._pos.copy(), self._rewards.copy(), self._terminated.copy(),
                 self._truncated.copy(), self._infos())
-
-    def _physics_round(self) -> None:
-        """The Pymunk move of each blocked sub-env, in its own space (see the module
-        docstring for why the spaces are not shared)."""
-        if self._fast:
-            if not _rounds(self._blocked, self._pos, self._disp, self.substeps, self._h,
-                           self._rows, self._pvs, self._npvs, self._nvs, self._nps, self._gots):
-                raise RuntimeError("Pymunk moved its output buffer")
-            return
-        for i in np.flatnonzero(self._blocked):
-            self._pos[i] = self.physics[i].move(self._pos[i:i + 1], self._disp[i:i + 1])[0]
 
     @property
     def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]
