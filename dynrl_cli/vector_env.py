@@ -132,10 +132,10 @@ def _step_all(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, goals: np.ndar
         if actions[i] < 0 or actions[i] > 7:
             return BAD_ACTION
     flags = 0
-    if _moves(g, segs, walls, pos, actions, moving, noise, cursor, sigma, step_len, n_sub,
-              disp, blocked) > 0:
-        if not _rounds(blocked, pos, disp, n_sub, h, rows, pvs, npvs, nvs, nps, gots):
-            return BUFFER_MOVED
+    n_blocked = _moves(g, segs, walls, pos, actions, moving, noise, cursor, sigma, step_len,
+                       n_sub, disp, blocked)
+    if n_blocked > 0 and not _rounds(blocked, pos, disp, n_sub, h, rows, pvs, npvs, nvs, nps, gots):
+        return BUFFER_MOVED
     _outcome(g, pos, goals, moving, steps, max_steps, terminated, truncated, rewards, state)
     for i in range(pos.shape[0]):
         if terminated[i] or truncated[i]:

@@ -80,9 +80,9 @@ def test_analyse_in_python_page_runs_as_written(tmp_path: Path) -> None:
     assert len(blocks) == 3
     script = tmp_path / "page.py"
     script.write_text("\n\n".join(blocks))
+    path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
     res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=900,
-                         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])})
+                         text=True, timeout=900, env={**os.environ, "PYTHONPATH": path})
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "per_seed_curves.png").stat().st_size > 10_000
     assert "PD - QL after the change:" in res.stdout and "5 seeds" in res.stdout
