@@ -78,7 +78,7 @@ def suggest_keys(message: str) -> str:
     keys the schema has at that place."""
     out = []
     for line in message.split("\n"):
-        m = re.match(r"^(?P<head>.*?: )?(?P<loc>[A-Za-z0-9_.]+): unknown key$", line)
+        m = re.match(r"^(?P<head>.*?\s)?(?P<loc>[A-Za-z0-9_.]+): unknown key$", line)
         if m:
             parts = m["loc"].split(".")
             model = _model_at(parts[:-1])
@@ -109,7 +109,10 @@ def _validate(data: dict[str, Any], where: str, sets: list[str]) -> RunConfig:
                 loc = ".".join(str(x) for x in e["loc"])
                 key = next((k for k in reversed(keys) if loc == k or loc.startswith(k + ".")), None)
                 if key is not None and lines[i].startswith(where + ": "):
-                    lines[i] = f"--set {key}: " + lines[i][len(where) + 2:]
+                    rest = lines[i][len(where) + 2:]
+                    if rest.startswith(key + ": "):  # the key is the field: name it once
+                        rest = rest[len(key) + 2:]
+                    lines[i] = f"--set {key}: {rest}"
         raise ConfigError(suggest_keys("\n".join(lines))) from None
 
 

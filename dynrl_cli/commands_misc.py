@@ -57,10 +57,11 @@ def show(
 
         dynrl config show configs/pd.yaml --set episodes=300
     """
-    from dynrl_cli.config import ConfigError, load_run_config
+    from dynrl_cli.api import load_config
+    from dynrl_cli.config import ConfigError
 
     try:
-        cfg, _ = load_run_config(file, set_ or [])
+        cfg, _ = load_config(file, set_ or [])
     except ConfigError as exc:
         fail(str(exc))
     typer.echo(yaml.dump(cfg.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False), nl=False)

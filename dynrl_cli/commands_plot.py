@@ -133,6 +133,11 @@ def plot(
             notes.append(f"no {method} runs: its steps figure is not drawn")
     for n in notes:
         typer.echo(f"note: {n}", err=True)
+    few = [r for r in rows if isinstance(r.get("runs"), int) and r["runs"] < 5]
+    if few:
+        typer.echo(f"warning: {len(few)} of {len(rows)} groups have fewer than 5 runs (down to "
+                   f"{min(r['runs'] for r in few)}): their bootstrap intervals say little; "
+                   "use more seeds", err=True)
     typer.echo(f"adaptation metrics (mean over runs, {mp.level:.0%} bootstrap interval over runs, "
                f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
     typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "truncated")))

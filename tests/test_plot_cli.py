@@ -228,3 +228,9 @@ def test_string_columns_share_one_object_per_value() -> None:
     assert arr[0] is arr[3] and arr[1] is arr[4]
     assert names == ["a-s0", "b-s1"]  # sorted
     assert codes.tolist() == [1, 0, -1, 1, 0]
+
+
+def test_warns_about_intervals_from_fewer_than_5_runs(results: Path, tmp_path: Path) -> None:
+    res = runner.invoke(app, ["plot", str(results), "--out", str(tmp_path / "f")])
+    assert res.exit_code == 0, res.output
+    assert "warning:" in res.stderr and "fewer than 5 runs (down to 2)" in res.stderr
