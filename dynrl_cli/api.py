@@ -245,11 +245,27 @@ def load_sweep(config: str | Path | Mapping[str, Any], overrides: Overrides = No
     from dynrl_cli.config import ConfigError
     from dynrl_cli.experiment import sweep as sweep_mod
 
+    sets = override_strings(overrides)
     with _sweep_file(config) as p:
         try:
-            return sweep_mod.load_sweep(p, override_strings(overrides))
+            return sweep_mod.load_sweep(p, sets)
         except ConfigError as exc:
-            raise ConfigError(suggest_keys(str(exc))) from None
+            raise ConfigError(suggest_keys(_name_sets(str(exc), sets))) from None
+
+
+def _name_sets(message: str, sets: list[str]) -> str:
+    """Lines of a sweep's base-config error about a field a ``--set`` gave, named by
+    that ``--set`` (as ``dynrl run`` does) instead of the sweep file."""
+    keys = [s.split("=", 1)[0].strip() for s in sets]
+    out = []
+    for line in message.split("\n"):
+        m = re.match(r"^.+ with --set: (?P<loc>[A-Za-z0-9_.]+): (?P<rest>.*)$", line)
+        key = None if m is None else next(
+            (k for k in reversed(keys) if m["loc"] == k or m["loc"].startswith(k + ".")), None)
+        if m is not None and key is not None:
+            line = f"--set {key}: " + (m["rest"] if m["loc"] == key else f"{m['loc']}: {m['rest']}")
+        out.append(line)
+    return "\n".join(out)
 
 
 def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | None,

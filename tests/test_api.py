@@ -116,6 +116,16 @@ def test_cli_help_short_option_suggestions_and_set_errors(tmp_path: Path) -> Non
     assert res.exit_code == 1
     assert res.output.startswith("error: --set agent.tau:"), res.output
     assert "pd.yaml" not in res.output.splitlines()[0]
+    sw = _sweep_file(tmp_path)
+    res = r.invoke(app, ["sweep", "-c", str(sw), "-o", str(tmp_path / "s"), "--set", "agent.tau=-1",
+                         "--set", "agent.alpah=0.2"])
+    assert res.exit_code == 1 and not (tmp_path / "s").exists()
+    lines = res.output.splitlines()
+    assert lines[0].startswith("error: ")
+    assert any(ln.endswith("--set agent.tau: Input should be greater than 0 (got -1)")
+               for ln in lines), lines
+    assert any(ln.endswith("--set agent.alpah: unknown key (did you mean agent.alpha?)")
+               for ln in lines), lines
 
 
 def test_warning_when_the_change_never_starts(tmp_path: Path) -> None:

@@ -139,7 +139,7 @@ BAD = {
                      r"set\.agent\.method: agent\.method is also in the grid"),
     "--set grid key": ({}, ["--set", "agent.method=QL"], r"--set agent\.method: .*grid"),
     "--set bad value": ({}, ["--set", "episodes=0"],
-                        r"base base\.yaml with --set: episodes: .*greater than or equal to 1"),
+                        r"^error: --set episodes: Input should be greater than or equal to 1 \(got 0\)$"),
 }
 
 
