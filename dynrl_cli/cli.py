@@ -20,6 +20,7 @@ app = typer.Typer(
          "Example: dynrl run --config configs/pd.yaml --set episodes=300",
     no_args_is_help=True,
     add_completion=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     pretty_exceptions_enable=False,
 )
 
@@ -56,19 +57,37 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Replace results of a different config in --out.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run one experiment: every seed of a config; write the per-episode table.
 
-    Writes DIR/config.yaml (the resolved config and the package version) and one Parquet
-    file per seed under DIR/runs/; seeds already complete in DIR are skipped.
+    Writes DIR/config.yaml (the resolved config and the package version), one Parquet
+    file per seed under DIR/runs/ (with the resolved config in its metadata) and
+    DIR/manifest.jsonl; seeds already complete in DIR are skipped.
 
     Example:
 
         dynrl run --config configs/pd.yaml --set episodes=300 --set change.start_episode=100
     """
-    from dynrl_cli.commands_run import run_command
+    from dynrl_cli import cli_errors
+    from dynrl_cli.api import RunInterrupted, run_to_dir
+    from dynrl_cli.cli_output import run_summary
+    from dynrl_cli.config import ConfigError
+    from dynrl_cli.experiment import lock, store
+    from dynrl_cli.world.layout import LayoutError
 
-    run_command(config, out, set_ or [], quiet, force)
+    try:
+        with cli_errors.sigterm_as_interrupt():
+            outcome = run_to_dir(config, overrides=set_ or [], out=out, force=force, quiet=quiet,
+                                 echo=lambda m: typer.echo(m, err=True))
+    except (ConfigError, LayoutError, store.ResultsDirError, store.ResultsReadError,
+            lock.LockedError) as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(cli_errors.os_error(exc, "write" if out is not None and out.is_dir() else "create"))
+    except RunInterrupted as exc:
+        cli_errors.interrupted(cli_errors.Terminated() if exc.terminated else exc, exc.saved)
+    run_summary(outcome, json_out)
 
 
 @app.command()
@@ -84,6 +103,9 @@ def bench(
         help="Measure N side-by-side pairs (engine, then reference) and report the "
              "median ratio; on a shared machine one pair can be off by a third.")] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    vector: Annotated[bool, typer.Option(
+        "--vector", help="Instead: the native Gymnasium vector env against SyncVectorEnv, "
+                         "--runs envs, random actions.")] = False,
 ) -> None:
     """Agent steps per second of the batch engine and of the straightforward loop.
 
@@ -91,11 +113,19 @@ def bench(
     seeds and episodes) one after the other in this process, on one core; the ratio is
     the engine's speed-up. They also report mean steps per episode, which must agree.
 
+    With --vector: the same for the Gymnasium vector env (2000 steps of --runs envs).
+
     Example:
 
         dynrl bench --runs 31 --episodes 20 --repeat 3
     """
     import json
+
+    if vector:
+        from dynrl_cli.bench_vector import print_vector_bench
+
+        print_vector_bench(runs, repeat, json_out)
+        return
 
     from dynrl_cli.bench import run_bench
     from dynrl_cli.bench import scaling as run_scaling

@@ -57,11 +57,12 @@ def show(
 
         dynrl config show configs/pd.yaml --set episodes=300
     """
+    from dynrl_cli.api import load_config
     from dynrl_cli.cli_errors import warn
-    from dynrl_cli.config import ConfigError, config_warnings, load_run_config
+    from dynrl_cli.config import ConfigError, config_warnings
 
     try:
-        cfg, _ = load_run_config(file, set_ or [])
+        cfg, _ = load_config(file, set_ or [])
     except ConfigError as exc:
         fail(str(exc))
     for w in config_warnings(cfg):

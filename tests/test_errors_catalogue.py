@@ -194,7 +194,9 @@ def _dask_task_failed(c: Ctx) -> str:
 
 #: Row of docs/errors.md -> a case: it returns what the user sees, and the phrases in it.
 CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
-    "`unknown key`": lambda c: (c.show("agent.colour=red"), ["agent.colour: unknown key"]),
+    "`unknown key` / `unknown key (did you mean KEY?)`":
+        lambda c: (c.show("agent.colour=red") + c.show("agent.taus=0.2"),
+                   ["agent.colour: unknown key", "agent.taus: unknown key (did you mean agent.tau?)"]),
     "`Input should be greater than X` / `greater than or equal to` / `less than or equal to`":
         lambda c: (c.show("agent.tau=0", "episodes=0", "agent.alpha=2"),
                    ["greater than 0", "greater than or equal to 1", "less than or equal to 1"]),
@@ -402,6 +404,8 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`cannot create FIGDIR: ...`": lambda c: (c.cli("plot", c.done, "-o", c.cfg / "figs"), ["cannot create "]),
     "`cannot write in FIGDIR: permission denied (give another --out)`": lambda c: (_ro_figs(c), [
         "cannot write in ", ": permission denied (give another --out)"]),
+    "`warning: N of M groups have fewer than 5 runs (down to K): their bootstrap intervals say little; use more seeds` (`dynrl plot`)":
+        lambda c: (c.cli("plot", c.done, "-o", c.tmp / "figs3"), ["groups have fewer than 5 runs (down to "]),
     "`note: ...` (not an error)": lambda c: (c.cli("plot", c.done, "-o", c.tmp / "figs2"),
                                             ["note: no QL runs: its steps figure is not drawn"]),
     "`results folder not found: DIR`": lambda c: (c.cli("findings", c.tmp / "none"), ["results folder not found: "]),

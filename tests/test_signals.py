@@ -97,7 +97,7 @@ def test_killing_the_main_process_only_leaves_no_worker(tmp_path: Path, sig: sig
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_run_prints_the_resume_hint_on_ctrl_c_and_sigterm(tmp_path: Path, sig: signal.Signals) -> None:
     cfg = tmp_path / "c.yaml"
-    cfg.write_text(yaml.safe_dump({"name": "slow", "episodes": 5000, "seeds": [0, 1],
+    cfg.write_text(yaml.safe_dump({"name": "slow", "episodes": 200_000, "seeds": [0, 1],
                                    "world": {"layout": str(PAPER_LAYOUT)}}))
     out, log = tmp_path / "out", tmp_path / "log"
     proc = _dynrl("run", "-c", cfg, "-o", out, log=log)

@@ -34,6 +34,9 @@ RUNS = "runs"
 SNAPSHOTS = "snapshots"
 CONFIG = "config.yaml"
 MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run of a sweep
+#: Key of a run's Parquet metadata that holds its resolved config, as JSON
+#: (read it with :func:`read_run_config`).
+CONFIG_METADATA_KEY = "dynrl.config"
 
 #: Columns every results table has, with their Arrow types.
 BASE_SCHEMA = pa.schema([
@@ -219,6 +222,15 @@ class ResultsDirError(ValueError):
 
 class DamagedConfigError(OSError):
     """A results folder's ``config.yaml`` that does not read back; the message is for the user."""
+
+
+def read_run_config(path: str | Path) -> dict[str, Any] | None:
+    """The resolved config stored in one run's Parquet file, or None (older files)."""
+    import json
+
+    meta = pq.read_schema(path).metadata or {}
+    raw = meta.get(CONFIG_METADATA_KEY.encode())
+    return json.loads(raw) if raw else None
 
 
 def read_config(out: str | Path) -> dict[str, Any] | None:
