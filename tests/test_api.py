@@ -133,7 +133,8 @@ def test_warning_when_the_change_never_starts(tmp_path: Path) -> None:
                                    str(tmp_path / "w"), "-q", "--set", "episodes=3",
                                    "--set", "seeds=[0]", "--set", "max_steps=1500"])
     assert res.exit_code == 0
-    assert "warning: change.start_episode (1500) is not before the last episode (2): the environment never changes" in res.stderr
+    assert ("warning: change.start_episode (1500) is not before the last episode (2): the "
+            "environment never changes") in res.stderr
 
 
 def test_import_stays_light() -> None:
