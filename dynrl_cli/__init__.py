@@ -1,8 +1,9 @@
 """dynrl: reinforcement learning in environments that change while the agent learns."""
 
+import sys
 from importlib.metadata import PackageNotFoundError, version
 
-from dynrl_cli import _jitcache
+from dynrl_cli import _jitcache, _lazygym
 
 _jitcache.configure()  # before any module with compiled code is imported
 
@@ -22,4 +23,9 @@ def _register() -> None:
         )
 
 
-_register()
+# registers the env now if gymnasium is loaded, else as soon as it is imported: importing
+# gymnasium (and numpy with it) costs most of a second, which `dynrl --version` should not pay
+if "gymnasium" in sys.modules:
+    _register()
+else:
+    _lazygym.after_import("gymnasium", _register)

@@ -191,6 +191,10 @@ from dynrl_cli.commands_findings import findings as _findings  # noqa: E402
 
 app.command(name="findings")(_findings)
 
+from dynrl_cli.commands_compile import compile_ as _compile  # noqa: E402
+
+app.command(name="compile")(_compile)
+
 
 def _reflow(doc: str) -> str:
     """A docstring as help text the terminal can wrap: the lines of each paragraph joined

@@ -86,7 +86,7 @@ STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count",
 POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _cell(g: np.ndarray, x: float, y: float) -> int:
     nx = int(g[G_NX])
     ny = int(g[G_NY])
@@ -117,7 +117,7 @@ def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y:
     return not segments_within(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3], lim)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def free_move(x: float, y: float, dx: float, dy: float, n_sub: int) -> tuple[float, float]:
     """Where a move that touches no wall ends: exactly Pymunk's integration, ``n_sub``
     steps of p += v * dt with v = d / n_sub and dt = 1 (bit-identical to Pymunk)."""
@@ -152,7 +152,7 @@ def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: i
     sf[b, SF_GY1] = g[o + 3]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
                 tau: float) -> None:
     """Fill slot b's policy cache of state s from Q[b, s] unless it is up to date."""
@@ -166,7 +166,7 @@ def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: i
     pol_ok[b, s] = 1
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _sample(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int, tau: float,
             u: float) -> int:
     """:func:`~dynrl_cli.agents.qlearning.sample_at` through the policy cache."""
@@ -175,7 +175,7 @@ def _sample(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int, 
     return draw_from_weights(pol, b, s, n, pol[b, s, n + POL_Z], u)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _entropy(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
              tau: float) -> float:
     """:func:`~dynrl_cli.agents.qlearning.entropy_at` through the policy cache."""
@@ -274,8 +274,12 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     si[b, SI_NVIS] = 0
     k = si[b, SI_SNAP_NEXT]
     if k < snap_eps.shape[1] and snap_eps[b, k] == e:
-        snap_q[b, k] = Q[b]
-        snap_det[b, k] = det_count[b]
+        # element by element: a whole-row assignment compiles numba's shape-mismatch
+        # error path (string formatting), seconds of compile time for nothing
+        for s in range(Q.shape[1]):
+            snap_det[b, k, s] = det_count[b, s]
+            for a in range(Q.shape[2]):
+                snap_q[b, k, s, a] = Q[b, s, a]
         si[b, SI_SNAP_NEXT] = k + 1
     e += 1
     si[b, SI_EPISODE] = e
@@ -285,7 +289,7 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     begin_episode(g, st, b)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
             ring: np.ndarray, ad_sc: np.ndarray, ad_tot: np.ndarray, ad_var: np.ndarray,
             ad_cur: np.ndarray, b: int, s: int, h: float) -> bool:

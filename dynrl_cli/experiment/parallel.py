@@ -29,7 +29,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from dynrl_cli.experiment import runner, store
+from dynrl_cli.experiment import runner, store, warmup
 from dynrl_cli.experiment.engine import RunResult
 from dynrl_cli.world.physics import MAX_SLOTS
 
@@ -222,6 +222,7 @@ def run_local(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progre
     if workers <= 1 or len(tasks) <= 1:
         run_inprocess(out, runs, on_progress)
         return
+    warmup.ensure_compiled()  # here, once: the workers then load the cache, none compiles
     ctx = mp.get_context("spawn")  # no fork: the parent has numba and Pymunk state
     q = ctx.Queue()
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
@@ -295,6 +296,9 @@ def run_dask(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progres
     """
     from distributed import Queue
 
+    from dynrl_cli.experiment import dask_warmup
+
+    dask_warmup.register(client, say=warmup.to_stderr)  # every worker compiles before its tasks
     n = workers or sum(client.nthreads().values()) or 1
     tasks = plan_tasks(runs, n)
     qname = f"dynrl-progress-{uuid.uuid4().hex}"

@@ -19,7 +19,7 @@ import pyarrow as pa
 
 from dynrl_cli import __version__
 from dynrl_cli.config import RunConfig, config_hash, resolve_layout_path
-from dynrl_cli.experiment import store
+from dynrl_cli.experiment import store, warmup
 from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
 from dynrl_cli.world.layout import Layout, LayoutError, load_layout, validate_layout
 from dynrl_cli.world.physics import MAX_SLOTS
@@ -184,7 +184,13 @@ def execute(runs: Sequence[PreparedRun],
     Runs with the same world and :func:`identity` are computed once; each of them gets
     the result under its own spec (its key, its config hash and columns when written),
     and counts as a finished run for ``on_progress``.
+
+    The compiled code is compiled (with a line on stderr) or loaded first, so no run's
+    ``wall_time_s`` counts it (:mod:`dynrl_cli.experiment.warmup`).
     """
+    if runs:
+        warmup.ensure_compiled()
+        warmup.warm_up()
     worlds: dict[str, list[list[PreparedRun]]] = {}
     for same in same_runs(runs):
         worlds.setdefault(same[0].world_key, []).append(same)

@@ -1,0 +1,43 @@
+"""The Dask worker plugin that compiles the engine on each worker before it takes tasks.
+
+Its own module because it subclasses Dask's ``WorkerPlugin``: only ``dynrl sweep
+--scheduler`` imports it, and Dask is an optional dependency.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from dynrl_cli.experiment import warmup
+
+
+class WarmUpPlugin(WorkerPlugin):
+    """Each worker compiles (or loads from its cache) the engine when the plugin is
+    registered or the worker joins, and logs a line before and after. Registering it
+    returns once every current worker is warm, so the sweep's bar starts moving with the
+    first results instead of sitting at 0 while each worker compiles unseen."""
+
+    name = "dynrl-warm-up"
+
+    def setup(self, worker: Any) -> None:
+        log = logging.getLogger("distributed.worker")
+        log.info("dynrl: compiling the engine before taking tasks (cache %s)",
+                    "warm: loading it" if warmup.cached() else "cold: about 20 s")
+        dt = warmup.warm_up(geometry=True)
+        log.info("dynrl: engine ready in %.1f s", dt)
+
+
+def register(client: Any, say: warmup.Say | None = None) -> float:
+    """Register :class:`WarmUpPlugin` on ``client``'s cluster and wait until every worker
+    ran it; returns the seconds that took."""
+    import time
+
+    t0 = time.perf_counter()
+    if say is not None:
+        say(f"warming up {len(client.nthreads())} Dask worker(s): each compiles the engine "
+            "or loads it from its cache ...")
+    client.register_plugin(WarmUpPlugin(), name=WarmUpPlugin.name)
+    return time.perf_counter() - t0
