@@ -28,7 +28,7 @@ def compile_() -> None:
     t0 = time.perf_counter()
     was = warmup.cached()
     if not was:
-        typer.echo("compiling the engine (once per machine and dynrl version; about 20 s) ...",
+        typer.echo("compiling the engine (once per machine and dynrl version; about 25 s of CPU) ...",
                    err=True)
     warmup.warm_up(geometry=True)
     dt = time.perf_counter() - t0

@@ -26,7 +26,7 @@ def boltzmann_probs(q: np.ndarray, tau: float) -> np.ndarray:
     return e / e.sum()
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def boltzmann_weights(Q: np.ndarray, b: int, s: int, tau: float, W: np.ndarray, wb: int,
                       ws: int) -> tuple[float, float]:
     """The unnormalised Boltzmann weights of ``Q[b, s]`` (Q of shape (B, S, A)):
@@ -47,7 +47,7 @@ def boltzmann_weights(Q: np.ndarray, b: int, s: int, tau: float, W: np.ndarray, 
     return z, m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def draw_from_weights(W: np.ndarray, wb: int, ws: int, n: int, z: float, u: float) -> int:
     """Action drawn by inverse CDF from the weights ``W[wb, ws, :n]`` (sum ``z``) with the
     uniform ``u`` in [0, 1)."""
@@ -60,7 +60,7 @@ def draw_from_weights(W: np.ndarray, wb: int, ws: int, n: int, z: float, u: floa
     return n - 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def entropy_from_weights(Q: np.ndarray, b: int, s: int, tau: float, W: np.ndarray, wb: int,
                          ws: int, z: float, m: float) -> float:
     """Normalised entropy in [0, 1] (eq. 4) of the policy of ``Q[b, s]`` from its weights
@@ -113,7 +113,7 @@ def policy_entropy(q: np.ndarray, tau: float) -> float:
     return entropy_at(q.reshape(1, 1, q.shape[0]), 0, 0, tau)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def q_learned(q_sa: float, r: float, q_next_max: float, terminal: bool, alpha: float,
               gamma: float) -> float:
     """Q(s, a) after one Q-learning update (eq. 1); the target is r when terminal."""

@@ -86,7 +86,7 @@ STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count",
 POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _cell(g: np.ndarray, x: float, y: float) -> int:
     nx = int(g[G_NX])
     ny = int(g[G_NY])
@@ -117,7 +117,7 @@ def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y:
     return not segments_within(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3], lim)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def free_move(x: float, y: float, dx: float, dy: float, n_sub: int) -> tuple[float, float]:
     """Where a move that touches no wall ends: exactly Pymunk's integration, ``n_sub``
     steps of p += v * dt with v = d / n_sub and dt = 1 (bit-identical to Pymunk)."""
@@ -152,7 +152,7 @@ def set_wall(g: np.ndarray, si: np.ndarray, sf: np.ndarray, pi: np.ndarray, b: i
     sf[b, SF_GY1] = g[o + 3]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
                 tau: float) -> None:
     """Fill slot b's policy cache of state s from Q[b, s] unless it is up to date."""
@@ -166,7 +166,7 @@ def _policy_row(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: i
     pol_ok[b, s] = 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _sample(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int, tau: float,
             u: float) -> int:
     """:func:`~dynrl_cli.agents.qlearning.sample_at` through the policy cache."""
@@ -175,7 +175,7 @@ def _sample(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int, 
     return draw_from_weights(pol, b, s, n, pol[b, s, n + POL_Z], u)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _entropy(Q: np.ndarray, pol: np.ndarray, pol_ok: np.ndarray, b: int, s: int,
              tau: float) -> float:
     """:func:`~dynrl_cli.agents.qlearning.entropy_at` through the policy cache."""
@@ -289,6 +289,9 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     begin_episode(g, st, b)
 
 
+# not inline="always" (as the small per-step helpers are): inlining it at numba's IR level
+# re-typed the three detectors inside advance and cost several seconds of the cold compile, for
+# no measurable speed (LLVM still inlines what pays)
 @nb.njit(cache=True)
 def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
             ring: np.ndarray, ad_sc: np.ndarray, ad_tot: np.ndarray, ad_var: np.ndarray,

@@ -78,7 +78,7 @@ def ensure_compiled(say: Say | None = to_stderr) -> float:
     if _WARM or cached():
         return 0.0
     if say is not None:
-        say("compiling the engine (once per machine and dynrl version; about 20 s) ...")
+        say("compiling the engine (once per machine and dynrl version; about 25 s of CPU) ...")
     dt = warm_up()
     if say is not None:
         say(f"compiled in {dt:.0f} s")

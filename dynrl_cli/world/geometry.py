@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from dynrl_cli.world.layout import Layout
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def point_segment_distance(
     px: float, py: float, x1: float, y1: float, x2: float, y2: float
 ) -> float:
@@ -33,12 +33,12 @@ def point_segment_distance(
     return math.hypot(px - (x1 + t * dx), py - (y1 + t * dy))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _cross(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * by - ay * bx
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _segments_cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float,
                     dx: float, dy: float) -> bool:
     """Whether segments a-b and c-d properly cross (each one's ends on both sides of the other)."""
@@ -64,7 +64,7 @@ def segment_segment_distance(
     return m
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _point_segment_dist2(px: float, py: float, x1: float, y1: float, x2: float, y2: float) -> float:
     dx = x2 - x1
     dy = y2 - y1
