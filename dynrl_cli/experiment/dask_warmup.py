@@ -25,7 +25,7 @@ class WarmUpPlugin(WorkerPlugin):
     def setup(self, worker: Any) -> None:
         log = logging.getLogger("distributed.worker")
         log.info("dynrl: compiling the engine before taking tasks (cache %s)",
-                    "warm: loading it" if warmup.cached() else "cold: about 20 s")
+                    "warm: loading it" if warmup.cached() else "cold: about 25 s of CPU")
         dt = warmup.warm_up(geometry=True)
         log.info("dynrl: engine ready in %.1f s", dt)
 
