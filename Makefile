@@ -15,7 +15,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 
+## Installs .venv, then compiles the engine into numba's cache (once per machine and version).
 setup: $(STAMP)
+	$(BIN)/dynrl compile
 
 ## The paper's experiment end to end: 120 runs (QL and PD x 3 change starts x 20 seeds),
 ## then its figures, metrics and classification in $(OUT)/figures.

@@ -122,6 +122,12 @@ def bench(
         help="Measure N side-by-side pairs (engine, then reference) and report the "
              "median ratio; on a shared machine one pair can be off by a third.")] = 1,
     json_out: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+    whole_process: Annotated[bool, typer.Option(
+        "--whole-process", help="Instead: `dynrl run` of 31 seeds x 150 episodes (change at 50 "
+                                "over 20) as a whole process, against the reference loop.")] = False,
+    cold_start: Annotated[bool, typer.Option(
+        "--cold-start", help="Instead: cold compile, first and warm `dynrl run`, --version, "
+                             "--help, each timed as a process.")] = False,
 ) -> None:
     """Agent steps per second of the batch engine and of the straightforward loop.
 
@@ -135,6 +141,11 @@ def bench(
     """
     import json
 
+    if whole_process or cold_start:
+        from dynrl_cli.bench_process import report_process
+
+        report_process(whole_process, cold_start, reference_runs, json_out)
+        return
     from dynrl_cli.bench import run_bench
     from dynrl_cli.bench import scaling as run_scaling
     from dynrl_cli.experiment.engine import WorldSpec

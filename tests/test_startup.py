@@ -1,0 +1,66 @@
+"""Start-up: light commands import nothing heavy; the engine compiles once, before runs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from typer.testing import CliRunner
+
+from dynrl_cli.cli import app
+
+HEAVY = ("gymnasium", "numba", "pandas", "pymunk", "pydantic", "matplotlib", "dask",
+         "distributed", "pyarrow", "numpy")
+
+
+def _python(code: str) -> str:
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    return proc.stdout.strip()
+
+
+def test_version_and_help_import_none_of_the_heavy_packages() -> None:
+    for flag in ("--version", "--help"):
+        out = _python(
+            "import sys\n"
+            "from dynrl_cli.cli import main\n"
+            f"sys.argv = ['dynrl', '{flag}']\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            f"print('LOADED', sorted(m for m in {HEAVY!r} if m in sys.modules))\n")
+        assert out.splitlines()[-1] == "LOADED []", (flag, out[-300:])
+
+
+def test_env_registers_when_gymnasium_is_imported_after_dynrl() -> None:
+    out = _python(
+        "import sys\n"
+        "import dynrl_cli\n"
+        "print('gymnasium' in sys.modules)\n"
+        "import gymnasium\n"
+        "print('dynrl/DynamicPathPlanning-v0' in gymnasium.registry)\n"
+        "env = gymnasium.make('dynrl/DynamicPathPlanning-v0')\n"
+        "print(env.unwrapped.__class__.__name__)\n")
+    assert out.splitlines() == ["False", "True", "DynamicPathPlanningEnv"]
+
+
+def test_compile_command_leaves_the_cache_warm() -> None:
+    from dynrl_cli.experiment import warmup
+
+    out = CliRunner().invoke(app, ["compile"])
+    assert out.exit_code == 0, out.output
+    assert ("compiled in" in out.stdout) or ("loaded in" in out.stdout)
+    assert warmup.cached()
+    said: list[str] = []
+    assert warmup.ensure_compiled(said.append) == 0.0  # nothing left to compile
+    assert said == []
+
+
+def test_whole_process_bench_times_a_real_run() -> None:
+    from dynrl_cli.bench_process import whole_process
+
+    d = whole_process(seeds=2, episodes=3, start=1, duration=1)
+    assert d["engine_steps"] > 0 and d["reference_steps"] > 0 and d["reference_runs"] == 2
+    assert d["run_wall_s"] > 0 and d["run_cpu_s"] > 0
+    assert d["ratio"] == d["reference_s_for_engine_steps"] / d["run_wall_s"]
+    # the reference's cost is per step: scaled to the engine's steps
+    assert abs(d["reference_s_for_engine_steps"]
+               - d["reference_s"] / d["reference_steps"] * d["engine_steps"]) < 1e-9
