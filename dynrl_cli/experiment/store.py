@@ -115,9 +115,7 @@ def read_results(out: str | Path, columns: list[str] | None = None, pattern: str
         if columns is not None:
             names = set(pq.read_schema(p).names)
             cols = [c for c in columns if c in names]
-        # ParquetFile, not read_table: the same table, without importing pyarrow.dataset
-        # (and pandas with it, over a second for a command that prints a summary)
-        tables.append(pq.ParquetFile(p).read(columns=cols))
+        tables.append(pq.read_table(p, columns=cols))
     table = pa.concat_tables(tables, promote_options="default")
     if "run_key" in table.column_names and "episode" in table.column_names:
         table = table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
