@@ -6,10 +6,11 @@ light): :func:`~dynrl_cli.api.run`, :func:`~dynrl_cli.api.sweep` and
 also registers the Gymnasium env ``dynrl/DynamicPathPlanning-v0`` (single and vector).
 """
 
+import sys
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-from dynrl_cli import _jitcache
+from dynrl_cli import _jitcache, _lazygym
 
 _jitcache.configure()  # before any module with compiled code is imported
 
@@ -43,4 +44,9 @@ def _register() -> None:
         )
 
 
-_register()
+# registers the env now if gymnasium is loaded, else as soon as it is imported: importing
+# gymnasium (and numpy with it) costs most of a second, which `dynrl --version` should not pay
+if "gymnasium" in sys.modules:
+    _register()
+else:
+    _lazygym.after_import("gymnasium", _register)

@@ -106,6 +106,12 @@ def bench(
     vector: Annotated[bool, typer.Option(
         "--vector", help="Instead: the native Gymnasium vector env against SyncVectorEnv, "
                          "--runs envs, random actions.")] = False,
+    whole_process: Annotated[bool, typer.Option(
+        "--whole-process", help="Instead: `dynrl run` of 31 seeds x 150 episodes (change at 50 "
+                                "over 20) as a whole process, against the reference loop.")] = False,
+    cold_start: Annotated[bool, typer.Option(
+        "--cold-start", help="Instead: cold compile, first and warm `dynrl run`, --version, "
+                             "--help, each timed as a process.")] = False,
 ) -> None:
     """Agent steps per second of the batch engine and of the straightforward loop.
 
@@ -127,6 +133,11 @@ def bench(
         print_vector_bench(runs, repeat, json_out)
         return
 
+    if whole_process or cold_start:
+        from dynrl_cli.bench_process import report_process
+
+        report_process(whole_process, cold_start, reference_runs, json_out)
+        return
     from dynrl_cli.bench import run_bench
     from dynrl_cli.bench import scaling as run_scaling
     from dynrl_cli.experiment.engine import WorldSpec
@@ -182,6 +193,10 @@ app.command(name="layout")(_layout)
 from dynrl_cli.commands_findings import findings as _findings  # noqa: E402
 
 app.command(name="findings")(_findings)
+
+from dynrl_cli.commands_compile import compile_ as _compile  # noqa: E402
+
+app.command(name="compile")(_compile)
 
 
 def _reflow(doc: str) -> str:

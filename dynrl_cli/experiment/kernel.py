@@ -274,8 +274,12 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     si[b, SI_NVIS] = 0
     k = si[b, SI_SNAP_NEXT]
     if k < snap_eps.shape[1] and snap_eps[b, k] == e:
-        snap_q[b, k] = Q[b]
-        snap_det[b, k] = det_count[b]
+        # element by element: a whole-row assignment compiles numba's shape-mismatch
+        # error path (string formatting), seconds of compile time for nothing
+        for s in range(Q.shape[1]):
+            snap_det[b, k, s] = det_count[b, s]
+            for a in range(Q.shape[2]):
+                snap_q[b, k, s, a] = Q[b, s, a]
         si[b, SI_SNAP_NEXT] = k + 1
     e += 1
     si[b, SI_EPISODE] = e
@@ -285,7 +289,10 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     begin_episode(g, st, b)
 
 
-@nb.njit(cache=True, inline="always")
+# not inline="always" (as the small per-step helpers are): inlining it at numba's IR level
+# re-typed the three detectors inside advance and cost several seconds of the cold compile, for
+# no measurable speed (LLVM still inlines what pays)
+@nb.njit(cache=True)
 def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
             ring: np.ndarray, ad_sc: np.ndarray, ad_tot: np.ndarray, ad_var: np.ndarray,
             ad_cur: np.ndarray, b: int, s: int, h: float) -> bool:
