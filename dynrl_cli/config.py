@@ -28,12 +28,21 @@ class _Model(BaseModel):
 class AgentConfig(_Model):
     """The learner (SPEC section 2)."""
 
-    method: Literal["QL", "PD"] = Field(
-        "PD", description="QL: Q-learning alone. PD: Q-learning plus the change detector.")
+    method: Literal["QL", "PD", "DynaQ", "DynaQPlus"] = Field(
+        "PD", description="QL: Q-learning alone. PD: Q-learning plus the change detector. "
+                          "DynaQ, DynaQPlus: Dyna-Q and Dyna-Q+ (Sutton and Barto), Q-learning "
+                          "plus planning_steps updates from a tabular model after every step.")
     alpha: float = Field(0.1, gt=0.0, le=1.0, description="Learning rate alpha_Q, in (0, 1].")
     tau: float = Field(0.1, gt=0.0, description="Boltzmann temperature tau, > 0.")
     gamma: float = Field(0.9, ge=0.0, le=1.0, description="Discount factor gamma, in [0, 1].")
     q_init: float = Field(5.0, description="Initial Q-value of every state-action pair.")
+    planning_steps: int = Field(5, ge=0, le=1000, description="DynaQ, DynaQPlus: planning "
+                                "updates after every real step (0: plain Q-learning).")
+    kappa: float = Field(0.001, ge=0.0, description="DynaQPlus: the bonus kappa * sqrt(steps "
+                         "since the pair was last tried) added to the modelled reward.")
+    goal_target: Literal["reward", "bootstrap"] = Field(
+        "reward", description="The target of a step that reaches the goal: r (SPEC) or, eq. 1 "
+                              "read literally, r + gamma max Q(goal cell, .).")
 
 
 class PageHinkleyConfig(_Model):
@@ -87,6 +96,9 @@ class DetectorConfig(_Model):
     oracle_at: Literal["start", "end"] = Field(
         "start", description="When the `oracle` resets the affected states: at the change start "
                              "(t_ES), or at its end (t_EE, when a gradual change is complete).")
+    entropy: Literal["normalised", "nats", "bits"] = Field(
+        "normalised", description="Scale of the entropy the detector is fed: divided by ln |A| "
+                                  "(in [0, 1], SPEC), in nats (natural log, unnormalised) or bits.")
     page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
     adwin: AdwinConfig = AdwinConfig()
 
@@ -96,6 +108,30 @@ class DetectorConfig(_Model):
             raise ValueError(
                 f"ema_short ({self.ema_short}) must be smaller than ema_long ({self.ema_long})")
         return self
+
+
+class ReactionConfig(_Model):
+    """What method PD does when its detector fires, in each state of the scope (beyond
+    the paper, whose reaction is reset: mean, scope: state)."""
+
+    reset: Literal["mean", "zero", "q_init", "min", "none"] = Field(
+        "mean", description="Q(s, .) becomes its mean (paper), 0, q_init, its minimum, or stays.")
+    scope: Literal["state", "radius", "greedy_in"] = Field(
+        "state", description="The states reacted in: the detected one; those within `radius` "
+                             "cells of it; or it and the neighbours whose greedy action leads into it.")
+    radius: int = Field(1, ge=0, le=20, description="scope radius: Chebyshev distance in cells.")
+    boost_tau: float = Field(0.0, ge=0.0, description="Exploration boost: the temperature of a "
+                             "reacted state right after a detection, decaying linearly to "
+                             "agent.tau over `duration` (0: off).")
+    bonus_kappa: float = Field(0.0, ge=0.0, description="Exploration bonus: for `duration`, actions "
+                               "in a reacted state are drawn by Q(s, a) + bonus_kappa * "
+                               "sqrt(steps since last tried) (0: off).")
+    duration: int = Field(20, ge=1, description="Visits (or episodes) the boost and bonus last.")
+    duration_unit: Literal["visits", "episodes"] = Field(
+        "visits", description="What `duration` counts: visits of the state, or episodes.")
+    replan_steps: int = Field(0, ge=0, le=100_000, description="Replanning: prioritised-sweeping "
+                              "updates from a tabular model, from the reacted states (0: off).")
+    replan_theta: float = Field(1e-4, ge=0.0, description="Replanning: smallest priority queued.")
 
 
 class ChangeConfig(_Model):
@@ -142,6 +178,7 @@ class RunConfig(_Model):
     max_steps: int = Field(20_000, ge=1, description="Step cap per episode; a cut episode is truncated.")
     agent: AgentConfig = AgentConfig()
     detector: DetectorConfig = DetectorConfig()
+    reaction: ReactionConfig = ReactionConfig()
     change: ChangeConfig = ChangeConfig()
     world: WorldConfig = WorldConfig()
     record: RecordConfig = RecordConfig()
@@ -261,6 +298,22 @@ def resolve_layout_path(cfg: RunConfig, base_dir: Path) -> Path:
     return (base_dir / lp).resolve()
 
 
+#: Fields added after results were first keyed: left out of the hash at their default, so
+#: every config that does not use them keeps its hash (and its results their keys).
+_HASH_NEW_FIELDS = (("agent", "planning_steps"), ("agent", "kappa"), ("agent", "goal_target"),
+                    ("detector", "entropy"), ("reaction",))
+
+
+def _drop_new_defaults(d: dict[str, Any]) -> None:
+    base = RunConfig().model_dump(mode="json")
+    for path in _HASH_NEW_FIELDS:
+        node, ref = d, base
+        for p in path[:-1]:
+            node, ref = node[p], ref[p]
+        if node.get(path[-1]) == ref[path[-1]]:
+            node.pop(path[-1], None)
+
+
 def config_hash(cfg: RunConfig, layout_text: str) -> str:
     """A short stable hash of everything that determines a run except its seed.
 
@@ -270,6 +323,7 @@ def config_hash(cfg: RunConfig, layout_text: str) -> str:
     d = cfg.model_dump(mode="json")
     d.pop("seeds")
     d.pop("name")
+    _drop_new_defaults(d)
     d["world"]["layout"] = hashlib.sha256(layout_text.encode()).hexdigest()
     blob = json.dumps(d, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:12]

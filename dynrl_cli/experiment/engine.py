@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dynrl_cli.agents import reactions as R
 from dynrl_cli.agents.detector import FEED_LATEST, FEED_MEAN, N_DF, N_DI, SIGNAL_EMA, SIGNAL_SMA
 from dynrl_cli.agents.rivals import ADWIN_ROWS, MAX_BUCKETS, N_AD, N_PH, PH_BOTH, PH_DOWN, PH_UP
 from dynrl_cli.experiment import kernel as K
@@ -28,6 +29,7 @@ from dynrl_cli.world.physics import MAX_SLOTS, BatchPhysics
 from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 RNG_BLOCK = 4096
+PLAN_BLOCK_STEPS = 1024  # agent steps per block of the planning stream
 NATIVE_ROUNDS = 2000  # Pymunk rounds per compiled call, between progress reports
 MAX_EVENTS = 32768  # detection events logged per run (episode, state); counts stay exact beyond
 N_ACTIONS = 8
@@ -53,6 +55,9 @@ class RunSpec:
     episodes: int = 5000
     max_steps: int = 20_000
     method: str = "PD"
+    planning_steps: int = 5
+    kappa: float = 0.001
+    goal_target: str = "reward"
     alpha: float = 0.1
     tau: float = 0.1
     gamma: float = 0.9
@@ -84,6 +89,16 @@ class RunSpec:
     adwin_grace: int = 10
     adwin_direction: str = "up"
     oracle_at: str = "start"
+    entropy: str = "normalised"
+    react_reset: str = "mean"
+    react_scope: str = "state"
+    react_radius: int = 1
+    react_boost_tau: float = 0.0
+    react_bonus_kappa: float = 0.0
+    react_duration: int = 20
+    react_unit: str = "visits"
+    react_replan_steps: int = 0
+    react_replan_theta: float = 1e-4
     heading_noise_rad: float = 0.1
     reward: float = 10.0
     snapshot_episodes: tuple[int, ...] = ()
@@ -134,6 +149,43 @@ def run_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     return np.random.Generator(np.random.PCG64(a)), np.random.Generator(np.random.PCG64(b))
 
 
+def planning_stream(seed: int) -> np.random.Generator:
+    """The run's third stream, for Dyna's planning draws: the third child of
+    ``SeedSequence(seed)`` (the first two are :func:`run_streams`, unchanged by it)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))
+
+
+def planning_block(spec: RunSpec) -> int:
+    """Uniforms per block of a run's planning stream (0 without planning): enough for
+    PLAN_BLOCK_STEPS agent steps, one uniform per planning update."""
+    return spec.planning_steps * PLAN_BLOCK_STEPS if spec.method in R.METHOD_MODELS else 0
+
+
+def reaction_flags(spec: RunSpec) -> int:
+    """The kernel's ``RX_ON`` flags of a run (0: the paper's PD, or QL)."""
+    on = 0
+    if spec.method == "PD":
+        if (spec.react_reset != "mean" or spec.react_scope != "state"
+                or spec.react_boost_tau > 0 or spec.react_bonus_kappa > 0
+                or spec.react_replan_steps > 0):
+            on |= R.ON_REACT
+        if (spec.react_boost_tau > 0 or spec.react_bonus_kappa > 0) and spec.react_duration > 0:
+            on |= R.ON_SELECT
+            if spec.react_unit == "episodes":
+                on |= R.ON_EPDECAY
+        if spec.react_bonus_kappa > 0:
+            on |= R.ON_TRACK
+        if spec.react_replan_steps > 0:
+            on |= R.ON_MODEL
+    elif spec.method in R.METHOD_MODELS:
+        on |= R.ON_MODEL
+        if spec.method == "DynaQPlus":
+            on |= R.ON_TRACK
+        if spec.planning_steps > 0:
+            on |= R.ON_PLAN
+    return on
+
+
 class Engine:
     """Runs many :class:`RunSpec` in one world, ``n_slots`` at a time.
 
@@ -171,6 +223,17 @@ class Engine:
         self.events = np.zeros((B, MAX_EVENTS, 2), dtype=np.int32)
         self.pol = np.zeros((B, S, A + 3))  # policy cache (kernel.POL_*)
         self.pol_ok = np.zeros((B, S), dtype=np.int8)
+        # reactions and the tabular model (dynrl_cli.agents.reactions)
+        self.rxi = np.zeros((B, R.N_RXI), dtype=np.int64)
+        self.rxf = np.zeros((B, R.N_RXF))
+        self.rcnt = np.zeros((B, S), dtype=np.int64)
+        self.last = np.zeros((B, S, A), dtype=np.int64)
+        self.m_s2 = np.full((B, S, A), R.UNSEEN, dtype=np.int64)
+        self.m_r = np.zeros((B, S, A))
+        self.obs = np.zeros((B, S * A), dtype=np.int64)
+        self.prio = np.zeros((B, S * A))
+        self.punif = np.zeros((B, 1))
+        self._plan_rngs: list[np.random.Generator | None] = [None] * B
         self._affected_cache: dict[str, np.ndarray] = {}
         self._alloc_adwin(1)
         self.unif = np.zeros((B, RNG_BLOCK))
@@ -256,6 +319,7 @@ class Engine:
             spec.change_duration if spec.oracle_at == "end" and gradual else 0)
         self.Q[b] = spec.q_init
         self.pol_ok[b] = 0
+        self._load_reaction(b, spec)
         self.dfl[b] = 0.0
         self.dint[b] = 0
         self.ring[b] = 0.0
@@ -279,12 +343,57 @@ class Engine:
         self._specs[b] = spec
         self._t0[b] = time.perf_counter()
 
-    def _refill(self, b: int) -> None:
+    def _load_reaction(self, b: int, spec: RunSpec) -> None:
+        """The reaction's settings and an empty model, bonus clock and queue for slot b."""
+        rxi, rxf = self.rxi, self.rxf
+        rxi[b] = 0
+        rxf[b] = 0.0
+        on = reaction_flags(spec)
+        rxi[b, R.RX_ON] = on
+        rxi[b, R.RX_RESET] = R.RESETS[spec.react_reset]
+        rxi[b, R.RX_SCOPE] = R.SCOPES[spec.react_scope]
+        rxi[b, R.RX_RADIUS] = spec.react_radius
+        rxi[b, R.RX_DUR] = spec.react_duration
+        rxi[b, R.RX_UNIT] = R.UNIT_EPISODES if spec.react_unit == "episodes" else R.UNIT_VISITS
+        rxi[b, R.RX_TARGET] = int(spec.reset_target == "state_and_incoming")
+        rxi[b, R.RX_REPLAN] = spec.react_replan_steps if spec.method == "PD" else 0
+        rxi[b, R.RX_MODEL] = R.METHOD_MODELS.get(spec.method, R.MODEL_NONE)
+        rxi[b, R.RX_PLAN_N] = spec.planning_steps if on & R.ON_PLAN else 0
+        rxi[b, R.RX_GOALBOOT] = int(spec.goal_target == "bootstrap")
+        rxf[b, R.RXF_BOOST_TAU] = spec.react_boost_tau
+        rxf[b, R.RXF_BONUS] = spec.react_bonus_kappa
+        rxf[b, R.RXF_KAPPA] = spec.kappa
+        rxf[b, R.RXF_THETA] = spec.react_replan_theta
+        rxf[b, R.RXF_HSCALE] = R.ENTROPY_SCALES[spec.entropy] if spec.method == "PD" else 1.0
+        rxf[b, R.RXF_QINIT] = spec.q_init
+        self.rcnt[b] = 0
+        self.last[b] = 0
+        self.m_s2[b] = R.UNSEEN
+        self.m_r[b] = 0.0
+        self.prio[b] = 0.0
+        n = planning_block(spec) if on & R.ON_PLAN else 0
+        if n > self.punif.shape[1]:
+            old = self.punif
+            self.punif = np.zeros((self.n_slots, n))
+            self.punif[:, : old.shape[1]] = old
+        rxi[b, R.RX_PLEN] = n
+        self._plan_rngs[b] = planning_stream(spec.seed) if n > 0 else None
+
+    def _refill(self, b: int, spent_only: bool = False) -> None:
+        """Fresh blocks of slot b's random streams; with ``spent_only``, only of the
+        streams whose block cannot serve the next step."""
         rngs = self._rngs[b]
         assert rngs is not None
-        self.unif[b] = rngs[0].random(RNG_BLOCK)
-        self.norm[b] = rngs[1].standard_normal(RNG_BLOCK)
-        self.si[b, K.SI_CURSOR] = 0
+        if not spent_only or self.si[b, K.SI_CURSOR] >= RNG_BLOCK:
+            self.unif[b] = rngs[0].random(RNG_BLOCK)
+            self.norm[b] = rngs[1].standard_normal(RNG_BLOCK)
+            self.si[b, K.SI_CURSOR] = 0
+        prng = self._plan_rngs[b]
+        n = int(self.rxi[b, R.RX_PLEN])
+        if prng is not None and (not spent_only or self.rxi[b, R.RX_PCUR]
+                                 + self.rxi[b, R.RX_PLAN_N] > n):
+            self.punif[b, :n] = prng.random(n)
+            self.rxi[b, R.RX_PCUR] = 0
 
     def _harvest(self, b: int) -> RunResult:
         spec = self._specs[b]
@@ -374,7 +483,7 @@ class Engine:
                 report()
             if flags & K.F_NEED_RNG:
                 for slot in np.flatnonzero(status == K.NEED_RNG).tolist():
-                    self._refill(slot)
+                    self._refill(slot, spent_only=True)
                     si[slot, K.SI_STATUS] = K.RUNNING
                 continue
             if flags & K.F_DONE:

@@ -20,6 +20,7 @@ import math
 import numba as nb
 import numpy as np
 
+from dynrl_cli.agents import reactions as R
 from dynrl_cli.agents.detector import macd_update
 from dynrl_cli.agents.qlearning import (
     boltzmann_weights,
@@ -75,7 +76,9 @@ TARGET_STATE, TARGET_INCOMING = 0, 1
 #: The arrays of the state tuple ``st``, in order (shapes: B slots, S states, A actions).
 STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count", "vis_flag",
                 "vis_list", "rec_i", "rec_f", "snap_eps", "snap_q", "snap_det", "affected",
-                "ad_sc", "ad_tot", "ad_var", "ad_cur", "events", "pol", "pol_ok")
+                "ad_sc", "ad_tot", "ad_var", "ad_cur", "events", "pol", "pol_ok",
+                # reactions and the tabular model (dynrl_cli.agents.reactions)
+                "rxi", "rxf", "rcnt", "last", "m_s2", "m_r", "obs", "prio", "punif")
 
 # The policy cache ``pol`` (B, S, A + 3) of each state: the Boltzmann weights
 # exp((Q(s, a) - M) / tau) of its A actions, then their sum, M = max_a Q(s, a), and the
@@ -242,11 +245,22 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     set_wall(g, si, sf, pi, b)
     e = si[b, SI_EPISODE]
     kind = pi[b, PI_DET_KIND]
+    rxi = st[24]
+    on = rxi[b, R.RX_ON]
+    if on & R.ON_EPDECAY and e > 0:
+        R.decay_episode(st[26], b)
     if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
         for s in range(Q.shape[1]):
             if affected[b, s]:
-                _reset_state(g, Q, st[23], b, s, pi[b, PI_RESET_TARGET])
+                if on & R.ON_REACT:
+                    R.on_detection(int(g[G_NX]), int(g[G_NY]), Q, st[23], rxi, st[25], st[26],
+                                   st[28], st[29], st[31], b, s, st[3][b, PF_GAMMA])
+                else:
+                    _reset_state(g, Q, st[23], b, s, pi[b, PI_RESET_TARGET])
                 _record_detection(si, st[8], st[21], b, s)
+        if on & R.ON_REACT:
+            R.replan(Q, st[23], rxi, st[25], st[28], st[29], st[31], b, st[3][b, PF_ALPHA],
+                     st[3][b, PF_GAMMA])
     elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
         for s in range(Q.shape[1]):  # every state, itself only (no incoming actions)
             _reset_state(g, Q, st[23], b, s, TARGET_STATE)
@@ -323,7 +337,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
     One agent step, in order: finish the pending move (Q update, entropy sample and
     detector, end of episode), then choose the next action and either move freely or
     wait for Pymunk. The per-step work is written out here, on arrays taken from ``st``
-    once, rather than in functions that take ``st``: passing the 24-array tuple to a
+    once, rather than in functions that take ``st``: passing the state tuple to a
     function costs more than the step itself.
 
     Returns:
@@ -335,6 +349,8 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
     vis_flag, vis_list = st[9], st[10]
     ad_sc, ad_tot, ad_var, ad_cur, events, pol, pol_ok = (st[17], st[18], st[19], st[20],
                                                           st[21], st[22], st[23])
+    rxi, rxf, rcnt, last, m_s2, m_r, obs, prio, punif = (st[24], st[25], st[26], st[27],
+                                                         st[28], st[29], st[30], st[31], st[32])
     n_sub = int(g[G_SUBSTEPS])
     n_act = Q.shape[2]
     dtheta = 2.0 * math.pi / n_act
@@ -358,6 +374,10 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
         kind = pi[b, PI_DET_KIND]
         watch = kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN  # noqa: SIM109
         sample_all = pi[b, PI_SAMPLE] == SAMPLE_ALL
+        on = rxi[b, R.RX_ON]  # reactions, model, planning: 0 for the paper's PD and QL
+        goal_boot = rxi[b, R.RX_GOALBOOT] == 1
+        hscale = rxf[b, R.RXF_HSCALE]
+        p_need = rxi[b, R.RX_PLAN_N] if on & R.ON_PLAN else 0
         wall = sf[b, SF_W0:SF_W3 + 1]  # a view: it follows a wall moved at an episode end
         while True:
             if pending:
@@ -378,11 +398,16 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                 for i in range(1, n_act):
                     if Q[b, s2, i] > q2max:
                         q2max = Q[b, s2, i]
-                Q[b, s, a] = q_learned(Q[b, s, a], rew, q2max, reached, pf[b, PF_ALPHA],
+                term = reached and not goal_boot
+                Q[b, s, a] = q_learned(Q[b, s, a], rew, q2max, term, pf[b, PF_ALPHA],
                                        pf[b, PF_GAMMA])  # eq. 1
                 pol_ok[b, s] = 0
                 si[b, SI_STEP] += 1
                 si[b, SI_STEPS_TOTAL] += 1
+                if on:
+                    R.after_step(Q, pol_ok, rxi, rxf, last, m_s2, m_r, obs, punif, b, s, a,
+                                 rew, s2, term, si[b, SI_STEPS_TOTAL], pf[b, PF_ALPHA],
+                                 pf[b, PF_GAMMA])
                 taken += 1
                 if vis_flag[b, s] == 0:
                     vis_flag[b, s] = 1
@@ -390,8 +415,16 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                     si[b, SI_NVIS] += 1
                 if watch and (greedy or sample_all):
                     h = _entropy(Q, pol, pol_ok, b, s, tau)
+                    if hscale != 1.0:  # detector.entropy: nats or bits
+                        h = h * hscale
                     if _detect(pi, pf, dfl, dint, ring, ad_sc, ad_tot, ad_var, ad_cur, b, s, h):
-                        _reset_state(g, Q, pol_ok, b, s, pi[b, PI_RESET_TARGET])
+                        if on & R.ON_REACT:
+                            R.on_detection(int(g[G_NX]), int(g[G_NY]), Q, pol_ok, rxi, rxf,
+                                           rcnt, m_s2, m_r, prio, b, s, pf[b, PF_GAMMA])
+                            R.replan(Q, pol_ok, rxi, rxf, m_s2, m_r, prio, b, pf[b, PF_ALPHA],
+                                     pf[b, PF_GAMMA])
+                        else:
+                            _reset_state(g, Q, pol_ok, b, s, pi[b, PI_RESET_TARGET])
                         _record_detection(si, det_count, events, b, s)
                 sf[b, SF_X] = nx
                 sf[b, SF_Y] = ny
@@ -401,14 +434,18 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                         break
             # choose and make the next move
             c = si[b, SI_CURSOR]
-            if c >= K:
+            if c >= K or (p_need > 0 and rxi[b, R.RX_PCUR] + p_need > rxi[b, R.RX_PLEN]):
                 si[b, SI_STATUS] = NEED_RNG
                 break
             si[b, SI_CURSOR] = c + 1
             x = sf[b, SF_X]
             y = sf[b, SF_Y]
             s = _cell(g, x, y)
-            a = _sample(Q, pol, pol_ok, b, s, tau, unif[b, c])
+            if on & R.ON_SELECT and rcnt[b, s] > 0:  # an exploration boost or bonus
+                a = R.select_action(Q, pol, pol_ok, rxi, rxf, rcnt, last, b, s, tau,
+                                    unif[b, c], si[b, SI_STEPS_TOTAL])
+            else:
+                a = _sample(Q, pol, pol_ok, b, s, tau, unif[b, c])
             theta = a * dtheta + sigma * norm[b, c]
             dx = step_len * math.cos(theta)
             dy = step_len * math.sin(theta)

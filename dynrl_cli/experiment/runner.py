@@ -84,7 +84,7 @@ def prepare(cfg: RunConfig, base_dir: Path, columns: Sequence[tuple[str, Any]] =
 
 
 def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
-    a, d, c = cfg.agent, cfg.detector, cfg.change
+    a, d, c, rx = cfg.agent, cfg.detector, cfg.change, cfg.reaction
     return RunSpec(
         key=key, seed=seed, episodes=cfg.episodes, max_steps=cfg.max_steps,
         method=a.method, alpha=a.alpha, tau=a.tau, gamma=a.gamma, q_init=a.q_init,
@@ -98,15 +98,20 @@ def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
         ph_alpha=d.page_hinkley.alpha, ph_mode=d.page_hinkley.mode, adwin_delta=d.adwin.delta,
         adwin_clock=d.adwin.clock, adwin_min_window=d.adwin.min_window_length,
         adwin_grace=d.adwin.grace_period, adwin_direction=d.adwin.direction,
-        oracle_at=d.oracle_at,
+        oracle_at=d.oracle_at, entropy=d.entropy,
+        planning_steps=a.planning_steps, kappa=a.kappa, goal_target=a.goal_target,
+        react_reset=rx.reset, react_scope=rx.scope, react_radius=rx.radius,
+        react_boost_tau=rx.boost_tau, react_bonus_kappa=rx.bonus_kappa,
+        react_duration=rx.duration, react_unit=rx.duration_unit,
+        react_replan_steps=rx.replan_steps, react_replan_theta=rx.replan_theta,
         heading_noise_rad=cfg.world.heading_noise_rad,
         snapshot_episodes=tuple(cfg.snapshot_episodes()),
     )
 
 
 def detector_name(spec: RunSpec) -> str:
-    """The detector a run used: ``"none"`` for QL, else the spec's detector kind."""
-    return "none" if spec.method == "QL" else spec.detector_kind
+    """The detector a run used: the spec's detector kind for PD, else ``"none"``."""
+    return spec.detector_kind if spec.method == "PD" else "none"
 
 
 def result_table(res: RunResult, config_hash: str,
@@ -153,17 +158,28 @@ DETECTOR_FIELDS = ("theta_t", "theta_m", "ema_short", "ema_long", "signal", "sig
                    "ph_min_instances", "ph_delta", "ph_threshold", "ph_alpha", "ph_mode",
                    "adwin_delta", "adwin_clock", "adwin_min_window", "adwin_grace",
                    "adwin_direction", "oracle_at")
+#: The RunSpec fields only method PD reads besides DETECTOR_FIELDS: the detector's input
+#: scale and the reaction to a detection.
+REACTION_FIELDS = ("entropy", "react_reset", "react_scope", "react_radius", "react_boost_tau",
+                   "react_bonus_kappa", "react_duration", "react_unit", "react_replan_steps",
+                   "react_replan_theta")
+#: The RunSpec fields only Dyna-Q and Dyna-Q+ read.
+PLANNING_FIELDS = ("planning_steps", "kappa")
 _BLANK = RunSpec(key="", seed=0)
 
 
 def identity(spec: RunSpec) -> RunSpec:
-    """What a run computes: its spec without its key and, for method QL, without the
-    detector's settings. Runs of one world with the same identity give the same records,
+    """What a run computes: its spec without its key and without the settings its method
+    does not read (a detector's and a reaction's unless PD, planning unless Dyna). Runs of one world with the same identity give the same records,
     so a sweep computes each identity once (a QL baseline crossed with detector
     parameters, for instance)."""
     s = replace(spec, key="")
-    if s.method == "QL":
-        s = replace(s, **{f: getattr(_BLANK, f) for f in DETECTOR_FIELDS})
+    if s.method != "PD":
+        s = replace(s, **{f: getattr(_BLANK, f) for f in DETECTOR_FIELDS + REACTION_FIELDS})
+    if s.method not in ("DynaQ", "DynaQPlus"):
+        s = replace(s, **{f: getattr(_BLANK, f) for f in PLANNING_FIELDS})
+    elif s.method == "DynaQ":
+        s = replace(s, kappa=_BLANK.kappa)
     return s
 
 
