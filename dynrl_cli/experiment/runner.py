@@ -170,9 +170,9 @@ _BLANK = RunSpec(key="", seed=0)
 
 def identity(spec: RunSpec) -> RunSpec:
     """What a run computes: its spec without its key and without the settings its method
-    does not read (a detector's and a reaction's unless PD, planning unless Dyna). Runs of one world with the same identity give the same records,
-    so a sweep computes each identity once (a QL baseline crossed with detector
-    parameters, for instance)."""
+    does not read (a detector's and a reaction's unless PD, planning unless Dyna). Runs
+    of one world with the same identity give the same records, so a sweep computes each
+    identity once (a QL baseline crossed with detector parameters, for instance)."""
     s = replace(spec, key="")
     if s.method != "PD":
         s = replace(s, **{f: getattr(_BLANK, f) for f in DETECTOR_FIELDS + REACTION_FIELDS})
