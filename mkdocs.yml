@@ -96,6 +96,7 @@ nav:
   - Performance: performance.md
   - Results: results.md
   - Fidelity study: fidelity.md
+  - Beyond the paper: beyond.md
   - Errors: errors.md
   - API reference:
       - dynrl_cli.config: api/config.md

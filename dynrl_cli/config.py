@@ -132,6 +132,11 @@ class ReactionConfig(_Model):
     replan_steps: int = Field(0, ge=0, le=100_000, description="Replanning: prioritised-sweeping "
                               "updates from a tabular model, from the reacted states (0: off).")
     replan_theta: float = Field(1e-4, ge=0.0, description="Replanning: smallest priority queued.")
+    plan_steps: int = Field(0, ge=0, le=1000, description="Planning for a while: Dyna-Q's "
+                            "planning updates after every real step, switched on by a "
+                            "detection (0: off).")
+    plan_episodes: int = Field(100, ge=1, description="Planning for a while: the episodes after "
+                               "the detection's own that planning stays on.")
 
 
 class ChangeConfig(_Model):

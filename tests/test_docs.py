@@ -171,7 +171,7 @@ def test_config_reference_shows_types_defaults_ranges_and_descriptions() -> None
     rows = _rows(gen.config_reference())
     t, default, allowed, desc = rows["agent.alpha"]
     assert (t, default, allowed) == ("float", "`0.1`", "(0, 1]") and "Learning rate" in desc
-    assert rows["agent.method"][2] == "one of `QL`, `PD`"
+    assert rows["agent.method"][2] == "one of `QL`, `PD`, `DynaQ`, `DynaQPlus`"
     assert rows["world.heading_noise_rad"][2] == "[0, 3.2]"
     assert rows["detector.theta_t"][2] == "≥ 1"
     assert rows["episodes"][2] == "[1, 10,000,000]"
@@ -262,7 +262,7 @@ ERRORS: list[tuple[list[str], str]] = [
     (["config", "show", "missing.yaml"], "config file not found"),
     (["config", "show", "{cfg}", "--set", "agent.colour=red"], "unknown key"),
     (["config", "show", "{cfg}", "--set", "agent.tau=0"], "Input should be greater than"),
-    (["config", "show", "{cfg}", "--set", "agent.method=DQN"], "Input should be 'QL' or 'PD'"),
+    (["config", "show", "{cfg}", "--set", "agent.method=DQN"], "Input should be 'QL', 'PD', 'DynaQ' or 'DynaQPlus'"),
     (["config", "show", "{cfg}", "--set", "seeds=[1,1]"], "seeds must be distinct"),
     (["config", "show", "{cfg}", "--set", "detector.ema_short=30"], "must be smaller than ema_long"),
     (["config", "show", "{cfg}", "--set", "agent.tau"], "expected KEY=VALUE"),

@@ -303,6 +303,27 @@ def test_dyna_q_plus_plans_untried_actions_with_the_bonus() -> None:
     assert m_s2[0, 1, 1] == R.UNSEEN  # planning does not write the model
 
 
+def test_planning_window_opens_on_detection_and_closes_after_plan_episodes() -> None:
+    d = _dyna(R.MODEL_DYNA_Q, 1)
+    Q, pol_ok, rxi, rxf, last, m_s2, m_r, obs, punif = d
+    rxi[0, R.RX_PLAN_WIN] = 2
+    rxi[0, R.RX_ON] |= R.ON_REACT
+    _step(d, 2, 0, 10.0, 3, True, 1, [0.3])  # window closed: the model learns, no planning
+    assert m_s2[0, 2, 0] == R.TERMINAL and rxi[0, R.RX_NOBS] == 1
+    assert Q[0, 2, 0] == 0.0 and rxi[0, R.RX_PCUR] == 0
+    rcnt = np.zeros((1, 4), dtype=np.int64)
+    prio = np.zeros((1, 8))
+    R.on_detection(2, 2, Q, pol_ok, rxi, rxf, rcnt, m_s2, m_r, prio, 0, 3, 0.9)
+    assert rxi[0, R.RX_PLAN_LEFT] == 3  # the detection's episode, then 2 more
+    _step(d, 2, 0, 10.0, 3, True, 2, [0.3])
+    assert Q[0, 2, 0] == 5.0
+    for left in (2, 1, 0, 0):
+        R.new_episode(rxi, rcnt, 0)
+        assert rxi[0, R.RX_PLAN_LEFT] == left
+    _step(d, 2, 0, 10.0, 3, True, 3, [0.3])
+    assert Q[0, 2, 0] == 5.0  # closed again
+
+
 # --- the engine ----------------------------------------------------------------------------
 
 def _spec(key: str, **kw: object) -> RunSpec:
@@ -336,6 +357,8 @@ PROBES = [
           **_REACTIVE),
     _spec("oracle", seed=7, method="PD", detector_kind="oracle", react_replan_steps=200,
           react_reset="min"),
+    _spec("planwin", seed=8, method="PD", react_plan_steps=4, react_plan_episodes=3,
+          **_REACTIVE),
 ]
 
 
@@ -354,7 +377,8 @@ def test_dyna_q_without_planning_is_q_learning_record_for_record(
 def test_every_reaction_changes_the_run_and_detects(probes: dict[str, RunResult]) -> None:
     paper = _run([dataclasses.replace(p, key=p.key + "-paper", react_reset="mean",
                                       react_scope="state", react_boost_tau=0.0,
-                                      react_bonus_kappa=0.0, react_replan_steps=0)
+                                      react_bonus_kappa=0.0, react_replan_steps=0,
+                                      react_plan_steps=0)
                   for p in PROBES[4:]], 5)
     for p in PROBES[4:]:
         assert probes[p.key].detections.sum() > 0, p.key
@@ -440,7 +464,7 @@ def test_identity_ignores_what_a_method_does_not_read() -> None:
                                         planning_steps=9)) == identity(ql)
     pd = dataclasses.replace(ql, method="PD")
     for f, v in zip(REACTION_FIELDS, ("bits", "zero", "radius", 3, 0.5, 0.1, 7, "episodes", 4,
-                                      0.1), strict=True):
+                                      0.1, 5, 7), strict=True):
         assert identity(dataclasses.replace(pd, **{f: v})) != identity(pd), f
     dq = dataclasses.replace(ql, method="DynaQ")
     assert identity(dq) != identity(ql)

@@ -29,7 +29,10 @@ Reactions (applied to every state of the scope: the detected state, the states w
 - an exploration bonus: for ``duration`` visits (or episodes) actions are drawn from the
   Boltzmann policy of Q(s, a) + kappa * sqrt(steps since (s, a) was last tried);
 - replanning: prioritised sweeping, ``replan_steps`` updates from the model, seeded with
-  the pairs that lead into the detected states.
+  the pairs that lead into the detected states;
+- planning for a while: Dyna-Q's planning (``plan_steps`` updates after every real step)
+  switched on for ``plan_episodes`` episodes by a detection (``RX_PLAN_WIN`` > 0; with 0,
+  as for Dyna-Q itself, planning is always on).
 
 Boosted and bonus draws never use (nor leave) a valid policy-cache row: they write their
 own weights into ``pol[b, s]`` and clear ``pol_ok[b, s]``, so the cache (and the entropy
@@ -47,8 +50,8 @@ from dynrl_cli.agents.qlearning import draw_from_weights, q_learned
 
 # rxi columns: settings, then the slot's bookkeeping
 (RX_ON, RX_RESET, RX_SCOPE, RX_RADIUS, RX_DUR, RX_UNIT, RX_TARGET, RX_REPLAN, RX_MODEL,
- RX_PLAN_N, RX_PCUR, RX_PLEN, RX_NOBS, RX_GOALBOOT) = range(14)
-N_RXI = 14
+ RX_PLAN_N, RX_PCUR, RX_PLEN, RX_NOBS, RX_GOALBOOT, RX_PLAN_WIN, RX_PLAN_LEFT) = range(16)
+N_RXI = 16
 # rxf columns
 RXF_BOOST_TAU, RXF_BONUS, RXF_KAPPA, RXF_THETA, RXF_HSCALE, RXF_QINIT = range(6)
 N_RXF = 6
@@ -303,6 +306,8 @@ def on_detection(nx: int, ny: int, Q: np.ndarray, pol_ok: np.ndarray, rxi: np.nd
             rcnt[b, s2] = dur
     if rxi[b, RX_TARGET] == 1:
         _incoming_to_mean(nx, ny, Q, pol_ok, b, s)
+    if rxi[b, RX_PLAN_WIN] > 0:
+        rxi[b, RX_PLAN_LEFT] = rxi[b, RX_PLAN_WIN] + 1  # this episode, then plan_episodes
     if rxi[b, RX_REPLAN] > 0:
         for k in range(n):
             queue_predecessors(Q[b], m_s2[b], m_r[b], prio[b], buf[k], gamma,
@@ -329,6 +334,16 @@ def decay_episode(rcnt: np.ndarray, b: int) -> None:
     for s in range(rcnt.shape[1]):
         if rcnt[b, s] > 0:
             rcnt[b, s] -= 1
+
+
+@nb.njit(cache=True)
+def new_episode(rxi: np.ndarray, rcnt: np.ndarray, b: int) -> None:
+    """Counts that go down once per episode: boosts and bonuses in episodes, and the
+    planning window a detection opened."""
+    if rxi[b, RX_ON] & ON_EPDECAY:
+        decay_episode(rcnt, b)
+    if rxi[b, RX_PLAN_LEFT] > 0:
+        rxi[b, RX_PLAN_LEFT] -= 1
 
 
 @nb.njit(cache=True)
@@ -364,7 +379,7 @@ def after_step(Q: np.ndarray, pol_ok: np.ndarray, rxi: np.ndarray, rxf: np.ndarr
                 rxi[b, RX_NOBS] += 1
         m_s2[b, s, a] = TERMINAL if term else s2
         m_r[b, s, a] = rew
-    if on & ON_PLAN == 0:
+    if on & ON_PLAN == 0 or (rxi[b, RX_PLAN_WIN] > 0 and rxi[b, RX_PLAN_LEFT] == 0):
         return
     n_obs = rxi[b, RX_NOBS]
     plus = rxi[b, RX_MODEL] == MODEL_DYNA_QPLUS

@@ -99,6 +99,8 @@ class RunSpec:
     react_unit: str = "visits"
     react_replan_steps: int = 0
     react_replan_theta: float = 1e-4
+    react_plan_steps: int = 0
+    react_plan_episodes: int = 100
     heading_noise_rad: float = 0.1
     reward: float = 10.0
     snapshot_episodes: tuple[int, ...] = ()
@@ -158,7 +160,9 @@ def planning_stream(seed: int) -> np.random.Generator:
 def planning_block(spec: RunSpec) -> int:
     """Uniforms per block of a run's planning stream (0 without planning): enough for
     PLAN_BLOCK_STEPS agent steps, one uniform per planning update."""
-    return spec.planning_steps * PLAN_BLOCK_STEPS if spec.method in R.METHOD_MODELS else 0
+    if spec.method in R.METHOD_MODELS:
+        return spec.planning_steps * PLAN_BLOCK_STEPS
+    return spec.react_plan_steps * PLAN_BLOCK_STEPS if spec.method == "PD" else 0
 
 
 def reaction_flags(spec: RunSpec) -> int:
@@ -167,7 +171,7 @@ def reaction_flags(spec: RunSpec) -> int:
     if spec.method == "PD":
         if (spec.react_reset != "mean" or spec.react_scope != "state"
                 or spec.react_boost_tau > 0 or spec.react_bonus_kappa > 0
-                or spec.react_replan_steps > 0):
+                or spec.react_replan_steps > 0 or spec.react_plan_steps > 0):
             on |= R.ON_REACT
         if (spec.react_boost_tau > 0 or spec.react_bonus_kappa > 0) and spec.react_duration > 0:
             on |= R.ON_SELECT
@@ -177,6 +181,8 @@ def reaction_flags(spec: RunSpec) -> int:
             on |= R.ON_TRACK
         if spec.react_replan_steps > 0:
             on |= R.ON_MODEL
+        if spec.react_plan_steps > 0:
+            on |= R.ON_MODEL | R.ON_PLAN
     elif spec.method in R.METHOD_MODELS:
         on |= R.ON_MODEL
         if spec.method == "DynaQPlus":
@@ -359,6 +365,10 @@ class Engine:
         rxi[b, R.RX_REPLAN] = spec.react_replan_steps if spec.method == "PD" else 0
         rxi[b, R.RX_MODEL] = R.METHOD_MODELS.get(spec.method, R.MODEL_NONE)
         rxi[b, R.RX_PLAN_N] = spec.planning_steps if on & R.ON_PLAN else 0
+        if spec.method == "PD" and on & R.ON_PLAN:  # Dyna-Q planning, opened by a detection
+            rxi[b, R.RX_MODEL] = R.MODEL_DYNA_Q
+            rxi[b, R.RX_PLAN_N] = spec.react_plan_steps
+            rxi[b, R.RX_PLAN_WIN] = spec.react_plan_episodes
         rxi[b, R.RX_GOALBOOT] = int(spec.goal_target == "bootstrap")
         rxf[b, R.RXF_BOOST_TAU] = spec.react_boost_tau
         rxf[b, R.RXF_BONUS] = spec.react_bonus_kappa

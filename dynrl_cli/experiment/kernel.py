@@ -247,8 +247,8 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     kind = pi[b, PI_DET_KIND]
     rxi = st[24]
     on = rxi[b, R.RX_ON]
-    if on & R.ON_EPDECAY and e > 0:
-        R.decay_episode(st[26], b)
+    if on & (R.ON_EPDECAY | R.ON_PLAN) and e > 0:
+        R.new_episode(rxi, st[26], b)
     if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
         for s in range(Q.shape[1]):
             if affected[b, s]:

@@ -104,6 +104,7 @@ def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
         react_boost_tau=rx.boost_tau, react_bonus_kappa=rx.bonus_kappa,
         react_duration=rx.duration, react_unit=rx.duration_unit,
         react_replan_steps=rx.replan_steps, react_replan_theta=rx.replan_theta,
+        react_plan_steps=rx.plan_steps, react_plan_episodes=rx.plan_episodes,
         heading_noise_rad=cfg.world.heading_noise_rad,
         snapshot_episodes=tuple(cfg.snapshot_episodes()),
     )
@@ -162,7 +163,7 @@ DETECTOR_FIELDS = ("theta_t", "theta_m", "ema_short", "ema_long", "signal", "sig
 #: scale and the reaction to a detection.
 REACTION_FIELDS = ("entropy", "react_reset", "react_scope", "react_radius", "react_boost_tau",
                    "react_bonus_kappa", "react_duration", "react_unit", "react_replan_steps",
-                   "react_replan_theta")
+                   "react_replan_theta", "react_plan_steps", "react_plan_episodes")
 #: The RunSpec fields only Dyna-Q and Dyna-Q+ read.
 PLANNING_FIELDS = ("planning_steps", "kappa")
 _BLANK = RunSpec(key="", seed=0)

@@ -1,0 +1,21 @@
+# The paper's type (2) change as the disc feels it: in layouts/gradual.yaml the
+# shortest path grows steadily while the wall extends (532 -> 590 mm, then 629 mm once
+# the right-hand gap closes), so Q-learning can re-converge. The late change only.
+# 5 methods x 20 seeds = 100 runs of 2500 episodes.
+#
+#   dynrl sweep --config configs/react/gradual.yaml       # -> results/react-gradual/
+name: react-gradual
+base: ../pd.yaml
+variants:
+  ql: {agent.method: QL}
+  paper: {}
+  replan: {reaction.replan_steps: 20000}
+  oracle_replan: {detector.kind: oracle, detector.oracle_at: closure,
+                  reaction.replan_steps: 20000}
+  dynaq: {agent.method: DynaQ, agent.planning_steps: 5}
+grid:
+  change.start_episode: [1500]
+seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+set:
+  episodes: 2500
+  world.layout: layouts/gradual.yaml
