@@ -484,3 +484,35 @@ def test_new_config_fields_keep_old_config_hashes() -> None:
         RunConfig.model_validate({"reaction": {"reset": "zero"}}), "x")
     assert config_hash(old, "x") != config_hash(
         RunConfig.model_validate({"detector": {"entropy": "bits"}}), "x")
+
+
+# --- the study's configs -------------------------------------------------------------------
+
+REPO_CONFIGS = PAPER_LAYOUT.parents[1]
+
+
+@pytest.mark.parametrize("name", ["reactions", "oracle", "baselines", "gradual", "readings"])
+def test_study_sweeps_validate(name: str) -> None:
+    from typing import get_args
+
+    from dynrl_cli.config import DetectorConfig
+    from dynrl_cli.experiment.sweep import load_sweep
+
+    path = REPO_CONFIGS / "react" / f"{name}.yaml"
+    closure = "closure" in get_args(DetectorConfig.model_fields["oracle_at"].annotation)
+    if "oracle_at: closure" in path.read_text() and not closure:
+        pytest.skip("detector.oracle_at: closure is not in this schema yet")
+    runs = load_sweep(path).runs()
+    assert len(runs) == int(path.read_text().split(" runs of 2500")[0].rsplit("= ", 1)[1])
+    assert {r.spec.episodes for r in runs} == {2500}
+    assert {r.spec.seed for r in runs} == set(range(20))
+
+
+def test_react_config_is_ours_and_uses_a_real_detector() -> None:
+    from dynrl_cli.config import load_run_config
+
+    text = (REPO_CONFIGS / "react.yaml").read_text()
+    assert text.startswith("# OURS, NOT THE PAPER'S")
+    cfg, _ = load_run_config(REPO_CONFIGS / "react.yaml")
+    assert cfg.agent.method == "PD" and cfg.detector.kind not in ("oracle", "periodic")
+    assert cfg.change.start_episode == 1500 and cfg.episodes == 2500

@@ -1,6 +1,8 @@
 # The paper's type (2) change as the disc feels it: in layouts/gradual.yaml the
 # shortest path grows steadily while the wall extends (532 -> 590 mm, then 629 mm once
 # the right-hand gap closes), so Q-learning can re-converge. The late change only.
+# QL, the paper's PD, Page-Hinkley with 20 planning updates per step for 100 episodes
+# after a detection (configs/react.yaml), the same fired by the oracle, and Dyna-Q.
 # 5 methods x 20 seeds = 100 runs of 2500 episodes.
 #
 #   dynrl sweep --config configs/react/gradual.yaml       # -> results/react-gradual/
@@ -9,9 +11,9 @@ base: ../pd.yaml
 variants:
   ql: {agent.method: QL}
   paper: {}
-  replan: {reaction.replan_steps: 20000}
-  oracle_replan: {detector.kind: oracle, detector.oracle_at: closure,
-                  reaction.replan_steps: 20000}
+  plan20: {detector.kind: page_hinkley, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  oracle_plan20: {detector.kind: oracle, detector.oracle_at: closure,
+                  reaction.plan_steps: 20, reaction.plan_episodes: 100}
   dynaq: {agent.method: DynaQ, agent.planning_steps: 5}
 grid:
   change.start_episode: [1500]

@@ -3,7 +3,7 @@
 # path differs from the pre-change one (detector.oracle_at: closure), instead of by a
 # detector. The gap between a reaction here and in reactions.yaml is what its detector
 # costs; a reaction that does not help here cannot help with any detector.
-# 5 reactions x 2 kinds x 2 starts x 20 seeds = 400 runs of 2500 episodes.
+# 6 reactions x 2 kinds x 2 starts x 20 seeds = 480 runs of 2500 episodes.
 #
 #   dynrl sweep --config configs/react/oracle.yaml        # -> results/react-oracle/
 name: react-oracle
@@ -12,8 +12,9 @@ variants:
   paper: {}
   zero: {reaction.reset: zero}
   r1min: {reaction.reset: min, reaction.scope: radius, reaction.radius: 1}
-  boost: {reaction.boost_tau: 1.0, reaction.duration: 20}
-  replan: {reaction.replan_steps: 20000}
+  replan: {reaction.replan_steps: 2000}
+  plan5: {reaction.plan_steps: 5, reaction.plan_episodes: 100}
+  plan20: {reaction.plan_steps: 20, reaction.plan_episodes: 100}
 grid:
   change.kind: [extend, goal]
   change.start_episode: [500, 1500]

@@ -5,10 +5,12 @@
 #   paper:  Q(s, .) to its mean in the detected state (the paper's reaction)
 #   zero:   Q(s, .) to 0 in the detected state
 #   r1min:  Q(s, .) to its minimum in the detected state and its 8 neighbours
-#   boost:  the detected state's temperature to 1.0, back to tau over 20 visits
-#   replan: the paper's reset, then 20000 prioritised-sweeping updates from a tabular
+#   replan: the paper's reset, then 2000 prioritised-sweeping updates from a tabular
 #           model, from the pairs leading into the detected state
-# 5 reactions x 2 detectors x 2 kinds x 2 starts x 20 seeds = 800 runs of 2500 episodes.
+#   plan5:  the paper's reset, and Dyna-Q's planning (5 updates from the tabular model
+#           after every step) from the detection to the end of 100 more episodes
+#   plan20: the same with 20 planning updates per step
+# 6 reactions x 2 detectors x 2 kinds x 2 starts x 20 seeds = 960 runs of 2500 episodes.
 # Their QL, Dyna-Q and Dyna-Q+ references: baselines.yaml; their upper bounds: oracle.yaml.
 #
 #   dynrl sweep --config configs/react/reactions.yaml     # -> results/react-reactions/
@@ -18,8 +20,9 @@ variants:
   paper: {}
   zero: {reaction.reset: zero}
   r1min: {reaction.reset: min, reaction.scope: radius, reaction.radius: 1}
-  boost: {reaction.boost_tau: 1.0, reaction.duration: 20}
-  replan: {reaction.replan_steps: 20000}
+  replan: {reaction.replan_steps: 2000}
+  plan5: {reaction.plan_steps: 5, reaction.plan_episodes: 100}
+  plan20: {reaction.plan_steps: 20, reaction.plan_episodes: 100}
 grid:
   detector.kind: [macd, page_hinkley]
   change.kind: [extend, goal]
