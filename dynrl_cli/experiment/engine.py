@@ -6,7 +6,8 @@ the contacts of all waiting slots at once. A slot whose run has finished is refi
 from the queue, so batches stay full until the queue is empty.
 
 Every run draws its random numbers from its own streams, seeded by
-``SeedSequence(seed)`` (one child stream for action selection, one for heading noise),
+``SeedSequence(seed)`` (one child stream for action selection, one for heading noise,
+a third for the planning of Dyna and of the planning reactions),
 in fixed blocks; nothing a run computes depends on which other runs share its batch.
 """
 
