@@ -177,6 +177,8 @@ def _dask_task_failed(c: Ctx) -> str:
 
         def cancel(self, fs: Any) -> None: ...
 
+        def register_plugin(self, plugin: Any, name: str | None = None) -> None: ...
+
     import distributed
 
     mp = pytest.MonkeyPatch()
@@ -200,8 +202,8 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`Input should be greater than X` / `greater than or equal to` / `less than or equal to`":
         lambda c: (c.show("agent.tau=0", "episodes=0", "agent.alpha=2"),
                    ["greater than 0", "greater than or equal to 1", "less than or equal to 1"]),
-    "`Input should be 'QL' or 'PD'` (or another list)":
-        lambda c: (c.show("agent.method=DQN"), ["Input should be 'QL' or 'PD'"]),
+    "`Input should be 'QL', 'PD', 'DynaQ' or 'DynaQPlus'` (or another list)":
+        lambda c: (c.show("agent.method=DQN"), ["Input should be 'QL', 'PD', 'DynaQ' or 'DynaQPlus'"]),
     "`Input should be a valid integer` / `a valid number` / `a valid boolean` / `a valid string`":
         lambda c: (c.show("episodes='30'", "agent.tau=x", "detector.reset_history=maybe", "name=3"),
                    ["episodes: Input should be a valid integer", "agent.tau: Input should be a valid number",
