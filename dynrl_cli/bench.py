@@ -1,8 +1,8 @@
 """``dynrl bench``: the batch engine against a straightforward reference loop, side by side.
 
 The reference is the design the engine replaces, written competently: one Pymunk space
-per run, stepped for every agent move (``substeps`` steps plus the settle step, the same
-physics settings), the agent and the detector in plain Python with lists. It draws its
+per run, stepped for every agent move (the pre-solve step, ``substeps`` steps and the
+settle steps, the same physics settings), the agent and the detector in plain Python with lists. It draws its
 random numbers from the same per-run streams, in the same blocks, so the two should give
 the same episodes (and at least the same mean steps within sampling error).
 """
@@ -20,6 +20,7 @@ import pymunk
 
 from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, RunSpec, WorldSpec, run_streams
 from dynrl_cli.world.layout import Layout
+from dynrl_cli.world.physics import SETTLE_STEPS, SOLVER_ITERATIONS
 from dynrl_cli.world.schedule import progress
 
 
@@ -80,6 +81,7 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
     space = pymunk.Space()
     space.collision_slop = world.collision_slop_mm
     space.collision_bias = 0.0
+    space.iterations = SOLVER_ITERATIONS
     for x1, y1, x2, y2 in lay.fixed_segments():
         seg = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), 0.0)
         seg.elasticity = seg.friction = 0.0
@@ -135,11 +137,14 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
             theta = a * (2.0 * math.pi / 8) + spec.heading_noise_rad * z
             dx, dy = world.step_mm * math.cos(theta), world.step_mm * math.sin(theta)
             body.position = (x, y)
-            body.velocity = (dx / n_sub, dy / n_sub)
+            body.velocity = (0.0, 0.0)
+            body.force = (dx / n_sub, dy / n_sub)  # the pre-solve step makes it the velocity
+            space.step(1.0)
             for _ in range(n_sub):
                 space.step(1.0)
             body.velocity = (0.0, 0.0)
-            space.step(1.0)
+            for _ in range(SETTLE_STEPS):
+                space.step(1.0)
             x, y = body.position
             greedy = qs[a] >= m
             reached = g.x_min <= x <= g.x_max and g.y_min <= y <= g.y_max

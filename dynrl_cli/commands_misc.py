@@ -73,6 +73,12 @@ def layout(
     radius: Annotated[float, typer.Option(
         "--radius", metavar="MM", help="Agent radius in mm, in (0, 100] (the config's world.agent_radius_mm).")
     ] = 25.0,
+    start: Annotated[int, typer.Option(
+        "--start", metavar="EPISODE", min=0, help="t_ES for the printed closure episode "
+        "(the config's change.start_episode).")] = 1500,
+    duration: Annotated[int, typer.Option(
+        "--duration", metavar="EPISODES", min=0, help="Length of the gradual change "
+        "(the config's change.duration_episodes).")] = 175,
 ) -> None:
     """Validate a room and print its shortest paths before and after the change.
 
@@ -81,6 +87,11 @@ def layout(
     hold the agent, and a path from start to goal both before and after the
     change. Path lengths are those of the agent centre on a 2.5 mm grid (at
     most about 2.6% long in the open).
+
+    Also prints each change kind's closure: the first episode whose shortest
+    path differs from the pre-change one (when the change takes effect for
+    the agent, and when the oracle with detector.oracle_at closure resets),
+    as an offset from t_ES and as an episode for --start and --duration.
 
     With --out, draws the room: walls, the changing wall at its final
     position (the part the change adds dashed, a tick at its initial free
@@ -127,12 +138,36 @@ def layout(
     if after <= before * 1.01:
         typer.echo("note: the change does not lengthen the shortest path; "
                    "the agent need not adapt its route", err=True)
+    _print_closure(lay, radius, start, duration)
     if out is not None:
         try:
             draw_layout(lay, radius, out, f"{lay.name}: shortest path {before:.0f} -> {after:.0f} mm")
         except OSError as exc:
             fail(f"cannot write {out}: {exc.strerror or exc}")
         typer.echo(f"drawing in {out}")
+
+
+def _print_closure(lay: Layout, radius: float, start: int, duration: int) -> None:
+    """The closure line of :func:`layout`, one entry per change kind."""
+    from dynrl_cli.world.closure import closure_offset, path_length
+
+    parts = []
+    for kind in ("extend", "abrupt", "retract", "goal"):
+        if kind == "goal" and lay.goal_after is None:
+            continue
+        off = closure_offset(lay, kind, duration, radius)
+        parts.append(f"{kind} never" if off is None
+                     else f"{kind} t_ES + {off} (episode {start + off})")
+    typer.echo(f"closure (first episode whose shortest path differs; t_ES = {start}, "
+               f"{duration}-episode change): " + "; ".join(parts))
+    off = closure_offset(lay, "extend", duration, radius)
+    if off is not None:
+        prog = off / duration if duration > 0 else 1.0
+        seg = lay.changing_segment(prog)
+        typer.echo(f"extend closure: wall free end at ({seg[2]:.1f}, {seg[3]:.1f}) mm, shortest "
+                   f"path {path_length(lay, prog, radius):.0f} mm there "
+                   f"({path_length(lay, (off - 1) / duration if duration > 0 else 0.0, radius):.0f}"
+                   " mm the episode before)")
 
 
 def _unwritable(path: Path) -> str | None:

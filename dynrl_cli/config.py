@@ -84,9 +84,11 @@ class DetectorConfig(_Model):
         "state", description="On detection reset Q(s, .) to its mean (paper), or also each "
                              "neighbour's Q(s', a') whose action a' leads into s.")
     period_episodes: int = Field(500, ge=1, description="Period of the `periodic` baseline.")
-    oracle_at: Literal["start", "end"] = Field(
+    oracle_at: Literal["start", "end", "closure"] = Field(
         "start", description="When the `oracle` resets the affected states: at the change start "
-                             "(t_ES), or at its end (t_EE, when a gradual change is complete).")
+                             "(t_ES), at its end (t_EE, when a gradual change is complete), or "
+                             "at closure (the first episode whose shortest path for the disc "
+                             "differs from the pre-change one, as `dynrl layout` prints).")
     page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
     adwin: AdwinConfig = AdwinConfig()
 
@@ -119,7 +121,8 @@ class WorldConfig(_Model):
                                      description="Std. dev. of Gaussian heading noise, radians.")
     step_mm: float = Field(25.0, gt=0.0, le=100.0, description="Length of one move, mm.")
     agent_radius_mm: float = Field(25.0, gt=0.0, le=100.0, description="Agent radius, mm.")
-    substeps: int = Field(2, ge=1, le=16, description="Pymunk steps per move (no tunnelling at >= 2).")
+    substeps: int = Field(20, ge=1, le=100, description="Pymunk sub-steps per move; a contact that "
+                          "starts during a move is found up to step_mm / substeps late.")
     collision_slop_mm: float = Field(0.01, ge=0.0, le=1.0,
                                      description="Overlap Pymunk tolerates at a contact, mm.")
 

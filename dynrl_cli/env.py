@@ -19,7 +19,7 @@ from gymnasium import spaces
 from dynrl_cli.experiment import kernel as K
 from dynrl_cli.experiment.engine import WorldSpec, geometry_array
 from dynrl_cli.world.layout import load_layout, validate_layout
-from dynrl_cli.world.physics import BatchPhysics
+from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 
 DEFAULT_LAYOUT = Path(__file__).parent / "layouts" / "paper.yaml"
@@ -50,7 +50,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ``change_start_episode`` (1500), ``change_duration_episodes`` (175),
     ``change_kind`` ("extend", "abrupt", "retract", "goal" or "none"),
     ``change_hold_episodes`` (500, for "retract"), ``heading_noise_rad`` (0.1),
-    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (2).
+    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (20).
 
     ``info`` holds ``episode`` (0-based, counted across resets), ``wall_end_x``,
     ``state`` (the 20 x 20 grid cell of the centre) and ``steps`` (in this episode).
@@ -62,7 +62,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
                  change_duration_episodes: int = 175, change_kind: str = "extend",
                  change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
-                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = 2,
+                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = DEFAULT_SUBSTEPS,
                  render_mode: str | None = None) -> None:
         if change_kind not in KINDS:
             raise ValueError(f"change_kind must be one of {sorted(KINDS)}, got {change_kind!r}")

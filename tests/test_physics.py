@@ -13,12 +13,13 @@ from dynrl_cli.experiment import kernel as K
 from dynrl_cli.experiment.engine import Engine, WorldSpec
 from dynrl_cli.world.geometry import min_distance_to_walls, segment_segment_distance
 from dynrl_cli.world.layout import load_layout
-from dynrl_cli.world.physics import BatchPhysics
+from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
 
 LAYOUT = load_layout(PAPER_LAYOUT)
 R = 25.0
 SLOP = 0.01
 TOL = SLOP + 1e-7
+SUB = DEFAULT_SUBSTEPS
 FIXED = LAYOUT.fixed_segments()
 _G = Engine(WorldSpec(LAYOUT), n_slots=1).g
 
@@ -40,7 +41,7 @@ episode = st.tuples(
 @settings(max_examples=60, deadline=None)
 @given(st.lists(episode, min_size=1, max_size=4), st.integers(1, 4))
 def test_agent_never_crosses_or_sinks_into_a_wall(episodes: list, n_slots: int) -> None:
-    phys = BatchPhysics(LAYOUT, n_slots, R, 2, SLOP)
+    phys = BatchPhysics(LAYOUT, n_slots, R, SUB, SLOP)
     for prog, moves in episodes:
         # the wall changes between episodes, with the agent back at the start
         segs = _segs(prog)
@@ -73,16 +74,16 @@ def test_free_moves_match_pymunk_bit_for_bit(x: float, y: float, a: int, noise: 
     dx, dy = 25.0 * math.cos(theta), 25.0 * math.sin(theta)
     if not K.move_is_free(_G, FIXED, segs[-1], x, y, dx, dy):
         return
-    phys = BatchPhysics(LAYOUT, 1, R, 2, SLOP)
+    phys = BatchPhysics(LAYOUT, 1, R, SUB, SLOP)
     phys.set_changing_wall(0, segs[-1])
     phys.reset_slot(0, (x, y))
     got = phys.move(np.array([[x, y]]), np.array([[dx, dy]]))[0]
     # the engine's and the env's free-move integration is exactly Pymunk's
-    assert (got[0], got[1]) == K.free_move(x, y, dx, dy, 2)
+    assert (got[0], got[1]) == K.free_move(x, y, dx, dy, SUB)
 
 
 def test_blocked_move_slides_along_the_wall() -> None:
-    phys = BatchPhysics(LAYOUT, 1, R, 2, SLOP)
+    phys = BatchPhysics(LAYOUT, 1, R, SUB, SLOP)
     # at (450, 26) moving diagonally down-right: the floor stops y, x keeps its component
     pos = np.array([[400.0, 26.0]])
     d = np.array([[25 * math.cos(-math.pi / 4), 25 * math.sin(-math.pi / 4)]])
@@ -96,7 +97,7 @@ def test_trajectory_identical_alone_and_among_others() -> None:
     thetas = rng.integers(0, 8, 400) * math.pi / 4 + rng.normal(0, 0.3, 400)
     trajs = []
     for n in (1, 31):
-        phys = BatchPhysics(LAYOUT, n, R, 2, SLOP)
+        phys = BatchPhysics(LAYOUT, n, R, SUB, SLOP)
         pos = np.tile(np.array(LAYOUT.start), (n, 1))
         out = []
         other = np.random.default_rng(9)
@@ -111,8 +112,8 @@ def test_trajectory_identical_alone_and_among_others() -> None:
 
 def test_fast_path_equals_public_pymunk_api() -> None:
     rng = np.random.default_rng(5)
-    fast = BatchPhysics(LAYOUT, 31, R, 2, SLOP, fast=True)
-    slow = BatchPhysics(LAYOUT, 31, R, 2, SLOP, fast=False)
+    fast = BatchPhysics(LAYOUT, 31, R, SUB, SLOP, fast=True)
+    slow = BatchPhysics(LAYOUT, 31, R, SUB, SLOP, fast=False)
     assert fast.fast and not slow.fast
     pa = np.tile(np.array(LAYOUT.start), (31, 1))
     pb = pa.copy()

@@ -22,9 +22,10 @@ import numpy as np
 from dynrl_cli.agents.detector import FEED_LATEST, FEED_MEAN, N_DF, N_DI, SIGNAL_EMA, SIGNAL_SMA
 from dynrl_cli.agents.rivals import ADWIN_ROWS, MAX_BUCKETS, N_AD, N_PH, PH_BOTH, PH_DOWN, PH_UP
 from dynrl_cli.experiment import kernel as K
+from dynrl_cli.world.closure import closure_episode
 from dynrl_cli.world.groundtruth import affected_states
 from dynrl_cli.world.layout import Layout
-from dynrl_cli.world.physics import MAX_SLOTS, BatchPhysics
+from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, MAX_SLOTS, BatchPhysics
 from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 RNG_BLOCK = 4096
@@ -40,7 +41,7 @@ class WorldSpec:
     layout: Layout
     step_mm: float = 25.0
     radius_mm: float = 25.0
-    substeps: int = 2
+    substeps: int = DEFAULT_SUBSTEPS
     collision_slop_mm: float = 0.01
 
 
@@ -210,6 +211,19 @@ class Engine:
             self._affected_cache[change_kind] = m
         return self._affected_cache[change_kind]
 
+    def oracle_episode(self, spec: RunSpec) -> int:
+        """The episode the ``oracle`` resets in (-1: never): t_ES, t_EE (gradual kinds) or
+        the closure episode (:mod:`dynrl_cli.world.closure`), by ``spec.oracle_at``."""
+        if spec.oracle_at == "closure":
+            if spec.detector_kind != "oracle" or spec.method != "PD":
+                return -1  # computing the closure costs seconds: only for oracle runs
+            ep = closure_episode(self.world.layout, spec.change_kind, spec.change_start,
+                                 spec.change_duration, self.world.radius_mm)
+            return -1 if ep is None else ep
+        gradual = spec.change_kind in ("extend", "retract")
+        return spec.change_start + (spec.change_duration if spec.oracle_at == "end" and gradual
+                                    else 0)
+
     def _alloc_records(self, max_episodes: int, max_snapshots: int) -> None:
         B, S, A = self.Q.shape
         self.rec_i = np.zeros((B, max_episodes, K.N_RI), dtype=np.int64)
@@ -251,9 +265,7 @@ class Engine:
         pi[b, K.PI_AD_CLOCK], pi[b, K.PI_AD_MINLEN] = spec.adwin_clock, spec.adwin_min_window
         pi[b, K.PI_AD_GRACE] = spec.adwin_grace
         pi[b, K.PI_AD_BOTH] = int(spec.adwin_direction == "both")
-        gradual = spec.change_kind in ("extend", "retract")
-        pi[b, K.PI_ORACLE_EP] = spec.change_start + (
-            spec.change_duration if spec.oracle_at == "end" and gradual else 0)
+        pi[b, K.PI_ORACLE_EP] = self.oracle_episode(spec)
         self.Q[b] = spec.q_init
         self.pol_ok[b] = 0
         self.dfl[b] = 0.0

@@ -5,12 +5,30 @@ slot, and one agent disc per slot. Shape filters make each agent collide only wi
 shared walls and its own changing wall, never with other agents or their walls, so a
 slot's trajectory is the same whether it is alone or among 30 others.
 
-A move of displacement ``d`` is ``substeps`` Pymunk steps of ``dt = 1`` at velocity
-``d / substeps``, then one *settle* step at zero velocity that lets the solver push
-the disc out of any remaining overlap. Friction and elasticity are 0: a blocked move
-stops or slides along the wall. With ``collision_bias = 0`` the solver corrects the
-whole overlap beyond ``collision_slop`` in one step, so a disc never ends a move
-more than ``collision_slop`` mm inside a wall.
+A move of displacement ``d`` is one *pre-solve* step, ``substeps`` Pymunk steps of
+``dt = 1`` at velocity ``d / substeps``, then ``SETTLE_STEPS`` *settle* steps at zero
+velocity that let the solver push the disc out of any remaining overlap. Friction and
+elasticity are 0: a blocked move stops or slides along the wall. With
+``collision_bias = 0`` the solver corrects the whole overlap beyond ``collision_slop`` in
+one step.
+
+Why each piece (measured, see ``docs/assumptions.md``): Chipmunk integrates positions
+*before* it detects contacts, so a step whose velocity was set from outside moves the disc
+unconstrained. The pre-solve step therefore starts each move at zero velocity with a
+*force* of ``d / substeps`` (mass 1, ``dt`` 1): its position update is a no-op, then it
+finds the contacts at the start position and Chipmunk's velocity update turns the force
+into the move's velocity, which the solver constrains by those contacts before the disc
+moves at all. A contact that begins during the move is found one sub-step late, so the
+disc can sink up to ``d / substeps`` into a wall; with a long sub-step that is enough, in
+a wedge or a gap narrower than the disc, to cross the ridge between the two contacts and
+be pushed out on the far side (a 50 mm disc passed a 45 mm gap with 2 sub-steps). Short
+sub-steps (the default 20, 1.25 mm each) keep that overlap below the ridge. Two contacts
+whose normals nearly oppose make Chipmunk's iterative (Gauss-Seidel) solver converge
+slowly, so ``SOLVER_ITERATIONS`` is high. The second settle step applies the correction
+the first one computed, so a move ends with at most ``collision_slop`` of overlap.
+
+A move that touches no wall is exactly ``substeps`` additions of ``d / substeps`` (the
+pre-solve and settle steps add zero), which the engine computes without Pymunk.
 
 Positions and velocities cross into Pymunk for the whole batch at once through
 :mod:`pymunk.batch`. The engine's compiled loop can also make that round itself
@@ -57,6 +75,9 @@ except ImportError:  # pragma: no cover - a pymunk without them takes the public
 N_H = 12
 
 _OUT_SPARE = 8
+SOLVER_ITERATIONS = 300  # Chipmunk's default 10 lets a disc creep through a near-diameter gap
+SETTLE_STEPS = 2  # zero-velocity steps after the sub-steps
+DEFAULT_SUBSTEPS = 20  # 1.25 mm per sub-step for the paper's 25 mm move
 MAX_SLOTS = 31  # 32 shape-filter categories: one for the shared walls, one per slot
 _SHARED = 1
 _ALL = 0xFFFFFFFF
@@ -69,13 +90,13 @@ class BatchPhysics:
         layout: the room.
         n_slots: number of agents (1..31).
         radius: agent radius in mm.
-        substeps: Pymunk steps per move (>= 1); 2 keeps a 25 mm move from tunnelling
-            through a zero-thickness wall.
+        substeps: Pymunk steps per move (>= 1); a contact that starts during a move can
+            sink the disc up to ``step / substeps`` into a wall before it is found.
         collision_slop: allowed overlap in mm (Pymunk's ``collision_slop``).
     """
 
     def __init__(self, layout: Layout, n_slots: int, radius: float = 25.0,
-                 substeps: int = 2, collision_slop: float = 0.01, fast: bool = True) -> None:
+                 substeps: int = DEFAULT_SUBSTEPS, collision_slop: float = 0.01, fast: bool = True) -> None:
         if not 1 <= n_slots <= MAX_SLOTS:
             raise ValueError(f"n_slots must be in 1..{MAX_SLOTS}, got {n_slots}")
         if substeps < 1:
@@ -89,7 +110,7 @@ class BatchPhysics:
         space.damping = 1.0
         space.collision_slop = float(collision_slop)
         space.collision_bias = 0.0
-        space.iterations = 10
+        space.iterations = SOLVER_ITERATIONS
         self.space = space
         static = space.static_body
         for x1, y1, x2, y2 in layout.fixed_segments():
@@ -109,7 +130,7 @@ class BatchPhysics:
         self._shapes: list[pymunk.Circle | None] = [None] * n_slots
         for b in range(n_slots):
             self.reset_slot(b, self.park_position(b))
-        self._fields_pv = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+        self._fields_pv = pb.BodyFields.POSITION | pb.BodyFields.FORCE
         self._fields_v = pb.BodyFields.VELOCITY
         self._fields_p = pb.BodyFields.POSITION
         self._out = pb.Buffer()
@@ -160,7 +181,9 @@ class BatchPhysics:
         """Map slots to rows of Pymunk's native body order and build the move buffers.
 
         The iteration also visits the static body that holds the walls; its row stays
-        zero. Called lazily after bodies were added or removed.
+        zero. The move buffer ``pv`` is set as positions and forces (see the module
+        docstring: the pre-solve step turns the force into the velocity). Called lazily
+        after bodies were added or removed.
         """
         buf = pb.Buffer()
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buf)
@@ -219,8 +242,9 @@ class BatchPhysics:
 
     @property
     def pv(self) -> np.ndarray:
-        """The move buffer, (rows, 4): x, y and velocity x, y (= displacement / substeps)
-        of each body; fill it, then call :meth:`step_rows`. Park idle slots far away."""
+        """The move buffer, (rows, 4): x, y and the sub-step velocity x, y
+        (= displacement / substeps, given to Pymunk as the pre-solve step's force) of
+        each body; fill it, then call :meth:`step_rows`. Park idle slots far away."""
         if self._order is None:
             self._refresh()
         return self._pv
@@ -251,11 +275,14 @@ class BatchPhysics:
             if not native_round(h, n_pv, n_v, n_p):
                 raise RuntimeError("Pymunk moved its output buffer")
         else:
+            pb.set_space_bodies(self.space, self._fields_v, self._buf_v)
             pb.set_space_bodies(self.space, self._fields_pv, self._buf_pv)
+            self.space.step(1.0)  # pre-solve: contacts at the start constrain the move
             for _ in range(self.substeps):
                 self.space.step(1.0)
             pb.set_space_bodies(self.space, self._fields_v, self._buf_v)
-            self.space.step(1.0)
+            for _ in range(SETTLE_STEPS):
+                self.space.step(1.0)
             self._out.clear()
             pb.get_space_bodies(self.space, self._fields_p, self._out)
         return self._got
@@ -313,21 +340,27 @@ _c_each: Any = intrinsic(_c_each_typer)
 @nb.njit(cache=True)
 def native_round(h: np.ndarray, n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray) -> bool:
     """:meth:`BatchPhysics.step_rows` from compiled code: the same Chipmunk calls on the
-    same buffers (set positions and velocities from ``pv``, ``substeps`` steps, zero the
-    velocities, the settle step, read the positions), with no Python in between.
+    same buffers (zero the velocities, set positions and forces from ``pv``, the
+    pre-solve step, ``substeps`` steps, zero the velocities, the settle steps, read the
+    positions), with no Python in between.
 
     Returns False if Pymunk moved the output array (it never should: see ``_OUT_SPARE``),
     so the caller can stop instead of reading freed memory."""
     sp = h[H_SPACE]
+    n_v[0] = 0
+    _c_each(h[H_EACH], sp, h[H_SET], h[H_D_V])
+    n_v[0] = h[H_N_V]
     n_pv[0] = 0
     _c_each(h[H_EACH], sp, h[H_SET], h[H_D_PV])
     n_pv[0] = h[H_N_PV]
+    _c_step(h[H_STEP], sp, 1.0)
     for _ in range(h[H_SUBSTEPS]):
         _c_step(h[H_STEP], sp, 1.0)
     n_v[0] = 0
     _c_each(h[H_EACH], sp, h[H_SET], h[H_D_V])
     n_v[0] = h[H_N_V]
-    _c_step(h[H_STEP], sp, 1.0)
+    for _ in range(SETTLE_STEPS):
+        _c_step(h[H_STEP], sp, 1.0)
     n_p[0] = 0
     _c_each(h[H_EACH], sp, h[H_GET], h[H_D_P])
     addr = (np.int64(n_p[3]) << 32) | (np.int64(n_p[2]) & 0xFFFFFFFF)

@@ -1,0 +1,103 @@
+"""Closure: the first episode whose shortest path for the disc differs from the pre-change
+one, from the geometry; the oracle resets in it; the runs' episodes agree with it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import PAPER_LAYOUT
+
+from dynrl_cli.experiment.engine import Engine, RunSpec, WorldSpec
+from dynrl_cli.world.closure import closure_episode, closure_offset, differs, path_length
+from dynrl_cli.world.geometry import segment_segment_distance
+from dynrl_cli.world.layout import load_layout
+from dynrl_cli.world.schedule import progress
+
+LAYOUT = load_layout(PAPER_LAYOUT)
+R = 25.0
+STEP = 25.0
+
+
+def _gap(k: int, duration: int) -> float:
+    """Distance between the changing wall at ramp episode k and the right outer wall."""
+    seg = LAYOUT.changing_segment(k / duration)
+    return segment_segment_distance(*seg, 500.0, 0.0, 500.0, 500.0)
+
+
+@pytest.mark.parametrize("duration", [175, 20])
+def test_extend_closure_is_where_the_gap_gets_narrower_than_the_disc(duration: int) -> None:
+    off = closure_offset(LAYOUT, "extend", duration, R)
+    assert off is not None and 0 < off <= duration
+    # exact geometry, not the grid: the gap is open (>= the disc's diameter) the episode
+    # before and closed in the closure episode
+    assert _gap(off - 1, duration) >= 2 * R > _gap(off, duration)
+    assert not differs(path_length(LAYOUT, 0.0, R), path_length(LAYOUT, (off - 1) / duration, R))
+    assert path_length(LAYOUT, off / duration, R) > 2 * path_length(LAYOUT, 0.0, R)
+    assert closure_episode(LAYOUT, "extend", 1500, duration, R) == 1500 + off
+    assert closure_offset(LAYOUT, "retract", duration, R) == off
+
+
+def test_closure_of_the_other_kinds() -> None:
+    assert closure_offset(LAYOUT, "abrupt", 175, R) == 0
+    assert closure_offset(LAYOUT, "goal", 175, R) == 0
+    assert closure_offset(LAYOUT, "none", 175, R) is None
+    # a change that does not alter the path: the wall moves only within the open room
+    still = LAYOUT.model_copy(update={"changing_wall": LAYOUT.changing_wall.model_copy(
+        update={"final_free_end": (360.0, 250.0)})})
+    assert closure_offset(still, "extend", 175, R) is None
+    assert closure_offset(still, "abrupt", 175, R) is None
+    with pytest.raises(ValueError, match="change kind"):
+        closure_offset(LAYOUT, "sideways", 175, R)
+
+
+def _min_steps(length_mm: float) -> int:
+    """Fewest 25 mm moves that cover a path of the grid length ``length_mm``: the grid's
+    16-neighbourhood paths are at most about 2.6 % longer than the true ones (3 % and a
+    grid step of slack here), and no move goes further than 25 mm."""
+    return math.ceil((length_mm / 1.03 - 1.0) / STEP)
+
+
+def test_no_episode_after_closure_is_shorter_than_the_new_shortest_path() -> None:
+    # a fast-learning QL (low temperature, high learning rate) takes the right-hand route
+    # before the change; the wall then closes the gap over 20 episodes. From closure on
+    # every episode must take the long way round.
+    start, dur, n_after = 80, 20, 25
+    close = closure_episode(LAYOUT, "extend", start, dur, R)
+    assert close is not None
+    bound = _min_steps(path_length(LAYOUT, progress("extend", close, start, dur), R))
+    before = _min_steps(path_length(LAYOUT, 0.0, R))
+    assert bound > 2 * before
+    specs = [RunSpec(key=str(s), seed=s, episodes=close + n_after, method="QL",
+                     change_kind="extend", change_start=start, change_duration=dur,
+                     max_steps=20_000, tau=0.02, alpha=0.5) for s in range(4)]
+    res = list(Engine(WorldSpec(LAYOUT), n_slots=4).run(specs))
+    for r in res:
+        assert (r.steps >= before).all()
+        assert (r.steps[close:] >= bound).all(), (r.spec.key, r.steps[close - 5:].tolist())
+    # the bound has teeth: before closure the learnt route is much shorter than it
+    assert all((r.steps[start - 30:close] < bound).sum() >= 3 for r in res)
+
+
+def test_oracle_at_closure_resets_in_the_closure_episode_for_every_kind() -> None:
+    eng = Engine(WorldSpec(LAYOUT), n_slots=4)
+    start, dur = 3, 20
+    specs = [RunSpec(key=k, seed=0, episodes=start + dur + 2, detector_kind="oracle",
+                     oracle_at="closure", change_kind=k, change_start=start,
+                     change_duration=dur, max_steps=3000)
+             for k in ("extend", "abrupt", "retract", "goal")]
+    res = {r.spec.key: r for r in eng.run(specs)}
+    for k, r in res.items():
+        close = closure_episode(LAYOUT, k, start, dur, R)
+        assert close is not None
+        n = int(eng.affected_mask(k).sum())
+        assert n > 0
+        want = np.zeros(len(r.detections), dtype=np.int64)
+        want[close] = n
+        assert r.detections.tolist() == want.tolist(), k
+    assert closure_episode(LAYOUT, "extend", start, dur, R) > start
+    # no closure, no reset
+    none = RunSpec(key="n", seed=0, episodes=6, detector_kind="oracle", oracle_at="closure",
+                   change_kind="none", change_start=2, max_steps=3000)
+    assert next(iter(eng.run([none]))).detections.sum() == 0
