@@ -74,10 +74,10 @@ def layout(
         "--radius", metavar="MM", help="Agent radius in mm, in (0, 100] (the config's world.agent_radius_mm).")
     ] = 25.0,
     start: Annotated[int, typer.Option(
-        "--start", metavar="EPISODE", min=0, help="t_ES for the printed closure episode "
+        "--start", metavar="EPISODE", help="t_ES for the printed closure episode, >= 0 "
         "(the config's change.start_episode).")] = 1500,
     duration: Annotated[int, typer.Option(
-        "--duration", metavar="EPISODES", min=0, help="Length of the gradual change "
+        "--duration", metavar="EPISODES", help="Length of the gradual change, >= 0 "
         "(the config's change.duration_episodes).")] = 175,
 ) -> None:
     """Validate a room and print its shortest paths before and after the change.
@@ -106,6 +106,8 @@ def layout(
 
     if not 0.0 < radius <= 100.0:
         fail(f"--radius {radius}: must be in (0, 100] mm")
+    if start < 0 or duration < 0:
+        fail(f"--start {start} / --duration {duration}: episodes must be >= 0")
     if out is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
