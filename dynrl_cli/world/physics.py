@@ -24,8 +24,10 @@ a wedge or a gap narrower than the disc, to cross the ridge between the two cont
 be pushed out on the far side (a 50 mm disc passed a 45 mm gap with 2 sub-steps). Short
 sub-steps (the default 20, 1.25 mm each) keep that overlap below the ridge. Two contacts
 whose normals nearly oppose make Chipmunk's iterative (Gauss-Seidel) solver converge
-slowly, so ``SOLVER_ITERATIONS`` is high. The second settle step applies the correction
-the first one computed, so a move ends with at most ``collision_slop`` of overlap.
+slowly, so ``SOLVER_ITERATIONS`` is raised from 10 to 50, and each settle step applies the
+correction the one before computed, so after ``SETTLE_STEPS`` a move ends with at most
+``collision_slop`` of overlap (300 iterations and 2 settle steps do the same, 3.5 times
+slower).
 
 A move that touches no wall is exactly ``substeps`` additions of ``d / substeps`` (the
 pre-solve and settle steps add zero), which the engine computes without Pymunk.
@@ -75,8 +77,8 @@ except ImportError:  # pragma: no cover - a pymunk without them takes the public
 N_H = 12
 
 _OUT_SPARE = 8
-SOLVER_ITERATIONS = 300  # Chipmunk's default 10 lets a disc creep through a near-diameter gap
-SETTLE_STEPS = 2  # zero-velocity steps after the sub-steps
+SOLVER_ITERATIONS = 50  # Chipmunk's default 10 lets a disc creep through a near-diameter gap
+SETTLE_STEPS = 4  # zero-velocity steps after the sub-steps: they finish what 50 iterations leave
 DEFAULT_SUBSTEPS = 20  # 1.25 mm per sub-step for the paper's 25 mm move
 MAX_SLOTS = 31  # 32 shape-filter categories: one for the shared walls, one per slot
 _SHARED = 1
