@@ -73,12 +73,14 @@ except ImportError:  # pragma: no cover - a pymunk without them takes the public
 
 # rows of the handle array of :meth:`BatchPhysics.native`: the addresses native_round calls
 (H_SPACE, H_STEP, H_EACH, H_SET, H_GET, H_D_PV, H_D_V, H_D_P, H_N_PV, H_N_V, H_SUBSTEPS,
- H_OUT) = range(12)
-N_H = 12
+ H_OUT, H_SETTLE) = range(13)
+N_H = 13
 
 _OUT_SPARE = 8
 SOLVER_ITERATIONS = 50  # Chipmunk's default 10 lets a disc creep through a near-diameter gap
 SETTLE_STEPS = 4  # zero-velocity steps after the sub-steps: they finish what 50 iterations leave
+# (BatchPhysics.settle_steps, read by native_round from the handle array, so a study of the
+# settings needs no recompilation; docs/assumptions.md has the grid that chose these three)
 DEFAULT_SUBSTEPS = 20  # 1.25 mm per sub-step for the paper's 25 mm move
 MAX_SLOTS = 31  # 32 shape-filter categories: one for the shared walls, one per slot
 _SHARED = 1
@@ -113,6 +115,7 @@ class BatchPhysics:
         space.collision_slop = float(collision_slop)
         space.collision_bias = 0.0
         space.iterations = SOLVER_ITERATIONS
+        self.settle_steps = SETTLE_STEPS
         self.space = space
         static = space.static_body
         for x1, y1, x2, y2 in layout.fixed_segments():
@@ -228,7 +231,7 @@ class BatchPhysics:
                 int(_ffi.cast("uintptr_t", self._c_get)),
                 *(int(_ffi.cast("uintptr_t", d)) for d in self._c_data),
                 self._c_data[0].floatArray.num, self._c_data[1].floatArray.num,
-                self.substeps, self._out_arr.ctypes.data], dtype=np.int64)
+                self.substeps, self._out_arr.ctypes.data, self.settle_steps], dtype=np.int64)
             # each batch array's struct {int num, max; double *arr} as an int32 view: num
             # is the element count (a cursor while setting), arr the data pointer
             self._nums = [np.frombuffer(_ffi.buffer(d.floatArray, 16), dtype=np.int32)
@@ -283,7 +286,7 @@ class BatchPhysics:
             for _ in range(self.substeps):
                 self.space.step(1.0)
             pb.set_space_bodies(self.space, self._fields_v, self._buf_v)
-            for _ in range(SETTLE_STEPS):
+            for _ in range(self.settle_steps):
                 self.space.step(1.0)
             self._out.clear()
             pb.get_space_bodies(self.space, self._fields_p, self._out)
@@ -361,7 +364,7 @@ def native_round(h: np.ndarray, n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarr
     n_v[0] = 0
     _c_each(h[H_EACH], sp, h[H_SET], h[H_D_V])
     n_v[0] = h[H_N_V]
-    for _ in range(SETTLE_STEPS):
+    for _ in range(h[H_SETTLE]):
         _c_step(h[H_STEP], sp, 1.0)
     n_p[0] = 0
     _c_each(h[H_EACH], sp, h[H_GET], h[H_D_P])
