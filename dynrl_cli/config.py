@@ -104,12 +104,14 @@ class DetectorConfig(_Model):
         "state", description="On detection reset Q(s, .) to its mean (paper), or also each "
                              "neighbour's Q(s', a') whose action a' leads into s.")
     period_episodes: int = Field(500, ge=1, description="Period of the `periodic` baseline.")
-    oracle_at: Literal["start", "end"] = Field(
+    oracle_at: Literal["start", "end", "closure"] = Field(
         "start", description="When the `oracle` resets the affected states: at the change start "
-                             "(t_ES), or at its end (t_EE, when a gradual change is complete).")
+                             "(t_ES), at its end (t_EE, when a gradual change is complete), or "
+                             "at closure (the first episode whose shortest path for the disc "
+                             "differs from the pre-change one, as `dynrl layout` prints).")
     entropy: Literal["normalised", "nats", "bits"] = Field(
         "normalised", description="Scale of the entropy the detector is fed: divided by ln |A| "
-                                  "(in [0, 1], SPEC), in nats (natural log, unnormalised) or bits.")
+                                  "(in [0, 1], the default), in nats (natural log, unnormalised) or bits.")
     page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
     adwin: AdwinConfig = AdwinConfig()
 
@@ -173,10 +175,11 @@ class WorldConfig(_Model):
                                      description="Std. dev. of Gaussian heading noise, radians.")
     step_mm: float = Field(25.0, gt=0.0, le=100.0, description="Length of one move, mm.")
     agent_radius_mm: float = Field(25.0, gt=0.0, le=100.0, description="Agent radius, mm.")
-    substeps: int = Field(2, ge=1, le=16,
-                          description="Pymunk steps per move; one sub-step (step_mm / substeps) "
-                                      "must be shorter than agent_radius_mm, or the disc can "
-                                      "pass through a wall.")
+    substeps: int = Field(20, ge=1, le=100,
+                          description="Pymunk sub-steps per move; a contact that starts during a "
+                                      "move is found up to step_mm / substeps late, and one "
+                                      "sub-step must be shorter than agent_radius_mm, or the disc "
+                                      "can pass through a wall.")
     collision_slop_mm: float = Field(0.01, ge=0.0, le=1.0,
                                      description="Overlap Pymunk tolerates at a contact, mm.")
 

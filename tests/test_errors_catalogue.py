@@ -261,6 +261,8 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
         lambda c: (c.cli("run", "-c", c.cfg, "-o", c.tmp / "w2", "-q", "--set", "change.start_episode=1",
                          "--set", "episodes=3", "--set", "seeds=[0]"),
                    ["warning: the change ends at episode 3, after the last episode (2): it is cut short"]),
+    "`--start S / --duration D: episodes must be >= 0`":
+        lambda c: (c.cli("layout", PAPER_LAYOUT, "--start", "-1"), ["episodes must be >= 0"]),
     "`layout file not found: PATH`": lambda c: (c.cli("layout", c.tmp / "none.yaml"), ["layout file not found: "]),
     "`layout file FILE is not valid YAML ...`": lambda c: (c.layout("a: [1\n"), ["lay.yaml is not valid YAML at line"]),
     "`layout file FILE is not a text file`": lambda c: (c.layout(b"\xff\xfe\0"), ["lay.yaml is not a text file"]),

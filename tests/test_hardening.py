@@ -47,8 +47,9 @@ def _err(data: dict, where: str = "f.yaml") -> str:
 # class 1: settings that validate but give wrong results
 
 
-@pytest.mark.parametrize("world", [{"substeps": 1}, {"step_mm": 50.0}, {"step_mm": 60.0, "substeps": 2},
-                                   {"agent_radius_mm": 10.0, "step_mm": 20.0}])
+@pytest.mark.parametrize("world", [{"substeps": 1}, {"step_mm": 50.0, "substeps": 2},
+                                   {"step_mm": 60.0, "substeps": 2},
+                                   {"agent_radius_mm": 1.0, "step_mm": 20.0}])
 def test_a_sub_step_as_long_as_the_radius_is_refused(world: dict) -> None:
     msg = _err({"world": world})
     assert "world: one physics sub-step" in msg and "must be shorter than agent_radius_mm" in msg
@@ -130,7 +131,7 @@ def test_the_env_can_reuse_the_schema_checks() -> None:
     """check_fields validates any argument set as a config section, naming the field."""
     assert check_fields(WorldConfig, "env", step_mm=10.0, substeps=2).step_mm == 10.0  # type: ignore[attr-defined]
     for bad, needle in [({"step_mm": -1.0}, "step_mm"), ({"heading_noise_rad": math.nan}, "finite"),
-                        ({"agent_radius_mm": 5.0}, "sub-step"), ({"substeps": 2.5}, "substeps")]:
+                        ({"agent_radius_mm": 1.0}, "sub-step"), ({"substeps": 2.5}, "substeps")]:
         with pytest.raises(ConfigError, match=needle):
             check_fields(WorldConfig, "env", **bad)
     with pytest.raises(ConfigError, match="env: q_init: Input should be a finite number"):
