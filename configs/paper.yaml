@@ -1,4 +1,4 @@
-# The paper's experiment (SPEC section 5): QL and PD, each with the change starting
+# The paper's experiment (its section 5): QL and PD, each with the change starting
 # early (t_EB = 50), in the middle (t_EM = 500) and late (t_EL = 1500) in learning.
 # 2 methods x 3 change starts x 20 seeds = 120 runs of 5000 episodes, one table.
 #

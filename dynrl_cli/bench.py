@@ -38,7 +38,7 @@ def _entropy(q: list[float], tau: float) -> float:
 
 
 class _RefDetector:
-    """The entropy-MACD rule of SPEC section 3, in plain Python, for one state."""
+    """The paper's entropy-MACD rule (its section 3), in plain Python, for one state."""
 
     __slots__ = ("nsamp", "n", "es", "el", "prev", "below", "hist")
 

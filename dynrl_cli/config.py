@@ -36,7 +36,7 @@ class _Model(BaseModel):
 
 
 class AgentConfig(_Model):
-    """The learner (SPEC section 2)."""
+    """The learner: tabular Q-learning with Boltzmann selection (the paper's section 2)."""
 
     method: Literal["QL", "PD", "DynaQ", "DynaQPlus"] = Field(
         "PD", description="QL: Q-learning alone. PD: Q-learning plus the change detector. "
@@ -80,7 +80,7 @@ class AdwinConfig(_Model):
 
 
 class DetectorConfig(_Model):
-    """The change detector of method PD (SPEC section 3 for the paper's `macd`)."""
+    """The change detector of method PD (the paper's section 3 for `macd`)."""
 
     kind: Literal["macd", "page_hinkley", "adwin", "oracle", "periodic"] = Field(
         "macd", description="macd: the paper's entropy-MACD; page_hinkley, adwin: rivals on the "
@@ -153,7 +153,7 @@ class ReactionConfig(_Model):
 
 
 class ChangeConfig(_Model):
-    """When and how the environment changes (SPEC section 1, change schedule)."""
+    """When and how the environment changes (the paper's slow extension of one wall, and other kinds)."""
 
     kind: Literal["extend", "abrupt", "retract", "goal", "none"] = Field(
         "extend", description="extend: the wall's free end moves linearly (paper); abrupt: the "

@@ -1,4 +1,4 @@
-# The fidelity study (issue 8): the paper's experiment under each single departure from
+# The fidelity study (docs/fidelity.md): the paper's experiment under each single departure from
 # the defaults, one option or one layout at a time. Every variant runs QL and PD with the
 # change at 50, 500 and 1500 (20 seeds); configs/study/control.yaml runs the same
 # variants without a change. `dynrl findings results/study results/study-control`

@@ -1,6 +1,6 @@
 """The paper's change detector: per-state policy entropy through a MACD indicator.
 
-SPEC section 3. Per state s, on every greedy step the entropy ``H_D+(s)`` is sampled
+The paper's section 3. Per state s, on every greedy step the entropy ``H_D+(s)`` is sampled
 after the Q update. Every ``theta_t``-th sample updates two EMAs of it
 (``k = 2 / (n + 1)``, the first update sets both to the sample); ``MACD = EMA_short -
 EMA_long``; the signal is the simple mean of the last ``signal`` MACD values (or an
@@ -49,7 +49,7 @@ def macd_update(dfl: np.ndarray, dint: np.ndarray, ring: np.ndarray, h: float,
         k_short, k_long: EMA smoothing constants 2 / (n + 1).
         sig_len: theta_MACD, the length of the signal line.
         signal_kind: SIGNAL_SMA (paper) or SIGNAL_EMA.
-        feed: FEED_LATEST (the theta_t-th sample, SPEC) or FEED_MEAN (the mean of the
+        feed: FEED_LATEST (the theta_t-th sample, the default) or FEED_MEAN (the mean of the
             theta_t samples).
         reset_history: on detection, forget this state's EMA/MACD history.
     """

@@ -1,4 +1,4 @@
-"""Tabular Q-learning with Boltzmann selection (SPEC section 2), as compiled kernels.
+"""Tabular Q-learning with Boltzmann selection (the paper's section 2), as compiled kernels.
 
 The functions act on one state's row of Q-values (shape (A,)) so the batch engine can
 call them for any slot and state; they are also the reference implementation used by

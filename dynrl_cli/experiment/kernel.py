@@ -85,7 +85,7 @@ STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count",
 # entropy (NaN until asked for). ``pol_ok[b, s]`` says whether the row matches Q[b, s];
 # every write to Q[b, s] clears it. The weights are the very numbers sample_at and
 # entropy_at compute, in the same order, so using them changes no result; it saves the
-# exponentials of the next visit and of the entropy (SPEC section 2, docs/performance.md).
+# exponentials of the next visit and of the entropy (Boltzmann weights, see docs/performance.md).
 POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
 
 

@@ -3,7 +3,7 @@
 Episodes are numbered from 0; ``start`` is t_ES and ``duration`` the 175 episodes of the
 paper's change.
 
-- ``extend`` (SPEC section 1): progress ``clip((e - start) / duration, 0, 1)``: the wall
+- ``extend`` (the paper's schedule): progress ``clip((e - start) / duration, 0, 1)``: the wall
   has its initial length up to and including episode ``start``, a new length in each of
   the ``duration`` episodes after it, and its final length from ``start + duration``
   (t_EE) on.
