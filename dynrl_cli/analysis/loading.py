@@ -1,0 +1,345 @@
+"""Reading a results folder into memory: the per-episode table, its config and layout,
+and each run's detector, hold and layout."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dynrl_cli.analysis.common import ALIASES, DEFAULT_LAYOUT, MAYBE_REDUNDANT, REQUIRED, ResultsError, _fmt
+from dynrl_cli.world.layout import Layout
+
+
+@dataclass
+class Results:
+    """A results directory read into memory."""
+
+    path: Path
+    columns: dict[str, np.ndarray]
+    config: dict[str, Any]
+    layout: Layout
+    layout_path: Path
+    world: dict[str, Any]
+    extras: list[str]
+    notes: list[str] = field(default_factory=list)
+    run_detector: dict[str, str] = field(default_factory=dict)
+    """Detector of each run (``"none"`` for QL), by run key."""
+    run_hold: dict[str, int] = field(default_factory=dict)
+    """``change.hold_episodes`` of each run (used by retract), by run key."""
+    run_layout: dict[str, Path] = field(default_factory=dict)
+    """The layout of each run whose layout is not the results' one (a sweep over
+    ``world.layout``), by run key."""
+    run_codes: np.ndarray | None = None
+    """Per row, the index of its run key in :attr:`run_names` (int32)."""
+    run_names: list[str] = field(default_factory=list)
+    """The distinct run keys, sorted."""
+    _affected: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    _layouts: dict[str, Layout] = field(default_factory=dict, repr=False)
+    _paths: dict[str, tuple[float, float, float]] = field(default_factory=dict, repr=False)
+
+    @property
+    def step_mm(self) -> float:
+        return float(self.world.get("step_mm", 25.0))
+
+    @property
+    def radius(self) -> float:
+        return float(self.world.get("agent_radius_mm", 25.0))
+
+    @cached_property
+    def optimal_mm(self) -> tuple[float, float]:
+        """Shortest path lengths of the agent centre before and after the wall's change, mm."""
+        return self._lengths(None)[:2]
+
+    def layout_of(self, layout_path: Path | None = None) -> Layout:
+        """The layout at ``layout_path`` (a run's own, see :attr:`run_layout`), loaded once;
+        the results' layout for None."""
+        if layout_path is None:
+            return self.layout
+        key = str(layout_path)
+        if key not in self._layouts:
+            from dynrl_cli.world.layout import load_layout
+
+            self._layouts[key] = load_layout(layout_path)
+        return self._layouts[key]
+
+    def _lengths(self, layout_path: Path | None) -> tuple[float, float, float]:
+        """Shortest paths (mm) with the initial wall, the final wall, and to ``goal_after``."""
+        key = str(layout_path or "")
+        if key not in self._paths:
+            from dynrl_cli.world.geometry import shortest_path_length
+
+            lay, r = self.layout_of(layout_path), self.radius
+            ga = lay.goal_after
+            self._paths[key] = (
+                shortest_path_length(lay, 0.0, r), shortest_path_length(lay, 1.0, r),
+                math.nan if ga is None else shortest_path_length(lay.model_copy(update={"goal": ga}), 0.0, r))
+        return self._paths[key]
+
+    def optimal_lengths(self, kind: str, layout_path: Path | None = None) -> tuple[float, float]:
+        """Shortest path lengths (mm) before and after a change of this kind (for retract:
+        while the wall is extended; for none: the room as it is; NaN after a goal change in
+        a layout without ``goal_after``)."""
+        before, after, goal = self._lengths(layout_path)
+        if kind == "goal":
+            return before, goal
+        if kind == "none":
+            return before, before
+        return before, after
+
+    def affected(self, kind: str, layout_path: Path | None = None) -> np.ndarray:
+        """(S,) bool, the ground-truth affected states of a change of this kind, cached
+        per layout and kind.
+
+        States whose optimal action differs before and after the change
+        (:func:`dynrl_cli.world.groundtruth.affected_states`): the wall at its initial and
+        final length for extend, abrupt and retract; the goal area and ``goal_after`` for
+        goal; none for none (and for goal in a layout without ``goal_after``).
+        """
+        key = f"{layout_path or ''}|{kind}"
+        if key not in self._affected:
+            from dynrl_cli.world.groundtruth import affected_states
+
+            lay, r, step = self.layout_of(layout_path), self.radius, self.step_mm
+            if kind == "none" or (kind == "goal" and lay.goal_after is None):
+                m = np.zeros(lay.n_states, dtype=bool)
+            elif kind == "goal":
+                m = affected_states(lay, r, step, 0.0, 0.0, lay.goal_after)
+            else:
+                m = affected_states(lay, r, step, 0.0, 1.0)
+            self._affected[key] = m
+        return self._affected[key]
+
+    def snapshot(self, run_key: str) -> dict[str, np.ndarray] | None:
+        p = self.path / "snapshots" / f"{run_key}.npz"
+        if not p.is_file():
+            return None
+        with np.load(p) as z:
+            if not {"episodes", "q", "detections"} <= set(z.files):
+                return None
+            return {k: np.asarray(z[k]) for k in ("episodes", "q", "detections")}
+
+    def events(self, run_key: str) -> tuple[np.ndarray, int] | None:
+        """The run's detection log: (events (n, 2) as (episode, state), events dropped
+        beyond the log's capacity); None when its snapshot file has no log (older runs)."""
+        p = self.path / "snapshots" / f"{run_key}.npz"
+        if not p.is_file():
+            return None
+        with np.load(p) as z:
+            if "events" not in z.files:
+                return None
+            ev = np.asarray(z["events"], dtype=np.int64).reshape(-1, 2)
+            dropped = int(np.asarray(z["events_dropped"])) if "events_dropped" in z.files else 0
+        return ev, dropped
+
+
+def _find_world(config: dict[str, Any]) -> dict[str, Any] | None:
+    for node in (config.get("config"), config.get("base"), config):
+        if isinstance(node, dict) and isinstance(node.get("world"), dict):
+            return dict(node["world"])
+    return None
+
+
+def _layout_for(out: Path, world: dict[str, Any] | None, notes: list[str]) -> tuple[Layout, Path]:
+    from dynrl_cli.world.layout import LayoutError, load_layout
+
+    if world is None or not world.get("layout"):
+        notes.append(f"no layout named in {out / 'config.yaml'}: using the packaged paper room")
+        return load_layout(DEFAULT_LAYOUT), DEFAULT_LAYOUT
+    lp = Path(str(world["layout"]))
+    for cand in (lp, out / lp, out / lp.name):
+        if cand.is_file():
+            try:
+                return load_layout(cand), cand
+            except LayoutError as exc:
+                raise ResultsError(str(exc)) from None
+    raise ResultsError(f"layout file {lp} named in {out / 'config.yaml'} not found "
+                       "(copy it next to the results)")
+
+
+def load_results(out: str | Path) -> Results:
+    """Read ``out/config.yaml``, every ``out/runs/*.parquet`` and the layout.
+
+    Raises:
+        ResultsError: missing or empty folder, unreadable files, missing columns.
+    """
+    import pyarrow as pa
+    import yaml
+
+    from dynrl_cli.experiment import store
+
+    d = Path(out)
+    if not d.exists():
+        raise ResultsError(f"results folder not found: {d}")
+    if not d.is_dir():
+        raise ResultsError(f"{d} is not a folder")
+    try:
+        table = store.read_results(d)
+    except FileNotFoundError:
+        raise ResultsError(f"no results in {d} (expected {d / 'runs'}/*.parquet from dynrl run)") from None
+    except (pa.ArrowException, OSError) as exc:
+        raise ResultsError(f"cannot read the results in {d}: {exc}") from None
+    missing = [c for c in REQUIRED if c not in table.column_names]
+    if missing:
+        raise ResultsError(f"results in {d} lack column(s) {', '.join(missing)}; "
+                           "were they written by dynrl run?")
+    if table.num_rows == 0:
+        raise ResultsError(f"no results in {d} (the run files hold no episodes)")
+    cols: dict[str, np.ndarray] = {}
+    codes: np.ndarray | None = None
+    names: list[str] = []
+    for n in table.column_names:
+        col = table.column(n)
+        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
+            cols[n], c, u = _strings(col)
+            if n == "run_key":
+                codes, names = c, u
+        else:
+            cols[n] = col.to_numpy(zero_copy_only=False)
+    del table
+    notes: list[str] = []
+    try:
+        config = store.read_config(d) or {}
+    except (yaml.YAMLError, OSError, UnicodeDecodeError) as exc:
+        config = {}  # a broken config.yaml only costs us the layout, which has a default
+        notes.append(f"{d / 'config.yaml'} unreadable ({type(exc).__name__})")
+    world = _find_world(config)
+    layout, lp = _layout_for(d, world, notes)
+    base = set(REQUIRED) | ALIASES
+    extras = sorted(c for c in cols if c not in base)
+    settings = _Settings(config, cols)
+    keys = cols["run_key"]
+    assert codes is not None
+    # the first row of every run (the table is sorted by run; a run split in blocks repeats)
+    first = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
+    run_det = {str(keys[j]): settings.detector(int(j)) for j in first}
+    run_hold = {str(keys[j]): settings.hold(int(j)) for j in first}
+    run_layout = _run_layouts(d, lp, settings, keys, first, (world or {}).get("layout"), notes)
+    extras = _drop_redundant(extras, cols, first, run_det, keys)
+    return Results(d, cols, config, layout, lp, world or {}, extras, notes, run_det, run_hold,
+                   run_layout, codes, names)
+
+
+def _strings(col: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """A string column as an object array in which equal values are one shared Python
+    string (8 bytes a row instead of a string object per row: this is what keeps a sweep
+    of millions of rows in memory), the per-row index of each value among the sorted
+    distinct values, and those values. Nulls become None (index -1)."""
+    enc = col.combine_chunks().dictionary_encode()
+    values = enc.dictionary.to_pylist()
+    order = sorted(range(len(values)), key=values.__getitem__)
+    rank = np.empty(len(values) + 1, dtype=np.int32)
+    rank[order] = np.arange(len(values), dtype=np.int32)
+    rank[-1] = -1
+    idx = enc.indices.fill_null(-1).to_numpy(zero_copy_only=False).astype(np.intp)
+    shared = np.array([*values, None], dtype=object)
+    return shared[idx], rank[idx], [values[i] for i in order]
+
+
+def _run_layouts(d: Path, base: Path, settings: _Settings, keys: np.ndarray, first: np.ndarray,
+                 named: Any, notes: list[str]) -> dict[str, Path]:
+    """Layout files of the runs that name another ``world.layout`` than the results (a
+    swept or variant value). A relative name is looked for as given, in the results folder
+    and next to the results' layout (and its parent folder); runs whose file is not found
+    keep the results' layout, with a note."""
+    out: dict[str, Path] = {}
+    found: dict[str, Path | None] = {}
+    for j in first:
+        v = settings.get("world.layout", int(j), None)
+        if not _present(v) or str(v) == str(named):
+            continue
+        name = str(v)
+        if name not in found:
+            lp = Path(name)
+            cands = [lp] if lp.is_absolute() else [
+                d / lp, d / lp.name, base.parent / lp.name, base.parent.parent / lp, Path.cwd() / lp]
+            hit = next((c for c in cands if c.is_file()), None)
+            found[name] = hit.resolve() if hit is not None else None
+            if hit is None:
+                notes.append(f"layout {name} of some runs not found (copy it next to the results): "
+                             f"their ground truth and optimal paths use {base.name}")
+        hit = found[name]
+        if hit is not None and hit != base.resolve():
+            out[str(keys[j])] = hit
+    return out
+
+
+def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        if isinstance(v, dict) and v:
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _present(v: Any) -> bool:
+    return v is not None and not (isinstance(v, float) and math.isnan(v))
+
+
+class _Settings:
+    """A run's config values where the table has no column for them: a swept column of
+    that name, else the run's sweep variant, else the saved (base) config."""
+
+    def __init__(self, config: dict[str, Any], cols: dict[str, np.ndarray]) -> None:
+        node = next((n for n in (config.get("config"), config.get("base")) if isinstance(n, dict)), config)
+        self.base = _flatten(node)
+        sweep = config.get("sweep")
+        contents = sweep.get("contents") if isinstance(sweep, dict) else None
+        variants = contents.get("variants") if isinstance(contents, dict) else None
+        self.variants = {str(k): _flatten(v) for k, v in (variants or {}).items() if isinstance(v, dict)}
+        self.cols = cols
+
+    def get(self, key: str, j: int, default: Any) -> Any:
+        c = self.cols
+        if key in c and _present(c[key][j]):
+            return c[key][j]
+        if "variant" in c and _present(c["variant"][j]):
+            v = self.variants.get(str(c["variant"][j]), {})
+            if key in v:
+                return v[key]
+        return self.base.get(key, default)
+
+    def detector(self, j: int) -> str:
+        c = self.cols
+        if str(c["method"][j]) == "QL":
+            return "none"
+        if "detector" in c and _present(c["detector"][j]) and str(c["detector"][j]):
+            return str(c["detector"][j])
+        return str(self.get("detector.kind", j, "macd"))
+
+    def hold(self, j: int) -> int:
+        try:
+            return int(self.get("change.hold_episodes", j, 500))
+        except (TypeError, ValueError):
+            return 500
+
+
+def _drop_redundant(extras: list[str], cols: dict[str, np.ndarray], first: np.ndarray,
+                    run_det: dict[str, str], keys: np.ndarray) -> list[str]:
+    """Leave out of ``extras`` the columns of :data:`MAYBE_REDUNDANT` that never split a
+    group of runs otherwise alike (a ``variant`` naming the detector, say)."""
+    out = list(extras)
+    for cand in MAYBE_REDUNDANT:
+        if cand not in out:
+            continue
+        others = [e for e in out if e != cand]
+        seen: dict[tuple[Any, ...], str] = {}
+        redundant = True
+        for j in first:
+            k = (str(cols["method"][j]), run_det[str(keys[j])], str(cols["change_kind"][j]),
+                 int(cols["change_start"][j]), int(cols["change_duration"][j]),
+                 *(_fmt(cols[e][j]) for e in others))
+            v = _fmt(cols[cand][j])
+            if seen.setdefault(k, v) != v:
+                redundant = False
+                break
+        if redundant:
+            out = others
+    return out
+

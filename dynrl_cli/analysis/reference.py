@@ -1,0 +1,104 @@
+"""The references every method of a change is measured against, from the geometry alone:
+the shortest start-to-goal path before and after the change and the *closure* episode,
+the first episode whose shortest path differs from the pre-change one.
+
+This module is the one place the analysis asks for them; when the world package
+provides the closure episode itself, :func:`closure_episode` is where to switch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from dynrl_cli.world.layout import Layout
+
+#: Two shortest paths (mm) this close count as the same.
+SAME_MM = 1e-6
+
+_CACHE: dict[tuple[str, float, float], float] = {}
+
+
+def path_length(layout: Layout, progress: float, radius: float, goal_after: bool = False) -> float:
+    """Shortest path (mm) of the agent centre with the changing wall at ``progress``
+    (to ``goal_after`` if asked), cached per layout."""
+    from dynrl_cli.world.geometry import shortest_path_length
+
+    key = (layout.model_dump_json(), round(float(progress), 12), float(radius) + (1e9 if goal_after else 0.0))
+    if key not in _CACHE:
+        lay = layout
+        if goal_after:
+            if layout.goal_after is None:
+                return math.nan
+            lay = layout.model_copy(update={"goal": layout.goal_after})
+        _CACHE[key] = shortest_path_length(lay, progress, radius)
+    return _CACHE[key]
+
+
+@dataclass(frozen=True)
+class ChangeReference:
+    """Optimal steps around one change (episodes numbered from 0)."""
+
+    before: float
+    """Fewest steps to the goal before the change (shortest path / step)."""
+    after: float
+    """Fewest steps once the change is in effect (for retract: while extended)."""
+    closure: int
+    """First episode whose shortest path differs from the pre-change one (t_ES for the
+    one-episode changes; T if it never does within ``episodes``)."""
+    reopen: int
+    """First episode from which the shortest path is the pre-change one again (retract's
+    return), else a large number."""
+
+    def optimum(self, episode: int) -> float:
+        """Fewest steps in ``episode`` as the analysis counts it: ``after`` from the
+        closure episode until the reopening, else ``before``."""
+        return self.after if self.closure <= episode < self.reopen else self.before
+
+
+def _first(lo: int, hi: int, pred: Callable[[int], bool]) -> int:
+    """Smallest e in [lo, hi] with pred(e), for pred monotone (False ... True); hi + 1 if none."""
+    if not pred(hi):
+        return hi + 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if pred(mid):
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+def change_reference(layout: Layout, kind: str, start: int, duration: int, hold: int,
+                     radius: float, step: float, episodes: int) -> ChangeReference:
+    """The optimal steps before/after a change and its closure episode, by bisection over
+    the episodes of the change (the path length is monotone in the wall's progress).
+
+    For ``none`` before = after and closure = ``episodes`` (nothing closes).
+    """
+    from dynrl_cli.world.schedule import progress
+
+    never = 10 ** 12
+    l0 = path_length(layout, 0.0, radius)
+    if kind == "none":
+        return ChangeReference(l0 / step, l0 / step, episodes, never)
+    if kind == "goal":
+        lg = path_length(layout, 0.0, radius, goal_after=True)
+        return ChangeReference(l0 / step, lg / step, start, never)
+    l1 = path_length(layout, 1.0, radius)
+    if kind == "abrupt":
+        closure = start if abs(l1 - l0) > SAME_MM else episodes
+        return ChangeReference(l0 / step, l1 / step, closure, never)
+
+    def differs(e: int) -> bool:
+        return abs(path_length(layout, progress(kind, e, start, duration, hold), radius) - l0) > SAME_MM
+
+    closure = _first(start, start + duration, differs)
+    if closure > start + duration:
+        closure = episodes
+    reopen = never
+    if kind == "retract" and closure < episodes:
+        back = start + duration + hold
+        reopen = _first(back, back + duration, lambda e: not differs(e))
+    return ChangeReference(l0 / step, l1 / step, closure, reopen)

@@ -1,0 +1,291 @@
+"""The tables of ``dynrl plot``: the summary of adaptation metrics, the ranking, and their text."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dynrl_cli.analysis import metrics as M
+from dynrl_cli.analysis.common import DETECTORS, KINDS, MetricParams, _order
+from dynrl_cli.analysis.groups import Group, varying_conditions
+from dynrl_cli.analysis.loading import Results
+
+
+def change_window(g: Group, p: MetricParams) -> tuple[int, int]:
+    """Episodes [lo, hi) whose detections count as detections of ``g``'s change
+    (:func:`dynrl_cli.analysis.metrics.change_window`), cut to the runs' length."""
+    lo, hi = M.change_window(g.kind, g.start, g.duration, g.hold, p.window_post)
+    return lo, min(hi, g.episodes)
+
+
+@dataclass(frozen=True)
+class RunScores:
+    """Per-run detection scores of one group against the ground truth, shape (R,) each."""
+
+    precision: np.ndarray
+    recall: np.ndarray
+    f1: np.ndarray
+    delay: np.ndarray
+    source: str
+    """Where the delay came from: ``events``, ``snapshots`` (fallback), ``mixed`` or ``""``."""
+    incomplete: int
+    """Runs whose detection log overflowed inside the change window."""
+    missing: int
+    """Runs with neither a detection log nor snapshots."""
+
+
+def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
+    """Precision, recall, F1 and delay of every run of ``g`` (docs/metrics.md).
+
+    From each run's detection log (snapshot array ``events``); a run whose snapshot file
+    predates the log gets only the delay, approximated from its snapshots
+    (:func:`dynrl_cli.analysis.metrics.detection_delay`). All NaN for a group without a
+    change inside its runs.
+    """
+    n = len(g.run_keys)
+    out = {k: np.full(n, np.nan) for k in ("precision", "recall", "f1", "delay")}
+    if not g.changes or g.start >= g.episodes:
+        return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], "", 0, 0)
+    aff = res.affected(g.kind, g.layout_path)
+    window = change_window(g, p)
+    sources: set[str] = set()
+    incomplete = missing = 0
+    for r, key in enumerate(g.run_keys):
+        log = res.events(key)
+        if log is not None:
+            ev, dropped = log
+            until = int(ev[-1, 0]) if dropped > 0 and len(ev) else None
+            incomplete += int(until is not None and until < window[1])
+            sc = M.score_detections(ev, aff, window, until)
+            out["precision"][r], out["recall"][r], out["f1"][r] = sc.precision, sc.recall, sc.f1
+            out["delay"][r] = sc.delay
+            sources.add("events")
+            continue
+        snap = res.snapshot(key)
+        if snap is None:
+            missing += 1
+            continue
+        out["delay"][r] = M.detection_delay(snap["episodes"], snap["detections"], aff,
+                                            g.detections[r], g.start)
+        sources.add("snapshots")
+    source = "mixed" if len(sources) > 1 else next(iter(sources), "")
+    return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], source, incomplete, missing)
+
+
+#: Summary metrics that carry a bootstrap interval (columns NAME, NAME_lo, NAME_hi).
+INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "false_detections",
+                    "false_alarm_rate", "detection_delay", "precision", "recall", "f1", "truncated")
+
+
+def _scale(res: Results, g: Group) -> float:
+    """rho: the pre-change level carried over to the room the run ends in."""
+    if not g.changes:
+        return 1.0
+    if g.kind == "retract" and g.start + 2 * g.duration + g.hold < g.episodes:
+        return 1.0  # the wall is back at its initial length by the end of the run
+    before_l, after_l = res.optimal_lengths(g.kind, g.layout_path)
+    return after_l / before_l if before_l > 0 and math.isfinite(after_l) else 1.0
+
+
+def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
+                notes: list[str] | None = None) -> dict[str, Any]:
+    """One summary row: every metric of docs/metrics.md for one group."""
+    w, s, e = p.smooth, g.start, g.end
+    boot: dict[str, Any] = {"n_resamples": p.n_boot, "level": p.level, "seed": p.seed}
+    scale = _scale(res, g)
+
+    def pre(c: np.ndarray) -> np.ndarray:
+        return M.pre_change_level(c, s, p.pre_window)
+
+    def peak(c: np.ndarray) -> np.ndarray:
+        return M.peak_after(M.smooth(c, w), s)
+
+    def recovery(c: np.ndarray) -> np.ndarray:
+        sm = M.smooth(c, w)
+        ref = M.recovery_reference(pre(c), M.final_level(sm, p.tail), scale)
+        return M.recovery_episodes(sm, e, ref, p.tol)
+
+    def area(c: np.ndarray) -> np.ndarray:
+        sm = M.smooth(c, w)
+        return M.excess_area(sm, s, M.final_level(sm, p.tail))
+
+    nan = M.Interval(math.nan, math.nan, math.nan)
+    changed = g.changes and s < g.episodes
+    # without a change every detection is a false one
+    quiet = s if changed else g.episodes
+    stats = {
+        "steps_before": M.bootstrap_curve_stat(g.steps, pre, **boot),
+        "peak": M.bootstrap_curve_stat(g.steps, peak, **boot) if changed else nan,
+        "recovery": M.bootstrap_curve_stat(g.steps, recovery, **boot) if changed else nan,
+        "area": M.bootstrap_curve_stat(g.steps, area, **boot) if changed else nan,
+        "false_detections": M.bootstrap_mean(M.false_detections(g.detections, quiet), **boot),
+        "false_alarm_rate": M.bootstrap_mean(M.false_alarm_rate(g.detections, quiet), **boot),
+    }
+    sc = detection_scores(res, g, p)
+    stats["detection_delay"] = M.bootstrap_mean(sc.delay, **boot)
+    stats["precision"] = M.bootstrap_mean(sc.precision, **boot)
+    stats["recall"] = M.bootstrap_mean(sc.recall, **boot)
+    stats["f1"] = M.bootstrap_mean(sc.f1, **boot)
+    stats["truncated"] = M.bootstrap_mean(M.truncated_episodes(g.truncated), **boot)
+    what = f"{g.method} {g.detector} {g.change_label()}"
+    if notes is not None and sc.source in ("snapshots", "mixed"):
+        notes.append(f"{what}: some runs have no detection log in their snapshots (written before "
+                     "it existed): their delay is the snapshot approximation, without precision/recall")
+    if notes is not None and sc.incomplete:
+        notes.append(f"{what}: the detection log of {sc.incomplete} run(s) overflowed inside the "
+                     "change window: their precision, recall and F1 are left out")
+    if notes is not None and sc.missing:
+        notes.append(f"{what}: {sc.missing} run(s) have no snapshot file: no detection scores")
+
+    row: dict[str, Any] = {"method": g.method, "detector": g.detector, "change_kind": g.kind,
+                           "change_start": s, "change_duration": g.duration}
+    row.update({n: v for n, v in g.condition if n in varying and n != "change_duration"})
+    row.update({"runs": len(g.run_keys), "episodes": g.episodes, "smooth": w})
+    for name in INTERVAL_COLUMNS:
+        iv = stats[name]
+        row[name], row[f"{name}_lo"], row[f"{name}_hi"] = iv.estimate, iv.lo, iv.hi
+    mean_sm = M.smooth(g.steps.mean(0), w)
+    row["peak_episode"] = float(M.peak_episode(mean_sm, s)) if changed else math.nan
+    row["final_level"] = float(M.final_level(mean_sm, p.tail))
+    row["recovery_reference"] = float(M.recovery_reference(
+        pre(g.steps.mean(0)), row["final_level"], scale)) if changed else math.nan
+    row["detected_runs"] = int(np.isfinite(sc.delay).sum())
+    row["truncated_total"] = int(g.truncated.sum())
+    row["window_end"] = change_window(g, p)[1] if changed else math.nan
+    row["affected_states"] = int(res.affected(g.kind, g.layout_path).sum()) if changed else 0
+    row["delay_source"] = sc.source
+    return row
+
+
+def summarize(res: Results, groups: Sequence[Group], p: MetricParams,
+              notes: list[str] | None = None) -> list[dict[str, Any]]:
+    """One row per group (method x detector x change kind x start x swept values)."""
+    varying = varying_conditions(groups)
+    mine: list[str] = []
+    rows = [summary_row(res, g, p, varying, mine) for g in groups]
+    if notes is not None:  # one note per kind of problem, naming the groups
+        by_text: dict[str, list[str]] = {}
+        for n in mine:
+            what, _, text = n.partition(": ")
+            by_text.setdefault(text, []).append(what)
+        for text, whats in by_text.items():
+            shown = ", ".join(whats[:3]) + (f" and {len(whats) - 3} more" if len(whats) > 3 else "")
+            notes.append(f"{shown}: {text}")
+    return rows
+
+
+#: The ranking's criteria: (summary column, higher is better).
+RANKED = (("recovery", False), ("area", False), ("f1", True))
+
+
+def ranking_rows(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> list[dict[str, Any]]:
+    """Per change (kind, start, duration and swept values) the detectors ranked by the
+    point estimates of recovery, area (lower is better) and F1 (higher is better).
+
+    Ranks are competition ranks (1 = best, ties share a rank); a criterion that is
+    undefined for a group (NaN) leaves its rank empty. Within a change, rows are in the
+    order of their recovery rank, then area rank, then F1 rank. No-change groups are left out.
+    """
+    conds = [v for v in varying if v != "change_duration"]
+    blocks: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["change_kind"] == "none":
+            continue
+        key = (r["change_kind"], r["change_start"], r["change_duration"], *(r.get(c) for c in conds))
+        blocks.setdefault(key, []).append(r)
+
+    def block_order(k: tuple[Any, ...]) -> tuple[Any, ...]:
+        return (_order(KINDS, k[0]), k[1], k[2], tuple(str(x) for x in k[3:]))
+
+    out: list[dict[str, Any]] = []
+    for key in sorted(blocks, key=block_order):
+        rs = blocks[key]
+        ranks = {m: M.rank([float(r[m]) for r in rs], hi) for m, hi in RANKED}
+        block = []
+        for i, r in enumerate(rs):
+            row: dict[str, Any] = {"change_kind": key[0], "change_start": key[1], "change_duration": key[2]}
+            row.update({c: r.get(c) for c in conds})
+            row.update({"detector": r["detector"], "method": r["method"], "runs": r["runs"]})
+            for m, _hi in RANKED:
+                row[m], row[f"{m}_rank"] = r[m], float(ranks[m][i])
+            for m in ("precision", "recall", "detection_delay", "false_alarm_rate"):
+                row[m] = r[m]
+            row["detected_runs"] = r["detected_runs"]
+            block.append(row)
+
+        def row_order(x: dict[str, Any]) -> tuple[Any, ...]:
+            rk = tuple(math.inf if math.isnan(x[f"{m}_rank"]) else x[f"{m}_rank"] for m, _ in RANKED)
+            return (*rk, _order(DETECTORS, x["detector"]))
+
+        out += sorted(block, key=row_order)
+    return out
+
+
+def _align(table: list[list[str]], n_left: int) -> str:
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+    return "\n".join("  ".join(x.rjust(wd) if j >= n_left else x.ljust(wd)
+                               for j, (x, wd) in enumerate(zip(row, widths, strict=True)))
+                     for row in table)
+
+
+def format_ranking(rows: Sequence[dict[str, Any]]) -> str:
+    """Ranking rows as aligned text: ``estimate (#rank)`` per criterion."""
+    if not rows:
+        return "(no changes to rank)"
+    ids = [k for k in rows[0] if k not in {"method", "runs", "detected_runs", "precision", "recall",
+                                           "detection_delay", "false_alarm_rate"}
+           and k not in {m for m, _ in RANKED} and not k.endswith("_rank")]
+    if len({r["change_duration"] for r in rows}) == 1:
+        ids.remove("change_duration")
+    head = {"change_kind": "kind", "change_start": "start", "change_duration": "duration",
+            "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1"}
+
+    def cell(r: dict[str, Any], m: str) -> str:
+        rk = r[f"{m}_rank"]
+        return f"{_num(r[m])} (#{rk:.0f})" if not math.isnan(rk) else "-"
+
+    table = [[head.get(k, k) for k in ids] + [head[m] for m, _ in RANKED]]
+    table += [[str(r[k]) for k in ids] + [cell(r, m) for m, _ in RANKED] for r in rows]
+    return _align(table, len(ids))
+
+
+def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
+    """Summary rows as aligned text: the group columns, then ``estimate [lo, hi]`` per metric."""
+    if not rows:
+        return "(no groups)"
+    skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
+            "final_level", "recovery_reference", "window_end", "affected_states", "delay_source"}
+    ids = [k for k in rows[0] if k not in skip and k not in INTERVAL_COLUMNS
+           and not k.endswith(("_lo", "_hi"))]
+    keys = ids + list(metrics)
+
+    def cell(r: dict[str, Any], k: str) -> str:
+        v = r[k]
+        if k in INTERVAL_COLUMNS:
+            if isinstance(v, float) and math.isnan(v):
+                return "-"
+            return f"{_num(v)} [{_num(r[k + '_lo'])}, {_num(r[k + '_hi'])}]"
+        if k == "detected_runs":
+            return f"{v}/{r['runs']}"
+        return _num(v) if isinstance(v, float) else str(v)
+
+    head = {"change_kind": "kind", "change_start": "start", "steps_before": "steps before",
+            "false_detections": "false detections", "false_alarm_rate": "false alarms / 1000 ep.",
+            "detection_delay": "delay (episodes)", "detected_runs": "detected",
+            "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1"}
+    table = [[head.get(k, k) for k in keys]] + [[cell(r, k) for k in keys] for r in rows]
+    return _align(table, len(ids))
+
+
+def _num(v: float) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if v == math.inf:
+        return "never"
+    a = abs(v)
+    return f"{v:.0f}" if a >= 1000 else f"{v:.1f}" if a >= 10 else f"{v:.2f}"
+
