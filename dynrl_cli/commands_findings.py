@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -15,12 +15,19 @@ def findings(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
     window: Annotated[int, typer.Option("--window", min=1,
                                         help="Episodes after the change start that measure influence.")] = 1000,
+    holm: Annotated[bool, typer.Option("--holm", help="Holm-adjust the p-values over every comparison "
+                                                      "of the matrix.")] = False,
+    alpha: Annotated[float, typer.Option("--alpha", min=1e-6, max=0.5,
+                                         help="Significance level of each comparison.")] = 0.05,
 ) -> None:
     """The paper's five findings (SPEC section 5) as verdicts, with the numbers behind them.
 
     Reads one or more results folders as one table (a study sweep and its no-change
     control, for example) and prints, per variant, whether each finding holds, partly
-    holds or does not, with its number. The definitions are in docs/fidelity.md.
+    holds or does not, with its number, and per change start PD's influence minus
+    QL's paired by seed with its t interval. Each comparison is a two-sided paired
+    t-test at --alpha; the matrix says how many it makes. The definitions are in
+    docs/fidelity.md.
 
     Example:
 
@@ -28,7 +35,7 @@ def findings(
     """
     import pandas as pd
 
-    from dynrl_cli.analysis.findings import findings_matrix
+    from dynrl_cli.analysis.findings import findings_matrix, pd_minus_ql
     from dynrl_cli.cli import fail
     from dynrl_cli.experiment import store
 
@@ -49,9 +56,20 @@ def findings(
     col = by or ("variant" if "variant" in df.columns else None)
     if col is not None and col not in df.columns:
         fail(f"--by {col}: no such column (have: {', '.join(df.columns)})")
-    m = findings_matrix(df, by=col, window=window)
+    m = findings_matrix(df, by=col, window=window, alpha=alpha, holm_adjust=holm)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         m.to_csv(out, index=False)
     with pd.option_context("display.max_colwidth", 80, "display.width", 250):
         typer.echo(m.to_string(index=False))
+    total = int(m.comparisons_total.iloc[0]) if len(m) else 0
+    typer.echo(f"\n{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
+               f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
+                                                    "; --holm adjusts for their number"))
+    parts: list[tuple[Any, Any]] = list(df.groupby(col)) if col else [("all", df)]
+    typer.echo(f"\nPD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
+               "95% t interval:")
+    for name, d in parts:
+        for r in pd_minus_ql(d, window).itertuples():
+            typer.echo(f"  {name}: start {r.change_start}: {r.pd_minus_ql:+.2f} [{r.lo:+.2f}, {r.hi:+.2f}] "
+                       f"({r.pairs} seeds, p {r.p:.3g})")

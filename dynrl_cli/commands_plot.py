@@ -64,7 +64,8 @@ def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str])
         t_ec = "" if math.isnan(r["t_ec"]) else f", first rise at episode {r['t_ec']:.0f}"
         cond = "".join(f", {k}={r[k]}" for k in varying if k in r)
         lines.append(f"  {who(r):<{width}} {r['change_kind']:<7} start {r['change_start']:>6}{cond}: "
-                     f"{r['type']}{t_ec} (phases from {r['phase_reference']})")
+                     f"{r['type']}{t_ec} (entropy over {r['entropy_basis']} states; "
+                     f"phases from {r['phase_reference']})")
     return "\n".join(lines)
 
 
@@ -101,6 +102,7 @@ def plot(
 
     from dynrl_cli.analysis import figures, report
     from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.analysis.paired import format_paired, paired_rows
 
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
@@ -117,7 +119,8 @@ def plot(
     varying = report.varying_conditions(groups)
     rows = report.summarize(res, groups, mp, notes)
     ranking = report.ranking_rows(rows, varying)
-    typed = report.classify_groups(groups, cp)
+    prows = paired_rows(res, groups, mp, varying)
+    typed = report.classify_groups(groups, cp, res, notes)
     crows = report.classification_rows(typed, varying)
     written = []
     for name, fig in figures.build_figures(res, groups, typed, mp, cp, log_y):
@@ -125,7 +128,8 @@ def plot(
         FigureCanvasAgg(fig)
         fig.savefig(path, dpi=150)
         written.append(path.name)
-    for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("classification.csv", crows)):
+    for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("paired.csv", prows),
+                       ("classification.csv", crows)):
         write_csv(data, figdir / stem)
         written.append(stem)
     for method in ("QL", "PD"):
@@ -135,12 +139,16 @@ def plot(
         typer.echo(f"note: {n}", err=True)
     typer.echo(f"adaptation metrics (mean over runs, {mp.level:.0%} bootstrap interval over runs, "
                f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
-    typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "truncated")))
+    typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "area_vs_control",
+                                          "final_level", "truncated")))
     typer.echo("")
     typer.echo(report.format_table(rows, ("false_detections", "false_alarm_rate", "detection_delay",
                                           "detected_runs")))
     typer.echo("")
     typer.echo(report.format_table(rows, ("precision", "recall", "f1")))
+    typer.echo("\npaired differences from QL (mean over common seeds, "
+               f"{mp.level:.0%} interval; area against the optimum, recovery against one level per change):")
+    typer.echo(format_paired(prows))
     typer.echo("\nranking per change (#1 = best; recovery and area: lower is better, F1: higher):")
     typer.echo(report.format_ranking(ranking))
     typer.echo("\nclassification (SPEC section 4):")

@@ -1,4 +1,19 @@
-"""The classification of every group: its reference curve, type and table rows."""
+"""The classification of every group: the entropy curve it is read from, its reference
+curve, its type and its table rows.
+
+The entropy is taken over a fixed set of states (docs/metrics.md, "Which entropy"):
+
+- ``all``: every state the agent can stand in and reach the goal from (outside the goal),
+- ``affected``: the ground-truth affected states of the change,
+- ``visited``: the recorded ``entropy`` column, the mean over the states visited in each
+  episode (it mixes where the agent goes with how sure it is; kept as an alternative).
+
+The fixed-set entropies are computed from the Q-tables in the runs' snapshots (the
+Boltzmann policy at temperature ``agent.tau``), linearly interpolated between snapshot
+episodes; they need snapshots at least every ``classify.snapshot_gap`` episodes (set
+``record.snapshot_episodes``). Without them the classification falls back to ``visited``
+and says so.
+"""
 
 from __future__ import annotations
 
@@ -8,45 +23,133 @@ from typing import Any
 
 import numpy as np
 
-from dynrl_cli.analysis.classify import Classification, ClassifyParams, classify
+from dynrl_cli.analysis import metrics as M
+from dynrl_cli.analysis.classify import BASES, Classification, ClassifyParams, classify
 from dynrl_cli.analysis.groups import Group
+from dynrl_cli.analysis.loading import Results
+
+_REACHABLE: dict[str, np.ndarray] = {}
 
 
 @dataclass
 class Typed:
-    """A group's classification with the reference it used."""
+    """A group's classification with the curves and reference it used."""
 
     group: Group
     result: Classification
     reference: np.ndarray
     reference_text: str
+    curves: np.ndarray | None = None
+    """(R, T) the per-run entropy curves classified (the group's ``entropy`` if None)."""
+    basis: str = "visited"
+    """Which entropy: ``all``, ``affected`` or ``visited`` (:data:`classify.BASES`)."""
+    others: dict[str, str] | None = None
+    """The type under each other basis the data allow."""
+
+    @property
+    def data(self) -> np.ndarray:
+        return self.group.entropy if self.curves is None else self.curves
 
 
-def reference_for(g: Group, groups: Sequence[Group]) -> tuple[np.ndarray, str]:
+def reachable_states(res: Results, g: Group) -> np.ndarray:
+    """(S,) bool: states the agent can stand in and reach the goal from, before the change."""
+    from dynrl_cli.world.groundtruth import optimal_actions
+
+    key = str(g.layout_path or "")
+    if key not in _REACHABLE:
+        _REACHABLE[key] = optimal_actions(res.layout_of(g.layout_path), 0.0, res.radius, res.step_mm) >= 0
+    return _REACHABLE[key]
+
+
+def _tau(res: Results) -> float:
+    for node in (res.config.get("config"), res.config.get("base"), res.config):
+        if isinstance(node, dict) and isinstance(node.get("agent"), dict) and "tau" in node["agent"]:
+            return float(node["agent"]["tau"])
+    return 0.1
+
+
+def entropy_curves(res: Results, g: Group, basis: str, max_gap: int) -> np.ndarray | None:
+    """(R, T) per-run mean policy entropy over the states of ``basis``, from the snapshots;
+    None when a run lacks snapshots every ``max_gap`` episodes (or the basis is empty)."""
+    if basis == "visited":
+        return g.entropy
+    states = reachable_states(res, g) if basis == "all" else res.affected(g.kind, g.layout_path)
+    if not states.any():
+        return None
+    tau, t = _tau(res), g.episodes
+    out = np.empty((len(g.run_keys), t))
+    for r, key in enumerate(g.run_keys):
+        snap = res.snapshot(key)
+        if snap is None:
+            return None
+        eps = np.asarray(snap["episodes"], dtype=np.int64)
+        eps_in = eps[eps < t]
+        if eps_in.size < 2 or np.diff(np.r_[0, eps_in, t - 1]).max() > max_gap:
+            return None
+        h = M.policy_entropy(np.asarray(snap["q"])[: eps_in.size][:, states], tau).mean(axis=1)
+        out[r] = np.interp(np.arange(t), eps_in, h)
+    return out
+
+
+def reference_for(g: Group, groups: Sequence[Group], curves: dict[int, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, str]:
     """The no-change entropy curve (T',) of ``g``'s method and detector, and where it came from.
 
     No-change runs of the same method, detector and condition are preferred, then of the
     same method and detector alone; otherwise the pre-change part of their latest change
-    (of the same change kind and condition first).
+    (of the same change kind and condition first). ``curves``: per-run entropy curves by
+    ``id`` of a group (the group's ``entropy`` column where missing).
     """
+    def data(h: Group) -> np.ndarray:
+        return (curves or {}).get(id(h), h.entropy)
+
     mine = [h for h in groups if h.method == g.method and h.detector == g.detector]
     same = [h for h in mine if not h.changes]
     for cand in ([h for h in same if h.condition == g.condition], same):
         if cand:
-            return cand[0].entropy.mean(0), "no-change runs"
+            return data(cand[0]).mean(0), "no-change runs"
     latest = max((h for h in mine if h.changes),
                  key=lambda h: (h.condition == g.condition, h.kind == g.kind, h.start))
     cut = max(1, min(latest.start, latest.episodes))
-    return latest.entropy.mean(0)[:cut], f"pre-change part of change at {latest.start}"
+    return data(latest).mean(0)[:cut], f"pre-change part of change at {latest.start}"
 
 
-def classify_groups(groups: Sequence[Group], p: ClassifyParams) -> list[Typed]:
+def _window(g: Group) -> tuple[int, int]:
+    start = g.start if g.changes else min(g.start, g.episodes)
+    return start, (g.end if g.changes else start + g.duration)
+
+
+def classify_groups(groups: Sequence[Group], p: ClassifyParams, res: Results | None = None,
+                    notes: list[str] | None = None) -> list[Typed]:
+    """Classify every group on the entropy basis ``p.entropy`` (falling back to
+    ``visited`` for the whole table when the snapshots do not allow it), and give each
+    group's type under the other bases the data allow."""
+    per: dict[str, dict[int, np.ndarray]] = {"visited": {id(g): g.entropy for g in groups}}
+    if res is not None:
+        for basis in BASES:
+            if basis == "visited":
+                continue
+            got = {id(g): entropy_curves(res, g, basis, p.snapshot_gap) for g in groups}
+            # a change's affected states are not defined for no-change groups: they borrow none
+            need = [g for g in groups if basis == "all" or g.changes]
+            if need and all(got[id(g)] is not None for g in need):
+                per[basis] = {k: v for k, v in got.items() if v is not None}
+    basis = p.entropy if p.entropy in per else "visited"
+    if basis != p.entropy and notes is not None:
+        notes.append(f"classification: entropy over {p.entropy} states needs snapshots at least every "
+                     f"{p.snapshot_gap} episodes (record.snapshot_episodes); using the mean over "
+                     "visited states instead")
     out = []
     for g in groups:
-        ref, text = reference_for(g, groups)
-        start = g.start if g.changes else min(g.start, g.episodes)
-        end = g.end if g.changes else start + g.duration
-        out.append(Typed(g, classify(g.entropy.mean(0), start, end, ref, p), ref, text))
+        start, end = _window(g)
+        curves = per[basis].get(id(g), g.entropy)
+        ref, text = reference_for(g, groups, per[basis])
+        others: dict[str, str] = {}
+        for b, cur in per.items():
+            if b != basis and id(g) in cur:
+                r2, _ = reference_for(g, groups, cur)
+                others[b] = classify(cur[id(g)].mean(0), start, end, r2, p).label
+        out.append(Typed(g, classify(curves.mean(0), start, end, ref, p), ref, text, curves, basis, others))
     return out
 
 
@@ -59,6 +162,7 @@ def classification_rows(typed: Sequence[Typed], varying: Sequence[str]) -> list[
         r.update({n: v for n, v in g.condition if n in varying and n != "change_duration"})
         r.update({
             "type": c.label if g.changes else f"{c.label} (control: no change)",
+            "entropy_basis": t.basis,
             "influence": "a" if c.rise.influenced else "b",
             "process": ("1" if c.rise.impulsive else "2") if c.rise.influenced else "",
             "phase": c.phase,
@@ -68,6 +172,7 @@ def classification_rows(typed: Sequence[Typed], varying: Sequence[str]) -> list[
             "metaphase_start": c.phases.metaphase_start, "anaphase_start": c.phases.anaphase_start,
             "phase_reference": t.reference_text,
         })
+        for b in BASES:
+            r[f"type_{b}"] = c.label if b == t.basis else (t.others or {}).get(b, "")
         rows.append(r)
     return rows
-

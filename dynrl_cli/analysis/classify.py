@@ -22,6 +22,8 @@ import numpy as np
 from dynrl_cli.analysis.metrics import derivative, smooth
 
 PHASES = ("i", "ii", "iii")
+#: The entropies a classification can be read from (docs/metrics.md, "Which entropy").
+BASES = ("all", "affected", "visited")
 TREND_FACTOR = 10
 
 
@@ -51,6 +53,10 @@ class ClassifyParams:
     """Share of the entropy drop (initial to final level) at which the metaphase starts."""
     anaphase_at: float = 2 / 3
     """Share of the entropy drop at which the anaphase starts."""
+    entropy: str = "all"
+    """Which entropy: over all reachable states, the affected states, or the visited ones."""
+    snapshot_gap: int = 10
+    """Largest gap (episodes) between snapshots for the entropy over a fixed set of states."""
 
     def __post_init__(self) -> None:
         if self.smooth < 1 or self.phase_smooth < 1 or self.phase_tail < 1 or self.post < 0:
@@ -59,6 +65,10 @@ class ClassifyParams:
             raise ValueError("need 0 < metaphase_at < anaphase_at < 1")
         if not 0 <= self.impulse_share <= 1:
             raise ValueError("impulse_share must be in [0, 1]")
+        if self.entropy not in BASES:
+            raise ValueError(f"entropy must be one of {', '.join(BASES)}")
+        if self.snapshot_gap < 1:
+            raise ValueError("snapshot_gap must be >= 1")
         if min(self.rise_k, self.rise_floor, self.slope_k, self.sustain_factor) < 0:
             raise ValueError("rise_k, rise_floor, slope_k and sustain_factor must be >= 0")
 

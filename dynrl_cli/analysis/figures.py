@@ -297,12 +297,14 @@ def figure_layout(res: Results, groups: Sequence[Group], p: MetricParams) -> Fig
 
 
 def _curves(groups: Sequence[Group], attr: str, p: MetricParams, window: int,
-            label: Callable[[Group], str] = Group.change_label, one_window: bool = False) -> list[Curve]:
+            label: Callable[[Group], str] = Group.change_label, one_window: bool = False,
+            arrays: Sequence[np.ndarray] | None = None) -> list[Curve]:
     """Mean curves with bands; ``one_window``: shade the change window of the first only
-    (for curves that share one change)."""
+    (for curves that share one change); ``arrays``: the (R, T) data of each group instead
+    of its attribute ``attr``."""
     out = []
     for i, g in enumerate(groups):
-        data = getattr(g, attr)
+        data = getattr(g, attr) if arrays is None else arrays[i]
         mean, lo, hi = M.curve_band(data, window, p.band_boot, p.level, p.seed)
         x = np.arange(g.episodes)
         shade = g.changes and g.start < g.episodes and not (one_window and i > 0)
@@ -425,11 +427,14 @@ def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
     shown = [t for t in typed if t.group.changes or ref_text != "no-change runs"]
     groups = [t.group for t in shown]
     curves = [replace(c, label=f"{c.label}: {t.result.label}") if t.group.changes else c
-              for c, t in zip(_curves(groups, "entropy", p, cp.smooth), shown, strict=True)]
+              for c, t in zip(_curves(groups, "entropy", p, cp.smooth, arrays=[t.data for t in shown]),
+                              shown, strict=True)]
     ref = typed[0].reference
     curves.append(Curve(f"no change: phase reference ({ref_text})", np.arange(ref.size),
                         M.smooth(ref, cp.phase_smooth)))
-    plot_curves(curves, top, ylabel="mean policy entropy", xlabel="",
+    basis = {"all": "all reachable states", "affected": "the affected states",
+             "visited": "the states visited in each episode"}[typed[0].basis]
+    plot_curves(curves, top, ylabel=f"mean policy entropy\nover {basis}", xlabel="",
                 legend_title=f"moving average {cp.smooth} ep. (reference {cp.phase_smooth})",
                 title=_title(f"{label or typed[0].group.method}: entropy and classification",
                              [t.group for t in typed], varying))
@@ -440,14 +445,14 @@ def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
         if not (g.changes and math.isfinite(t.result.rise.t_ec)):
             continue
         e = int(t.result.rise.t_ec)
-        s = M.smooth(g.entropy.mean(0), cp.smooth)
+        s = M.smooth(t.data.mean(0), cp.smooth)
         top.plot([e], [s[e]], marker="X", markersize=10, color=style(i)["color"],
                  markeredgecolor="black", linestyle="none", zorder=7)
     for t in shown:
         g = t.group
         if not g.changes:
             continue
-        d = M.derivative(M.smooth(g.entropy.mean(0), cp.smooth))
+        d = M.derivative(M.smooth(t.data.mean(0), cp.smooth))
         lo, hi = g.start, min(g.episodes, g.end + cp.post + 1)
         x = np.arange(lo, hi)
         dcurves.append(Curve(g.change_label(), x, d[lo:hi], window=(g.start, g.end)))

@@ -172,6 +172,62 @@ def excess_area(curve: np.ndarray, start: int, level: np.ndarray | float) -> Flo
     return np.asarray(np.clip(a[..., max(0, start):] - lev, 0.0, None).sum(axis=-1))
 
 
+def excess_over(curve: np.ndarray, start: int, optimum: np.ndarray | float) -> FloatArray:
+    """Steps above the optimum from ``start`` on: sum over e >= start of max(0, curve_e - optimum_e).
+
+    The optimum is the same for every method (the shortest path in effect, from the
+    geometry), so this area does not reward a method for settling at a worse level.
+
+    Args:
+        curve: shape (..., T), per-run steps (or a mean curve).
+        optimum: shape (T,) or a scalar, the fewest steps of each episode.
+
+    Returns:
+        shape (...); NaN when start >= T.
+    """
+    a = np.asarray(curve, dtype=np.float64)
+    t = a.shape[-1]
+    if start >= t:
+        return np.full(a.shape[:-1], np.nan)
+    o = np.broadcast_to(np.asarray(optimum, dtype=np.float64), (t,))
+    s = max(0, start)
+    return np.asarray(np.clip(a[..., s:] - o[s:], 0.0, None).sum(axis=-1))
+
+
+def excess_vs(curve: np.ndarray, control: np.ndarray, start: int) -> FloatArray:
+    """Sum over e >= start of curve_e - control_e (signed): the extra steps a run spent
+    after the change compared with its twin without the change (same seed).
+
+    Args:
+        curve, control: shape (..., T), row by row the same seed.
+
+    Returns:
+        shape (...); NaN when start >= T.
+    """
+    a = np.asarray(curve, dtype=np.float64)
+    c = np.asarray(control, dtype=np.float64)
+    if start >= a.shape[-1]:
+        return np.full(a.shape[:-1], np.nan)
+    s = max(0, start)
+    return np.asarray((a[..., s:] - c[..., s:]).sum(axis=-1))
+
+
+def policy_entropy(q: np.ndarray, tau: float) -> FloatArray:
+    """Normalised entropy in [0, 1] of the Boltzmann policy exp(q / tau) over the last axis.
+
+    Args:
+        q: shape (..., A), Q-values. Returns shape (...).
+    """
+    a = np.asarray(q, dtype=np.float64)
+    z = (a - a.max(axis=-1, keepdims=True)) / tau
+    w = np.exp(z)
+    tot = w.sum(axis=-1, keepdims=True)
+    pr = w / tot
+    logp = z - np.log(tot)
+    h = -(pr * logp).sum(axis=-1)
+    return np.asarray(h / math.log(a.shape[-1]))
+
+
 # --- detections ------------------------------------------------------------------------
 
 def false_detections(detections: np.ndarray, start: int) -> FloatArray:

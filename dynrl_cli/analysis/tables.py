@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from dynrl_cli.analysis import adaptation as A
 from dynrl_cli.analysis import metrics as M
 from dynrl_cli.analysis.common import DETECTORS, KINDS, MetricParams, _order
 from dynrl_cli.analysis.groups import Group, varying_conditions
@@ -77,26 +78,29 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
 
 
 #: Summary metrics that carry a bootstrap interval (columns NAME, NAME_lo, NAME_hi).
-INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "false_detections",
-                    "false_alarm_rate", "detection_delay", "precision", "recall", "f1", "truncated")
-
-
-def _scale(res: Results, g: Group) -> float:
-    """rho: the pre-change level carried over to the room the run ends in."""
-    if not g.changes:
-        return 1.0
-    if g.kind == "retract" and g.start + 2 * g.duration + g.hold < g.episodes:
-        return 1.0  # the wall is back at its initial length by the end of the run
-    before_l, after_l = res.optimal_lengths(g.kind, g.layout_path)
-    return after_l / before_l if before_l > 0 and math.isfinite(after_l) else 1.0
+INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "area_vs_control", "final_level",
+                    "false_detections", "false_alarm_rate", "detection_delay", "precision", "recall", "f1",
+                    "truncated")
 
 
 def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
-                notes: list[str] | None = None) -> dict[str, Any]:
-    """One summary row: every metric of docs/metrics.md for one group."""
+                notes: list[str] | None = None, groups: Sequence[Group] = (),
+                levels: dict[tuple[object, ...], A.RecoveryLevel] | None = None) -> dict[str, Any]:
+    """One summary row: every metric of docs/metrics.md for one group.
+
+    Args:
+        groups: every group of the table (for the no-change control of ``g``).
+        levels: the recovery level of each change block (:func:`adaptation.recovery_levels`);
+            computed from ``groups`` when None.
+    """
     w, s, e = p.smooth, g.start, g.end
     boot: dict[str, Any] = {"n_resamples": p.n_boot, "level": p.level, "seed": p.seed}
-    scale = _scale(res, g)
+    changed = g.changes and s < g.episodes
+    if levels is None:
+        levels = A.recovery_levels(res, list(groups) or [g], p)
+    lev = levels.get(A.block_key(g)) if changed else None
+    ref = A.reference_of(res, g)
+    ctl = A.control_of(g, groups)
 
     def pre(c: np.ndarray) -> np.ndarray:
         return M.pre_change_level(c, s, p.pre_window)
@@ -105,23 +109,20 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
         return M.peak_after(M.smooth(c, w), s)
 
     def recovery(c: np.ndarray) -> np.ndarray:
-        sm = M.smooth(c, w)
-        ref = M.recovery_reference(pre(c), M.final_level(sm, p.tail), scale)
-        return M.recovery_episodes(sm, e, ref, p.tol)
-
-    def area(c: np.ndarray) -> np.ndarray:
-        sm = M.smooth(c, w)
-        return M.excess_area(sm, s, M.final_level(sm, p.tail))
+        assert lev is not None
+        return M.recovery_episodes(M.smooth(c, w), e, lev.level, p.tol)
 
     nan = M.Interval(math.nan, math.nan, math.nan)
-    changed = g.changes and s < g.episodes
     # without a change every detection is a false one
     quiet = s if changed else g.episodes
+    _, vs_ctl = A.run_area_vs_control(g, ctl) if changed else (None, np.array([]))
     stats = {
         "steps_before": M.bootstrap_curve_stat(g.steps, pre, **boot),
         "peak": M.bootstrap_curve_stat(g.steps, peak, **boot) if changed else nan,
-        "recovery": M.bootstrap_curve_stat(g.steps, recovery, **boot) if changed else nan,
-        "area": M.bootstrap_curve_stat(g.steps, area, **boot) if changed else nan,
+        "recovery": M.bootstrap_curve_stat(g.steps, recovery, **boot) if lev is not None else nan,
+        "area": M.bootstrap_mean(A.run_area(g, ref), **boot) if changed else nan,
+        "area_vs_control": M.bootstrap_mean(vs_ctl, **boot) if changed else nan,
+        "final_level": M.bootstrap_mean(A.run_final(g, p), **boot),
         "false_detections": M.bootstrap_mean(M.false_detections(g.detections, quiet), **boot),
         "false_alarm_rate": M.bootstrap_mean(M.false_alarm_rate(g.detections, quiet), **boot),
     }
@@ -150,9 +151,12 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
         row[name], row[f"{name}_lo"], row[f"{name}_hi"] = iv.estimate, iv.lo, iv.hi
     mean_sm = M.smooth(g.steps.mean(0), w)
     row["peak_episode"] = float(M.peak_episode(mean_sm, s)) if changed else math.nan
-    row["final_level"] = float(M.final_level(mean_sm, p.tail))
-    row["recovery_reference"] = float(M.recovery_reference(
-        pre(g.steps.mean(0)), row["final_level"], scale)) if changed else math.nan
+    row["recovery_reference"] = lev.level if lev is not None else math.nan
+    row["recovery_basis"] = lev.basis if lev is not None else ""
+    row["optimal_before"] = ref.before
+    row["optimal_after"] = ref.after if changed else math.nan
+    row["closure_episode"] = float(ref.closure) if changed and ref.closure < g.episodes else math.nan
+    row["control_runs"] = int(vs_ctl.size)
     row["detected_runs"] = int(np.isfinite(sc.delay).sum())
     row["truncated_total"] = int(g.truncated.sum())
     row["window_end"] = change_window(g, p)[1] if changed else math.nan
@@ -166,7 +170,8 @@ def summarize(res: Results, groups: Sequence[Group], p: MetricParams,
     """One row per group (method x detector x change kind x start x swept values)."""
     varying = varying_conditions(groups)
     mine: list[str] = []
-    rows = [summary_row(res, g, p, varying, mine) for g in groups]
+    levels = A.recovery_levels(res, groups, p)
+    rows = [summary_row(res, g, p, varying, mine, groups, levels) for g in groups]
     if notes is not None:  # one note per kind of problem, naming the groups
         by_text: dict[str, list[str]] = {}
         for n in mine:
@@ -258,7 +263,8 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
     if not rows:
         return "(no groups)"
     skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
-            "final_level", "recovery_reference", "window_end", "affected_states", "delay_source"}
+            "recovery_reference", "recovery_basis", "optimal_before", "optimal_after", "closure_episode",
+            "control_runs", "window_end", "affected_states", "delay_source"}
     ids = [k for k in rows[0] if k not in skip and k not in INTERVAL_COLUMNS
            and not k.endswith(("_lo", "_hi"))]
     keys = ids + list(metrics)

@@ -1,0 +1,126 @@
+"""The adaptation metrics of a group against references common to every method of its
+change: the optimum in effect per episode (geometry), the same seed's no-change run, and
+one recovery level per change (docs/metrics.md, "The metrics").
+
+A *change block* is every group with the same change (kind, start, duration) and swept
+values: the methods and detectors compared on that change. Nothing here depends on a
+group's own final level.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynrl_cli.analysis import metrics as M
+from dynrl_cli.analysis.common import MetricParams
+from dynrl_cli.analysis.groups import Group
+from dynrl_cli.analysis.loading import Results
+from dynrl_cli.analysis.reference import ChangeReference, change_reference
+
+
+def block_key(g: Group) -> tuple[object, ...]:
+    """The change a group is measured on: kind, start, duration and swept values."""
+    return (g.kind, g.start, g.duration, g.extras, str(g.layout_path or ""))
+
+
+def reference_of(res: Results, g: Group) -> ChangeReference:
+    """Optimal steps before/after ``g``'s change and its closure episode (geometry)."""
+    return change_reference(res.layout_of(g.layout_path), g.kind, g.start, g.duration, g.hold,
+                            res.radius, res.step_mm, g.episodes)
+
+
+def optimum_curve(ref: ChangeReference, episodes: int) -> np.ndarray:
+    """(T,) the fewest steps the analysis allows in each episode (:meth:`ChangeReference.optimum`)."""
+    e = np.arange(episodes)
+    return np.where((e >= ref.closure) & (e < ref.reopen), ref.after, ref.before)
+
+
+def control_of(g: Group, groups: Sequence[Group]) -> Group | None:
+    """The no-change runs of ``g``'s method and detector with its swept values (the one at
+    ``g``'s nominal start if there are several), or None."""
+    if not g.changes:
+        return None
+    cands = [h for h in groups if not h.changes and h.method == g.method and h.detector == g.detector
+             and h.extras == g.extras and h.layout_path == g.layout_path]
+    if not cands:
+        return None
+    return next((h for h in cands if h.start == g.start), cands[0])
+
+
+def scale(res: Results, g: Group) -> float:
+    """rho: a level in the room before the change carried over to the room the runs end in
+    (the ratio of the shortest paths after / before; 1 without a change, or when a retract
+    has returned by the last episode)."""
+    if not g.changes:
+        return 1.0
+    if g.kind == "retract" and g.start + 2 * g.duration + g.hold < g.episodes:
+        return 1.0
+    before_l, after_l = res.optimal_lengths(g.kind, g.layout_path)
+    return after_l / before_l if before_l > 0 and math.isfinite(after_l) else 1.0
+
+
+@dataclass(frozen=True)
+class RecoveryLevel:
+    """The level every group of one change block must come back to (within tol)."""
+
+    level: float
+    basis: str
+    """``no-change final level x rho`` or ``pre-change level x rho (QL)`` / ``(all)``."""
+
+
+def recovery_levels(res: Results, groups: Sequence[Group], p: MetricParams
+                    ) -> dict[tuple[object, ...], RecoveryLevel]:
+    """One recovery level per change block, common to all its groups.
+
+    With no-change runs of the block's swept values in the table: rho times the final
+    level (last ``tail`` episodes of the smoothed mean curve) of all of them pooled.
+    Otherwise rho times the pre-change level of the block's QL runs (detector ``none``),
+    or of all its runs if it has no QL.
+    """
+    out: dict[tuple[object, ...], RecoveryLevel] = {}
+    for g in groups:
+        k = block_key(g)
+        if not g.changes or k in out:
+            continue
+        rho = scale(res, g)
+        ctl = [h for h in groups if not h.changes and h.extras == g.extras and h.layout_path == g.layout_path]
+        if ctl:
+            t = min(h.episodes for h in ctl)
+            pooled = np.concatenate([h.steps[:, :t] for h in ctl])
+            f = float(M.final_level(M.smooth(pooled.mean(0), p.smooth), p.tail))
+            out[k] = RecoveryLevel(rho * f, "no-change final level x rho")
+            continue
+        block = [h for h in groups if block_key(h) == k]
+        ql = [h for h in block if h.detector == "none"]
+        use = ql or block
+        t = min(h.episodes for h in use)
+        pooled = np.concatenate([h.steps[:, :t] for h in use])
+        pre = float(M.pre_change_level(pooled.mean(0), g.start, p.pre_window))
+        out[k] = RecoveryLevel(rho * pre, "pre-change level x rho (" + ("QL)" if ql else "all)"))
+    return out
+
+
+def run_area(g: Group, ref: ChangeReference) -> np.ndarray:
+    """(R,) per run: sum over episodes e >= t_ES of max(0, steps - optimum_e)."""
+    return M.excess_over(g.steps, g.start, optimum_curve(ref, g.episodes))
+
+
+def run_area_vs_control(g: Group, ctl: Group | None) -> tuple[np.ndarray, np.ndarray]:
+    """(seeds, values): per common seed, the sum over e >= t_ES of steps minus the same
+    seed's no-change steps (cut to the shorter run); empty without a control."""
+    if ctl is None:
+        return np.array([], dtype=int), np.array([])
+    from dynrl_cli.analysis.stats import common_seeds
+
+    ia, ib = common_seeds(g.seeds, ctl.seeds)
+    t = min(g.episodes, ctl.episodes)
+    return g.seeds[ia], M.excess_vs(g.steps[ia, :t], ctl.steps[ib, :t], g.start)
+
+
+def run_final(g: Group, p: MetricParams) -> np.ndarray:
+    """(R,) per run: mean steps of its last ``tail`` episodes."""
+    return np.asarray(M.final_level(g.steps, p.tail), dtype=np.float64)
