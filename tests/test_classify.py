@@ -105,3 +105,59 @@ def test_params_are_checked() -> None:
         ClassifyParams(smooth=0)
     with pytest.raises(ValueError):
         ClassifyParams(impulse_share=1.5)
+
+
+def _fixed_set_case(gap: int) -> tuple[object, list[object]]:
+    """Two runs in a 2 x 2 room whose snapshots every ``gap`` episodes hold uniform Q-values
+    (entropy 1) until episode 20 and then a sure action in state 0 only (entropy 0 there)."""
+    from types import SimpleNamespace
+
+    from dynrl_cli.analysis.groups import Group
+
+    t, n_states = 40, 4
+    eps = np.arange(0, t, gap)
+    q = np.zeros((eps.size, n_states, 8))
+    q[eps >= 20, 0, 0] = 10.0
+    snaps = {"a": {"episodes": eps, "q": q, "detections": np.zeros((eps.size, n_states))}, "b": None}
+    snaps["b"] = snaps["a"]
+    aff = np.array([True, False, False, False])
+    res = SimpleNamespace(snapshot=snaps.get, affected=lambda kind, lp=None: aff, config={"agent": {"tau": 0.1}})
+    flat = np.full((2, t), 0.5)  # the recorded visited-state mean: flat, no rise at all
+    g = Group("PD", "extend", 10, 5, (), np.array([0, 1]), ["a", "b"], np.zeros((2, t)), np.zeros((2, t)),
+              np.zeros((2, t), dtype=bool), flat, "macd")
+    return res, [g]
+
+
+def test_entropy_over_a_fixed_set_of_states_from_snapshots(monkeypatch: pytest.MonkeyPatch) -> None:
+    from dynrl_cli.analysis import classification as C
+
+    res, groups = _fixed_set_case(gap=5)
+    g = groups[0]
+    monkeypatch.setattr(C, "reachable_states", lambda res, g: np.ones(4, dtype=bool))
+    all_h = C.entropy_curves(res, g, "all", max_gap=10)  # type: ignore[arg-type]
+    aff_h = C.entropy_curves(res, g, "affected", max_gap=10)  # type: ignore[arg-type]
+    assert all_h is not None and aff_h is not None
+    # one of four states becomes sure at the snapshot of episode 20: 1 -> 0.75, linear in between
+    np.testing.assert_allclose(all_h[0, [0, 15, 20, 39]], [1.0, 1.0, 0.75, 0.75], atol=1e-12)
+    np.testing.assert_allclose(all_h[0, 17], 1.0 - 0.25 * 2 / 5)
+    np.testing.assert_allclose(aff_h[0, [15, 20]], [1.0, 0.0], atol=1e-12)
+    # visited is the recorded column itself
+    assert C.entropy_curves(res, g, "visited", 10) is g.entropy  # type: ignore[arg-type]
+    typed = C.classify_groups(groups, ClassifyParams(smooth=1, post=30), res)  # type: ignore[arg-type]
+    assert typed[0].basis == "all" and set(typed[0].others or {}) == {"affected", "visited"}
+    np.testing.assert_allclose(typed[0].data, all_h)
+
+
+def test_sparse_snapshots_fall_back_to_the_visited_mean(monkeypatch: pytest.MonkeyPatch) -> None:
+    from dynrl_cli.analysis import classification as C
+
+    res, groups = _fixed_set_case(gap=20)
+    monkeypatch.setattr(C, "reachable_states", lambda res, g: np.ones(4, dtype=bool))
+    assert C.entropy_curves(res, groups[0], "all", max_gap=10) is None  # type: ignore[arg-type]
+    notes: list[str] = []
+    typed = C.classify_groups(groups, ClassifyParams(), res, notes)  # type: ignore[arg-type]
+    assert typed[0].basis == "visited" and "record.snapshot_episodes" in notes[0]
+    rows = C.classification_rows(typed, [])
+    assert rows[0]["entropy_basis"] == "visited" and rows[0]["type_all"] == ""
+    with pytest.raises(ValueError, match="entropy"):
+        ClassifyParams(entropy="some")

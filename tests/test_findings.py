@@ -99,3 +99,43 @@ def test_comparisons_need_more_than_noise() -> None:
     assert _compare(a, a - 30, paired=False) == -1
     assert _verdict([1, 1]) == "holds" and _verdict([1, 0]) == "partly"
     assert _verdict([1, -1]) == "not" and _verdict([0, 0]) == "not"
+
+
+def _noisy(shift: float, seeds: int = 8) -> pd.DataFrame:
+    """QL and PD at two starts with seed-level noise shared by both methods; PD's excess
+    over QL is ``shift`` steps per episode in the window after each change."""
+    rng = np.random.default_rng(3)
+    rows = []
+    E = np.arange(2000)
+    for seed in range(seeds):
+        level = rng.normal(30, 8)  # shared by QL and PD of this seed
+        for method in ("QL", "PD"):
+            for start in (50, 500):
+                steps = np.full(2000, 20.0)
+                steps[start:start + 1000] += level + (shift if method == "PD" else 0.0) + start / 50
+                rows.append(pd.DataFrame({"method": method, "change_kind": "extend", "change_start": start,
+                                          "change_duration": 175, "seed": seed, "episode": E, "steps": steps,
+                                          "detections": 0}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_pd_minus_ql_is_paired_by_seed() -> None:
+    from dynrl_cli.analysis.findings import pd_minus_ql
+
+    d = pd_minus_ql(_noisy(-2.0))
+    assert d.change_start.tolist() == [50, 500]
+    # the seed-level noise cancels in the paired difference: exactly -2 with a zero-width interval
+    np.testing.assert_allclose(d.pd_minus_ql, [-2.0, -2.0])
+    np.testing.assert_allclose(d.lo, d.hi)
+    v = evaluate(_noisy(-2.0))
+    assert v[FINDINGS[1]].verdict == "holds" and "-2.0" in v[FINDINGS[1]].number
+
+
+def test_the_matrix_counts_its_comparisons_and_can_adjust() -> None:
+    df = _table(GOOD, {50: 1, 500: 2, 1500: 4}, det_before=0, late_rise=True)
+    m = findings_matrix(df)
+    # F1: 2 methods x 2 steps, F2: 3 starts, F3: 2 steps, F4: 1, F5: 1
+    assert m.comparisons.tolist() == [11] and m.comparisons_total.tolist() == [11]
+    assert "paired t" in m.criterion.iloc[0]
+    h = findings_matrix(df, holm_adjust=True)
+    assert "Holm" in h.criterion.iloc[0] and h.holds.tolist() == [5]

@@ -57,21 +57,14 @@ def recovery_curve() -> np.ndarray:
     return np.concatenate([np.full(10, 10.0), np.full(10, 50.0), np.linspace(50, 20, 10), np.full(20, 20.0)])
 
 
-def test_recovery_against_the_final_level() -> None:
+def test_recovery_against_a_fixed_level() -> None:
     c = recovery_curve()
     # threshold 1.1 * 20 = 22; the decline passes 50 - 30/9 * k <= 22 first at k = 9 (episode 29)
-    ref = M.recovery_reference(pre=10.0, final=20.0, scale=2.0)
-    assert ref == 20.0
-    assert M.recovery_episodes(c, change_end=20, reference=ref, tol=0.10) == 9.0
+    assert M.recovery_episodes(c, change_end=20, reference=20.0, tol=0.10) == 9.0
     # a looser tolerance recovers earlier: 1.5 * 20 = 30 first reached at k = 6.0 (50 - 20 = 30)
     assert M.recovery_episodes(c, 20, 20.0, tol=0.5) == 6.0
-
-
-def test_recovery_against_a_lower_pre_change_level_can_fail() -> None:
-    c = recovery_curve()
-    ref = M.recovery_reference(pre=10.0, final=20.0)  # scale 1: min(20, 10) = 10
-    assert ref == 10.0
-    assert M.recovery_episodes(c, 20, ref) == math.inf
+    # a level the curve never comes back to: never
+    assert M.recovery_episodes(c, 20, 10.0) == math.inf
 
 
 def test_recovery_must_stay_below_the_threshold() -> None:
@@ -83,12 +76,42 @@ def test_recovery_must_stay_below_the_threshold() -> None:
     np.testing.assert_array_equal(M.recovery_episodes(batch, 1, np.array([10.0, 10.0])), [4.0, 0.0])
 
 
-def test_excess_area_counts_only_what_lies_above_the_level() -> None:
+def test_excess_over_the_optimum_counts_only_what_lies_above_it() -> None:
     c = np.array([100.0, 20, 30, 25, 15, 20])
-    # from episode 1, level 20: 0 + 10 + 5 + 0 + 0
-    assert M.excess_area(c, 1, 20.0) == 15.0
-    # c + 1 against 20: 1 + 11 + 6 + 0 + 1
-    np.testing.assert_allclose(M.excess_area(np.stack([c, c + 1]), 1, np.array([20.0, 20.0])), [15.0, 19.0])
+    # from episode 1, optimum 20: 0 + 10 + 5 + 0 + 0
+    assert M.excess_over(c, 1, 20.0) == 15.0
+    # a per-episode optimum (e.g. 10 before the closure at episode 3, then 20), two runs
+    opt = np.array([10.0, 10, 10, 20, 20, 20])
+    np.testing.assert_allclose(M.excess_over(np.stack([c, c + 1]), 1, opt), [10 + 20 + 5, 11 + 21 + 6 + 1])
+    assert math.isnan(float(M.excess_over(c, 6, 20.0)))
+
+
+def test_the_area_no_longer_rewards_settling_worse() -> None:
+    # two methods alike until the change; B settles 4 steps per episode worse afterwards.
+    t, s = 400, 100
+    a = np.r_[np.full(s, 20.0), np.linspace(80, 40, 100), np.full(t - s - 100, 40.0)]
+    b = a.copy()
+    b[s + 100:] += 4.0
+    opt = np.r_[np.full(s, 15.0), np.full(t - s, 34.0)]
+    # against the common optimum, B's worse level costs it 4 x 200 episodes more
+    assert M.excess_over(b, s, opt) - M.excess_over(a, s, opt) == 800.0
+    # the old definition (each curve against its own final level) made B look better:
+    own = [float(np.clip(x[s:] - x[-100:].mean(), 0, None).sum()) for x in (a, b)]
+    assert own[1] < own[0]
+
+
+def test_excess_vs_control_is_the_signed_difference_after_the_start() -> None:
+    c = np.array([[5.0, 5, 9, 7], [5.0, 5, 4, 5]])
+    ctl = np.array([[5.0, 5, 5, 5], [5.0, 5, 5, 5]])
+    np.testing.assert_allclose(M.excess_vs(c, ctl, 2), [6.0, -1.0])
+
+
+def test_policy_entropy_is_normalised() -> None:
+    q = np.array([[1.0, 1.0, 1.0, 1.0], [10.0, 0.0, 0.0, 0.0]])
+    h = M.policy_entropy(q, 0.1)
+    assert h[0] == pytest.approx(1.0) and h[1] == pytest.approx(0.0, abs=1e-12)
+    # two equal best actions out of four: log 2 / log 4
+    assert M.policy_entropy(np.array([5.0, 5.0, -50.0, -50.0]), 0.1) == pytest.approx(0.5)
 
 
 def test_false_detections_and_truncated_are_counts_before_the_start() -> None:
@@ -97,16 +120,6 @@ def test_false_detections_and_truncated_are_counts_before_the_start() -> None:
     np.testing.assert_array_equal(M.false_detections(det, 0), [0.0, 0.0])
     tr = np.array([[True, False, True], [False, False, False]])
     np.testing.assert_array_equal(M.truncated_episodes(tr), [2.0, 0.0])
-
-
-def test_states_near_a_segment() -> None:
-    # 4 x 3 grid of 10 mm cells; a segment along y = 15 from x = 30 to x = 40
-    near = M.states_near_segment(np.array([30.0, 15.0, 40.0, 15.0]), 4, 3, 10.0, 10.0, n_cells=0.4)
-    # centres within 4 mm: only (i=3, j=1) at (35, 15); state = j * nx + i = 7
-    assert np.nonzero(near)[0].tolist() == [7]
-    near = M.states_near_segment(np.array([30.0, 15.0, 40.0, 15.0]), 4, 3, 10.0, 10.0, n_cells=1.0)
-    # within 10 mm: (2,1) at distance 5 from the end, (3,0), (3,1), (3,2)
-    assert sorted(np.nonzero(near)[0].tolist()) == [3, 6, 7, 11]
 
 
 def test_greedy_changed_ignores_states_never_learned() -> None:

@@ -6,6 +6,7 @@ import csv
 import re
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -66,9 +67,10 @@ def test_plot_writes_every_figure_and_table(plotted: tuple[Path, str]) -> None:
     names = {p.name for p in figdir.iterdir()}
     expected = {"fig1_layout.png", "fig2_steps_ql.png", "fig3_steps_pd.png", "fig4_detections_pd.png",
                 "entropy_ql.png", "entropy_pd.png", "policy_pd_start10.png", "policy_ql_start10.png",
-                "policy_pd_nochange.png", "summary.csv", "classification.csv"}
+                "policy_pd_nochange.png", "fig5_paired_pd_ql.png", "summary.csv", "paired.csv",
+                "classification.csv"}
     assert expected <= names
-    for n in expected - {"summary.csv", "classification.csv"}:
+    for n in expected - {"summary.csv", "paired.csv", "classification.csv"}:
         data = (figdir / n).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, n
 
@@ -110,9 +112,11 @@ def test_classification_has_a_type_per_group(plotted: tuple[Path, str]) -> None:
         want = "no-change runs" if r["method"] == "PD" else f"pre-change part of change at {START}"
         assert r["phase_reference"] == want
         assert r["influence"] in {"a", "b"}
+        # default snapshots are too sparse for the entropy over all states: the visited mean, labelled
+        assert r["entropy_basis"] == "visited" and r["type_visited"] == r["type"].split(" ")[0]
         if r["change_kind"] == "none":
             assert r["type"].endswith("(control: no change)")
-    assert "classification" in out
+    assert "classification" in out and "entropy over visited states" in out
 
 
 def test_options_format_out_smooth(results: Path, tmp_path: Path) -> None:
@@ -228,3 +232,124 @@ def test_string_columns_share_one_object_per_value() -> None:
     assert arr[0] is arr[3] and arr[1] is arr[4]
     assert names == ["a-s0", "b-s1"]  # sorted
     assert codes.tolist() == [1, 0, -1, 1, 0]
+
+
+def _cols(results: Path) -> dict[str, np.ndarray]:
+    table = pa.concat_tables([pq.read_table(p) for p in sorted((results / "runs").glob("*.parquet"))])
+    return {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}
+
+
+def _per_run(cols: dict[str, np.ndarray], method: str, kind: str) -> dict[int, np.ndarray]:
+    out = {}
+    for seed in (0, 1):
+        sel = (cols["method"] == method) & (cols["change_kind"] == kind) & (cols["seed"] == seed)
+        out[seed] = cols["steps"][sel][np.argsort(cols["episode"][sel])].astype(float)
+    return out
+
+
+def test_area_and_recovery_use_references_common_to_both_methods(results: Path,
+                                                                  plotted: tuple[Path, str]) -> None:
+    from dynrl_cli.analysis.reference import change_reference
+    from dynrl_cli.world.layout import load_layout
+
+    figdir, _ = plotted
+    rows = {(r["method"], r["change_kind"]): r for r in read_csv(figdir / "summary.csv")}
+    ref = change_reference(load_layout(REPO / "configs" / "layouts" / "paper.yaml"), "extend", START, DURATION,
+                           500, 25.0, 25.0, EPISODES)
+    opt = np.where(np.arange(EPISODES) >= ref.closure, ref.after, ref.before)
+    cols = _cols(results)
+    for method in ("QL", "PD"):
+        runs = _per_run(cols, method, "extend")
+        want = np.mean([np.clip(s[START:] - opt[START:], 0, None).sum() for s in runs.values()])
+        r = rows[(method, "extend")]
+        assert float(r["area"]) == pytest.approx(want, rel=1e-5)
+        assert float(r["optimal_after"]) == pytest.approx(ref.after, rel=1e-5)
+    # one recovery level per change, whatever the method
+    assert rows[("QL", "extend")]["recovery_reference"] == rows[("PD", "extend")]["recovery_reference"] != ""
+    assert rows[("PD", "extend")]["recovery_basis"] == "no-change final level x rho"
+    # against the same seed's run without change: PD has one, QL has none
+    pd_ch, pd_none = _per_run(cols, "PD", "extend"), _per_run(cols, "PD", "none")
+    want = np.mean([(pd_ch[s][START:] - pd_none[s][START:]).sum() for s in (0, 1)])
+    assert float(rows[("PD", "extend")]["area_vs_control"]) == pytest.approx(want, rel=1e-5)
+    assert rows[("QL", "extend")]["area_vs_control"] == "" and rows[("QL", "extend")]["control_runs"] == "0"
+
+
+def test_paired_differences_with_intervals_and_their_number(plotted: tuple[Path, str]) -> None:
+    figdir, out = plotted
+    summary = {(r["method"], r["change_kind"]): r for r in read_csv(figdir / "summary.csv")}
+    rows = {r["metric"]: r for r in read_csv(figdir / "paired.csv")}
+    assert set(rows) >= {"area", "final_level", "peak", "recovery"}
+    area = rows["area"]
+    assert (area["method"], area["baseline"], area["change_start"], area["pairs"]) == ("PD", "QL", str(START), "2")
+    assert float(area["diff"]) == pytest.approx(float(summary[("PD", "extend")]["area"])
+                                                - float(summary[("QL", "extend")]["area"]), rel=1e-4, abs=1e-6)
+    finite = [r for r in rows.values() if r["p"] not in ("", "nan")]
+    assert {r["comparisons"] for r in rows.values()} == {str(len(finite))}
+    for r in finite:
+        assert float(r["p"]) <= float(r["p_holm"]) <= 1.0
+    assert f"PD - QL, extend start {START}, area:" in out and "comparisons in paired.csv" in out
+
+
+def _library(results: Path) -> tuple[Any, list[Any]]:
+    from dynrl_cli.analysis import report
+
+    res = report.load_results(results)
+    return res, report.build_groups(res)
+
+
+def test_paired_figure_draws_the_difference_by_seed(results: Path) -> None:
+    from dynrl_cli.analysis import figures
+    from dynrl_cli.analysis.paired import paired_curves
+    from dynrl_cli.analysis.report import MetricParams
+
+    res, groups = _library(results)
+    p = MetricParams(band_boot=50)
+    data = paired_curves(res, [g for g in groups if g.method == "QL"], [g for g in groups if g.method == "PD"], p)
+    assert len(data) == 1 and data[0].area.shape == (2,)
+    fig = figures.figure_paired(data, "PD - QL", p, [], groups)
+    left, right = fig.axes
+    assert left.get_ylabel() == "PD - QL steps per episode"
+    assert left.get_legend_handles_labels()[1] == [f"change at {START} (2 seeds)"]
+    # the difference curve drawn is the smoothed mean of PD - QL by seed
+    line = left.get_lines()[0]
+    np.testing.assert_allclose(line.get_ydata(), data[0].mean)
+    assert [t.get_text() for t in right.get_xticklabels()] == [f"start {START}"]
+    dots = right.get_lines()[0]
+    np.testing.assert_allclose(dots.get_ydata(), data[0].area)
+
+
+def test_fig4_has_the_control_and_a_log_and_cumulative_axis(results: Path) -> None:
+    from dynrl_cli.analysis import figures
+    from dynrl_cli.analysis.report import MetricParams
+
+    res, groups = _library(results)
+    pd_groups = [g for g in groups if g.method == "PD"]
+    fig = figures.figure_detections(pd_groups, MetricParams(band_boot=50), [])
+    top, bottom = fig.axes
+    assert top.get_yscale() == "symlog"
+    assert top.get_legend_handles_labels()[1] == [f"change at {START}", "no change"]
+    assert bottom.get_ylabel() == "cumulative detections per run"
+    cum = bottom.get_lines()[0].get_ydata()
+    assert np.all(np.diff(cum) >= 0)
+    np.testing.assert_allclose(cum[-1], pd_groups[0].detections.sum(axis=1).mean())
+
+
+def test_fig1_shows_greedy_and_behaviour_rollouts_and_the_margin(results: Path) -> None:
+    from dynrl_cli.analysis import figures
+    from dynrl_cli.analysis.rollout import fig1_data
+
+    res, groups = _library(results)
+    data = fig1_data(res, groups, 200, seed=0)
+    assert [len(p.rollouts) for p in data.panels] == [2, 2]
+    assert [r.policy for r in data.panels[1].rollouts] == ["greedy", "behaviour"]
+    # the data are computed before drawing: the same call gives the same rollouts
+    again = fig1_data(res, groups, 200, seed=0)
+    np.testing.assert_array_equal(again.panels[1].rollouts[1].xy, data.panels[1].rollouts[1].xy)
+    fig = figures.figure_layout(res.layout, data, res.step_mm)
+    for ax, panel in zip(fig.axes, data.panels, strict=True):
+        labels = ax.get_legend_handles_labels()[1]
+        assert any(x.startswith("greedy: ") for x in labels)
+        assert any(x.startswith("behaviour (Boltzmann): ") for x in labels)
+        assert f"differ by {panel.margin:.4f}" in ax.get_title()
+        drawn = [ln for ln in ax.get_lines() if ln.get_label().startswith("behaviour")][0]
+        np.testing.assert_allclose(drawn.get_xydata(), panel.rollouts[1].xy)

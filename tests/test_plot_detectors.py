@@ -174,6 +174,15 @@ def test_a_sweep_over_layouts_scores_each_against_its_own_room(tmp_path: Path) -
         assert rows[v]["affected_states"] == int(r.affected("extend", g.layout_path).sum())
         assert rows[v]["precision"] == rows[v]["recall"] == 1.0  # the oracle of its own room
     assert rows["paper"]["affected_states"] != rows["low"]["affected_states"]
+    # fig. 1 follows one group and draws that group's own room, with its optimum
+    from dynrl_cli.analysis.rollout import fig1_data
+
+    for g in groups.values():
+        data = fig1_data(r, [g], 50)
+        assert data.layout_path == (g.layout_path or r.layout_path)
+        lb, la = r.optimal_lengths("extend", g.layout_path)
+        assert [pn.length_mm for pn in data.panels] == [lb, la]
+    assert r.optimal_lengths("extend", groups["low"].layout_path) != r.optimal_lengths("extend", None)
 
 
 def test_policy_map_draws_the_goal_area_in_effect() -> None:

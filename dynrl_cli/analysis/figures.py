@@ -1,10 +1,7 @@
-"""Plot functions ``plot_*(data, ax=None, ...) -> Axes``, and the figures of ``dynrl plot``
-built from them (``figure_*`` -> ``Figure``). Nothing here saves a file or touches the
-global rcParams; figures are pyplot-free ``Figure`` objects (Agg canvas), the CLI saves.
-
-One shared style, readable in black and white: curves differ by line style and marker as
-well as colour (Okabe-Ito palette); walls are black, the changing wall thick and dark red,
-the part it moved dashed in white.
+"""The figures of ``dynrl plot`` (``figure_*`` -> ``Figure``), built from the plot
+functions of :mod:`dynrl_cli.analysis.plots` (re-exported here) and from data computed
+beforehand (rollouts, paired differences). Nothing here saves a file or simulates; the
+CLI saves.
 """
 
 from __future__ import annotations
@@ -12,16 +9,28 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, replace
-from typing import Any
+from dataclasses import replace
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
 
 from dynrl_cli.analysis import metrics as M
-from dynrl_cli.analysis.classify import ClassifyParams, Phases
+from dynrl_cli.analysis.classify import ClassifyParams
+from dynrl_cli.analysis.paired import PairedCurve, paired_curves
+from dynrl_cli.analysis.plots import (
+    CHANGING_WALL,
+    REF_LINE,
+    STYLES,
+    WALL,
+    Curve,
+    new_axes,
+    plot_curves,
+    plot_layout,
+    plot_phases,
+    plot_policy,
+    style,
+)
 from dynrl_cli.analysis.report import (
     KINDS,
     Group,
@@ -30,224 +39,14 @@ from dynrl_cli.analysis.report import (
     Typed,
     condition_text,
     detector_order,
-    greedy_trajectory,
     kind_order,
     varying_conditions,
 )
+from dynrl_cli.analysis.rollout import LayoutFigure, fig1_data
 from dynrl_cli.world.layout import Layout
 
-#: Curve styles in order: colour, line style and marker all differ.
-STYLES: tuple[dict[str, Any], ...] = (
-    {"color": "#000000", "linestyle": "-", "marker": "o"},
-    {"color": "#D55E00", "linestyle": "--", "marker": "s"},
-    {"color": "#0072B2", "linestyle": "-.", "marker": "^"},
-    {"color": "#009E73", "linestyle": ":", "marker": "D"},
-    {"color": "#CC79A7", "linestyle": (0, (5, 1, 1, 1, 1, 1)), "marker": "v"},
-    {"color": "#E69F00", "linestyle": (0, (1, 1)), "marker": "P"},
-)
-WALL: dict[str, Any] = {"color": "black", "linewidth": 3.0, "solid_capstyle": "butt"}
-CHANGING_WALL: dict[str, Any] = {"color": "#7f0000", "linewidth": 5.0, "solid_capstyle": "butt"}
-REF_LINE: tuple[dict[str, Any], ...] = ({"color": "0.35", "linestyle": (0, (1, 2)), "linewidth": 1.2},
-            {"color": "0.35", "linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.2})
-
-
-def style(i: int) -> dict[str, Any]:
-    """The i-th curve style (cycling)."""
-    return dict(STYLES[i % len(STYLES)])
-
-
-def new_axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 4.2)) -> Axes:
-    """``ax`` itself, or the axes of a new (pyplot-free) figure."""
-    if ax is not None:
-        return ax
-    return Figure(figsize=figsize, layout="constrained").add_subplot()
-
-
-@dataclass(frozen=True)
-class Curve:
-    """One curve to draw: y over x, an optional band and change window (t_ES, t_EE)."""
-
-    label: str
-    x: np.ndarray
-    y: np.ndarray
-    lo: np.ndarray | None = None
-    hi: np.ndarray | None = None
-    window: tuple[float, float] | None = None
-
-
-def plot_curves(curves: Sequence[Curve], ax: Axes | None = None, *, ylabel: str = "",
-                xlabel: str = "episode", title: str | None = None, log_y: bool = False,
-                refs: Sequence[tuple[str, float]] = (), legend_title: str | None = None,
-                markers: bool = True) -> Axes:
-    """Curves with shaded bands, change windows and horizontal reference lines.
-
-    Args:
-        curves: drawn in order with :func:`style`; a curve's change window is shaded and
-            its start and end marked with vertical lines in the curve's style.
-        refs: (label, y) horizontal reference lines (e.g. optimal steps).
-        markers: draw the style's markers (a few per curve) besides its line style.
-    """
-    ax = new_axes(ax)
-    k = max(1, len(curves))
-    for i, c in enumerate(curves):
-        st = style(i)
-        if not markers:
-            st.pop("marker")
-        every = max(1, len(c.x) // 8)
-        # stagger the markers so that overlapping curves stay apart in black and white
-        ax.plot(c.x, c.y, label=c.label, linewidth=1.3, markevery=(i * every // k, every),
-                markersize=5, markerfacecolor="white", **st)
-        if c.lo is not None and c.hi is not None:
-            ax.fill_between(c.x, c.lo, c.hi, color=st["color"], alpha=0.18, linewidth=0)
-        if c.window is not None:
-            s, e = c.window
-            ax.axvspan(s, e, color="0.5", alpha=0.10, linewidth=0)
-            for v in (s, e):
-                ax.axvline(v, color=st["color"], linestyle=st["linestyle"], linewidth=0.8, alpha=0.8)
-    for j, (label, y) in enumerate(refs):
-        ax.axhline(y, label=label, **REF_LINE[j % len(REF_LINE)])
-    if log_y:
-        ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    if curves or refs:
-        ax.legend(fontsize=8, title=legend_title, title_fontsize=8, framealpha=0.9)
-    ax.grid(True, color="0.9", linewidth=0.6)
-    return ax
-
-
-def plot_phases(phases: Phases, ax: Axes, *, end: float | None = None) -> Axes:
-    """Mark the three learning phases on an axes over episodes: boundaries and labels.
-
-    Args:
-        end: last episode to label (default: the reference curve's length).
-    """
-    last = float(end if end is not None else phases.length)
-    bounds = [0.0, phases.metaphase_start, phases.anaphase_start, max(last, phases.length)]
-    for b in bounds[1:3]:
-        if np.isfinite(b):
-            ax.axvline(b, color="0.3", linestyle=(0, (2, 2)), linewidth=1.0)
-    for name, lo, hi in zip(("(i) prophase", "(ii) metaphase", "(iii) anaphase"), bounds[:-1],
-                            bounds[1:], strict=True):
-        if np.isfinite(lo) and lo < bounds[-1]:
-            mid = (lo + min(hi, bounds[-1])) / 2
-            ax.text(mid, 0.02, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom",
-                    fontsize=8, color="0.2", rotation=90 if min(hi, bounds[-1]) - lo < 0.12 * bounds[-1] else 0,
-                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1})
-    return ax
-
-
-def _room(layout: Layout, ax: Axes, grid: bool = True, goal_moved: bool = False) -> None:
-    """Grid, fixed walls, start and goal area (the moved one, ``goal_after``, if
-    ``goal_moved``)."""
-    w, h = layout.room.width, layout.room.height
-    if grid:
-        cw, ch = layout.cell_size()
-        for i in range(1, layout.grid.nx):
-            ax.axvline(i * cw, color="0.88", linewidth=0.5, zorder=0)
-        for j in range(1, layout.grid.ny):
-            ax.axhline(j * ch, color="0.88", linewidth=0.5, zorder=0)
-    g = layout.goal_after if goal_moved and layout.goal_after is not None else layout.goal
-    ax.add_patch(Rectangle((g.x_min, g.y_min), g.x_max - g.x_min, g.y_max - g.y_min,
-                           facecolor="0.85", edgecolor="black", hatch="///", linewidth=0.8,
-                           zorder=1, label="goal area"))
-    for x1, y1, x2, y2 in layout.fixed_segments():
-        ax.plot([x1, x2], [y1, y2], zorder=3, **WALL)
-    ax.plot(*layout.start, marker="*", markersize=14, color="black", markerfacecolor="white",
-            linestyle="none", zorder=6, label="start")
-    ax.set_xlim(-5, w + 5)
-    ax.set_ylim(-5, h + 5)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-
-
-def plot_layout(layout: Layout, ax: Axes | None = None, *, progress: float = 0.0,
-                ghost_progress: float | None = None,
-                trajectories: Sequence[tuple[str, np.ndarray]] = (), title: str | None = None,
-                grid: bool = True) -> Axes:
-    """The room: state grid, walls, the changing wall at ``progress``, start, goal.
-
-    Args:
-        ghost_progress: also draw the changing wall at this progress, dashed.
-        trajectories: (label, xy) with xy of shape (N, 2), agent-centre positions in mm.
-    """
-    ax = new_axes(ax, (5.0, 5.0))
-    _room(layout, ax, grid)
-    c = layout.changing_segment(progress)
-    ax.plot([c[0], c[2]], [c[1], c[3]], zorder=4, label=f"changing wall ({progress:.0%} of its change)",
-            **CHANGING_WALL)
-    moved: list[Any] = []
-    if ghost_progress is not None:
-        # the part between the two positions: white dashes over the thick wall
-        g = layout.changing_segment(ghost_progress)
-        xs, ys = [g[2], c[2]], [g[3], c[3]]
-        moved = [ax.plot(xs, ys, zorder=4, **CHANGING_WALL)[0],
-                 ax.plot(xs, ys, zorder=4, color="white", linewidth=1.5, linestyle=(0, (3, 2)))[0]]
-        ax.plot([g[2]], [g[3]], marker="|", markersize=14, markeredgewidth=2, color="#7f0000", zorder=4)
-    for i, (label, xy) in enumerate(trajectories):
-        st = style(i)
-        ax.plot(xy[:, 0], xy[:, 1], label=label, linewidth=1.4, zorder=5, markevery=max(1, len(xy) // 10),
-                markersize=4, markerfacecolor="white", **st)
-    if title:
-        ax.set_title(title, fontsize=10)
-    found, labels = ax.get_legend_handles_labels()
-    handles: list[Any] = list(found)
-    if moved:
-        handles.append(tuple(moved))  # drawn on top of each other in the legend
-        labels.append(f"part the change moved (from {ghost_progress:.0%})")
-    ax.legend(handles, labels, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2,
-              framealpha=0.9)
-    return ax
-
-
-def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | None = None, *,
-                progress: float = 0.0, title: str | None = None, vmax: float | None = None,
-                marked: np.ndarray | None = None, goal_moved: bool = False) -> Axes:
-    """Greedy action per state as arrows over per-state detection counts (grey cells).
-
-    Args:
-        q: Q-table, shape (S, A) with S = nx * ny (state = j * nx + i), A actions at
-            a * 360/A degrees; states whose Q-values are all equal get no arrow.
-        counts: detections per state, shape (S,).
-        vmax: count shown darkest (default: the largest count); cells stay mid-grey at
-            most so that arrows remain visible.
-        marked: bool (S,), states outlined (e.g. the states counted as affected).
-        goal_moved: draw the moved goal area (``layout.goal_after``) instead of the first.
-    """
-    ax = new_axes(ax, (5.6, 5.0))
-    nx, ny = layout.grid.nx, layout.grid.ny
-    w, h = layout.room.width, layout.room.height
-    cnt = np.asarray(counts, dtype=np.float64).reshape(ny, nx)
-    top = float(vmax if vmax is not None else cnt.max())
-    top = max(top, 1e-9)
-    im = ax.imshow(cnt, origin="lower", extent=(0, w, 0, h), cmap="Greys", vmin=0, vmax=top * 1.8,
-                   interpolation="nearest", zorder=0)
-    cb = ax.figure.colorbar(im, ax=ax, shrink=0.8)
-    cb.set_label("detections per state")
-    cb.ax.set_ylim(0, top)
-    _room(layout, ax, grid=True, goal_moved=goal_moved)
-    c = layout.changing_segment(progress)
-    ax.plot([c[0], c[2]], [c[1], c[3]], zorder=4, **CHANGING_WALL)
-    qa = np.asarray(q, dtype=np.float64)
-    learned = np.ptp(qa, axis=1) > 0
-    best = qa.argmax(axis=1)
-    ang = best * (2 * np.pi / qa.shape[1])
-    j, i = np.divmod(np.arange(nx * ny), nx)
-    cw, ch = layout.cell_size()
-    px, py = (i + 0.5) * cw, (j + 0.5) * ch
-    ax.quiver(px[learned], py[learned], np.cos(ang[learned]), np.sin(ang[learned]), angles="xy",
-              scale_units="xy", scale=1 / (0.7 * min(cw, ch)), pivot="middle", width=0.004,
-              color="black", zorder=5)
-    if marked is not None:
-        for s in np.nonzero(np.asarray(marked, dtype=bool))[0]:
-            ax.add_patch(Rectangle((i[s] * cw, j[s] * ch), cw, ch, fill=False, edgecolor="#0072B2",
-                                   linewidth=1.0, linestyle="--", zorder=2))
-    if title:
-        ax.set_title(title, fontsize=10)
-    return ax
+__all__ = ["CHANGING_WALL", "REF_LINE", "STYLES", "WALL", "Curve", "new_axes", "plot_curves", "plot_layout",
+           "plot_phases", "plot_policy", "style"]
 
 
 # --- the figures of dynrl plot ---------------------------------------------------------
@@ -267,32 +66,26 @@ def _snapshot_choice(g: Group, episodes: np.ndarray) -> list[int]:
     return sorted(set(pick))
 
 
-def figure_layout(res: Results, groups: Sequence[Group], p: MetricParams) -> Figure:
-    """Fig. 1: the room before and after the change, with greedy trajectories of one seed."""
-    fig = Figure(figsize=(10.0, 5.2), layout="constrained")
+def figure_layout(layout: Layout, data: LayoutFigure, step_mm: float) -> Figure:
+    """Fig. 1: the room before and after the change, with the greedy and the behaviour
+    (Boltzmann, heading noise) rollouts of one seed computed beforehand
+    (:func:`dynrl_cli.analysis.rollout.fig1_data`), and the start state's Q margin."""
+    fig = Figure(figsize=(11.0, 6.6), layout="constrained")
     axes = fig.subplots(1, 2)
-    changing = [g for g in groups if g.changes]
-    src = max(changing or list(groups),
-              key=lambda g: (g.method == "PD", g.detector == "macd", g.kind == "extend", g.start))
-    snap = res.snapshot(src.run_keys[0])
-    (lb, la), step = res.optimal_mm, res.step_mm
-    for ax, after in zip(axes, (False, True), strict=True):
+    for ax, panel in zip(axes, data.panels, strict=True):
         trajs = []
-        if snap is not None:
-            eps = snap["episodes"]
-            cand = [i for i, e in enumerate(eps) if (e >= src.end if after else e < src.start)]
-            if cand and (src.changes or not after):
-                k = cand[-1]
-                e = int(eps[k])
-                xy, ok = greedy_trajectory(res, src, snap["q"][k], e + 1 if after else e, p.greedy_steps)
-                how = f"goal in {len(xy) - 1} steps" if ok else f"no goal in {p.greedy_steps} steps"
-                trajs.append((f"greedy after ep. {e} ({src.method}, seed {src.seeds[0]}): {how}", xy))
-        length = la if after else lb
-        which = "after the change (final wall)" if after else "before the change (initial wall)"
-        plot_layout(res.layout, ax, progress=1.0 if after else 0.0,
-                    ghost_progress=0.0 if after else None, trajectories=trajs,
-                    title=f"{which}\nshortest path {length:.0f} mm = {length / step:.1f} steps")
-    fig.suptitle(f"room {res.layout.name!r}: {res.layout.grid.nx} x {res.layout.grid.ny} states", fontsize=11)
+        for r in panel.rollouts:
+            what = "greedy" if r.policy == "greedy" else "behaviour (Boltzmann)"
+            trajs.append((f"{what}: {r.outcome()}", r.xy))
+        which = "after the change (final wall)" if panel.after else "before the change (initial wall)"
+        margin = (f"\nQ after ep. {panel.episode}; start state's best two Q-values differ by {panel.margin:.4f}"
+                  if math.isfinite(panel.margin) else "")
+        plot_layout(layout, ax, progress=panel.progress, ghost_progress=0.0 if panel.after else None,
+                    trajectories=trajs,
+                    title=f"{which}\nshortest path {panel.length_mm:.0f} mm = {panel.length_mm / step_mm:.1f} steps"
+                          + margin)
+    fig.suptitle(f"room {layout.name!r}: {layout.grid.nx} x {layout.grid.ny} states; "
+                 f"{data.source}, seed {data.seed}", fontsize=11)
     return fig
 
 
@@ -355,13 +148,62 @@ def figure_steps(res: Results, groups: Sequence[Group], p: MetricParams, log_y: 
 
 def figure_detections(groups: Sequence[Group], p: MetricParams, varying: Sequence[str], *,
                       label: str | None = None) -> Figure:
-    """Fig. 4: mean detections per episode over runs, one curve per change start."""
-    ax = new_axes(None, (7.5, 4.5))
+    """Fig. 4: mean detections per episode over runs, one curve per change start and the
+    no-change control where the table has it; top on a symmetric-log axis (rare
+    detections stay visible, linear below 0.01), bottom the cumulative detections per run."""
+    fig = Figure(figsize=(7.5, 7.0), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     who = label or groups[0].method
-    plot_curves(_curves(groups, "detections", p, p.smooth), ax, ylabel="detections per episode",
-                legend_title=_legend_title(groups, p),
+    plot_curves(_curves(groups, "detections", p, p.smooth), top, ylabel="detections per episode",
+                xlabel="", legend_title=_legend_title(groups, p),
                 title=_title(f"{who}: detections of a change", groups, varying))
-    return _fig(ax)
+    top.set_yscale("symlog", linthresh=0.01)
+    top.set_ylim(bottom=0)
+    cum = []
+    for g in groups:
+        c = np.cumsum(g.detections, axis=1)
+        lo, hi = M.curve_band(c, 1, p.band_boot, p.level, p.seed)[1:]
+        cum.append(Curve(g.change_label(), np.arange(g.episodes), c.mean(0), lo, hi,
+                         (g.start, g.end) if g.changes and g.start < g.episodes else None))
+    plot_curves(cum, bottom, ylabel="cumulative detections per run")
+    if bottom.get_legend() is not None:
+        bottom.get_legend().remove()
+    if not any(not g.changes for g in groups):
+        bottom.set_title("no no-change control in this table", fontsize=8)
+    return fig
+
+
+def figure_paired(data: Sequence[PairedCurve], who: str, p: MetricParams, varying: Sequence[str],
+                  groups: Sequence[Group]) -> Figure:
+    """PD - QL paired by seed: left, the smoothed mean per-episode difference of steps
+    with its bootstrap band, one curve per change start; right, per change start, the
+    difference of the area over the optimum per seed (dots) and its mean with the t interval."""
+    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
+    left, right = fig.subplots(1, 2, width_ratios=(2, 1))
+    curves = [Curve(f"{d.label} ({d.area_test.pairs} seeds)", d.x, d.mean, d.lo, d.hi, (d.start, d.end))
+              for d in data]
+    plot_curves(curves, left, ylabel=f"{who} steps per episode",
+                legend_title=f"mean paired difference, moving average {p.smooth} ep.,\n"
+                             f"{p.level:.0%} bootstrap band over seeds",
+                title=_title(f"{who}, paired by seed", groups, varying))
+    left.axhline(0.0, color="black", linewidth=0.8)
+    for i, d in enumerate(data):
+        st = style(i)
+        x = np.full(d.area.size, float(i)) + np.linspace(-0.15, 0.15, d.area.size)
+        right.plot(x, d.area, linestyle="none", marker=st["marker"], color=st["color"], alpha=0.5,
+                   markerfacecolor="white", label=f"start {d.start}: seeds")
+        t = d.area_test
+        if math.isfinite(t.lo):
+            right.errorbar([i], [t.diff], yerr=[[t.diff - t.lo], [t.hi - t.diff]], color="black",
+                           marker="o", capsize=5, linewidth=1.5, zorder=5)
+        else:
+            right.plot([i], [t.diff], marker="o", color="black", zorder=5)
+    right.axhline(0.0, color="black", linewidth=0.8)
+    right.set_xticks(range(len(data)), [f"start {d.start}" for d in data])
+    right.set_ylabel(f"{who} area over the optimum\n(steps x episodes)")
+    right.set_title(f"per seed, mean and {p.level:.0%} t interval", fontsize=9)
+    right.grid(True, color="0.9", linewidth=0.6)
+    return fig
 
 
 def detector_label(g: Group) -> str:
@@ -541,7 +383,8 @@ def build_figures(res: Results, groups: Sequence[Group], typed: Sequence[Typed],
     """
     varying = varying_conditions(groups)
     paper = paper_only(groups)
-    yield "fig1_layout", figure_layout(res, groups, p)
+    f1 = fig1_data(res, groups, p.greedy_steps, p.seed)
+    yield "fig1_layout", figure_layout(res.layout_of(f1.layout_path), f1, res.step_mm)
     for cond, gs in _split(groups).items():
         sfx = _suffix(cond, varying)
         pv = paper_view(gs)
@@ -552,6 +395,9 @@ def build_figures(res: Results, groups: Sequence[Group], typed: Sequence[Typed],
         pd = [g for g in pv if g.method == "PD"]
         if pd:
             yield "fig4_detections_pd" + sfx, figure_detections(pd, p, varying)
+        pairs = paired_curves(res, [g for g in pv if g.method == "QL"], pd, p)
+        if pairs:
+            yield "fig5_paired_pd_ql" + sfx, figure_paired(pairs, "PD - QL", p, varying, pv)
         if not paper:
             yield from _per_detector(res, gs, typed, sfx, p, cp, log_y, varying)
             continue

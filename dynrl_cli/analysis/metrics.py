@@ -9,13 +9,12 @@ its formula and defaults, in ``docs/metrics.md``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 FloatArray = np.ndarray
-Seed = int | np.random.Generator
 
 
 # --- smoothing -------------------------------------------------------------------------
@@ -113,16 +112,6 @@ def peak_episode(curve: np.ndarray, start: int) -> FloatArray:
     return np.asarray(a[..., s:].argmax(axis=-1) + s, dtype=np.float64)
 
 
-def recovery_reference(pre: np.ndarray | float, final: np.ndarray | float,
-                       scale: float = 1.0) -> FloatArray:
-    """The level a recovery is measured against: min(final, scale * pre).
-
-    ``scale`` converts the pre-change level to the new room (the ratio of the shortest
-    path lengths after / before the change); 1 compares with the old level itself.
-    """
-    return np.minimum(np.asarray(final, dtype=np.float64), scale * np.asarray(pre, dtype=np.float64))
-
-
 def recovery_episodes(curve: np.ndarray, change_end: int, reference: np.ndarray | float,
                       tol: float = 0.10) -> FloatArray:
     """Episodes from ``change_end`` until ``curve`` stays at or below (1 + tol) * reference.
@@ -151,25 +140,6 @@ def recovery_episodes(curve: np.ndarray, change_end: int, reference: np.ndarray 
     last = np.where(above.any(axis=-1), n - 1 - np.argmax(above[..., ::-1], axis=-1), -1)
     out = np.where(last == n - 1, np.inf, (last + 1).astype(np.float64))
     return np.asarray(np.where(np.isnan(ref), np.nan, out))
-
-
-def excess_area(curve: np.ndarray, start: int, level: np.ndarray | float) -> FloatArray:
-    """Area between the curve and ``level`` from ``start`` on: sum of max(0, curve - level).
-
-    In steps x episodes: the extra steps the change cost beyond its settled level.
-
-    Args:
-        curve: shape (..., T), usually the smoothed steps.
-        level: shape (...) or a scalar, usually :func:`final_level` of the same curve.
-
-    Returns:
-        shape (...); NaN when start >= T.
-    """
-    a = np.asarray(curve, dtype=np.float64)
-    if start >= a.shape[-1]:
-        return np.full(a.shape[:-1], np.nan)
-    lev = np.asarray(level, dtype=np.float64)[..., None]
-    return np.asarray(np.clip(a[..., max(0, start):] - lev, 0.0, None).sum(axis=-1))
 
 
 def excess_over(curve: np.ndarray, start: int, optimum: np.ndarray | float) -> FloatArray:
@@ -243,30 +213,6 @@ def false_detections(detections: np.ndarray, start: int) -> FloatArray:
 def truncated_episodes(truncated: np.ndarray) -> FloatArray:
     """Episodes cut by the step cap. ``truncated``: bool, shape (..., T) -> shape (...)."""
     return np.asarray(np.asarray(truncated, dtype=bool).sum(axis=-1), dtype=np.float64)
-
-
-def states_near_segment(segment: np.ndarray, nx: int, ny: int, cell_w: float, cell_h: float,
-                        n_cells: float = 2.0) -> np.ndarray:
-    """States whose cell centre lies within ``n_cells`` cells of a segment.
-
-    State index = j * nx + i (i the column from the left, j the row from the bottom);
-    the cell size used for the distance is max(cell_w, cell_h).
-
-    Args:
-        segment: (4,) x1, y1, x2, y2 in mm, e.g. the part of the room the changing wall
-            sweeps (its initial to its final free end).
-
-    Returns:
-        bool, shape (nx * ny,).
-    """
-    x1, y1, x2, y2 = (float(v) for v in segment)
-    j, i = np.divmod(np.arange(nx * ny), nx)
-    px, py = (i + 0.5) * cell_w, (j + 0.5) * cell_h
-    dx, dy = x2 - x1, y2 - y1
-    ll = dx * dx + dy * dy
-    u = np.zeros_like(px) if ll == 0.0 else np.clip(((px - x1) * dx + (py - y1) * dy) / ll, 0.0, 1.0)
-    d = np.hypot(px - (x1 + u * dx), py - (y1 + u * dy))
-    return np.asarray(d <= n_cells * max(cell_w, cell_h))
 
 
 def greedy_changed(q_before: np.ndarray, q_after: np.ndarray) -> np.ndarray:
@@ -442,122 +388,17 @@ def rank(values: Sequence[float] | np.ndarray, higher_is_better: bool = False) -
     return out
 
 
-# --- bootstrap -------------------------------------------------------------------------
+# --- bootstrap (defined in bootstrap.py, re-exported) ------------------------------------
 
-@dataclass(frozen=True)
-class Interval:
-    """A point estimate and a percentile-bootstrap interval."""
+from dynrl_cli.analysis.bootstrap import (  # noqa: E402
+    Interval,
+    bootstrap_curve_stat,
+    bootstrap_curves,
+    bootstrap_mean,
+    curve_band,
+    percentile_interval,
+    resample_weights,
+)
 
-    estimate: float
-    lo: float
-    hi: float
-
-
-def _rng(seed: Seed) -> np.random.Generator:
-    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-
-
-def resample_weights(n: int, n_resamples: int, seed: Seed = 0) -> FloatArray:
-    """Bootstrap weights: each row holds how often each of ``n`` items was drawn, / n.
-
-    Returns:
-        shape (n_resamples, n); rows sum to 1.
-    """
-    counts = _rng(seed).multinomial(n, np.full(n, 1.0 / n), size=n_resamples)
-    return np.asarray(counts / n, dtype=np.float64)
-
-
-def percentile_interval(replicates: np.ndarray, level: float = 0.95) -> tuple[float, float]:
-    """Order-statistic percentile interval of bootstrap replicates, shape (B,).
-
-    lo is the floor((1-level)/2 * (B-1))-th, hi the ceil((1+level)/2 * (B-1))-th smallest
-    replicate (no interpolation, so ``inf`` replicates are handled). NaNs are dropped.
-    """
-    r = np.sort(np.asarray(replicates, dtype=np.float64).ravel())
-    r = r[~np.isnan(r)]
-    if not r.size:
-        return float("nan"), float("nan")
-    b = r.size - 1
-    return float(r[int(np.floor((1 - level) / 2 * b))]), float(r[int(np.ceil((1 + level) / 2 * b))])
-
-
-def bootstrap_mean(values: np.ndarray, n_resamples: int = 2000, level: float = 0.95,
-                   seed: Seed = 0) -> Interval:
-    """Mean of per-run values with a percentile-bootstrap interval over runs.
-
-    NaNs (e.g. runs without a detection) are left out before resampling.
-
-    Args:
-        values: shape (R,).
-    """
-    v = np.asarray(values, dtype=np.float64).ravel()
-    v = v[~np.isnan(v)]
-    if not v.size:
-        return Interval(float("nan"), float("nan"), float("nan"))
-    est = float(v.mean())
-    if v.size == 1 or np.all(v == v[0]):
-        return Interval(est, est, est)
-    reps = resample_weights(v.size, n_resamples, seed) @ v
-    lo, hi = percentile_interval(reps, level)
-    return Interval(est, lo, hi)
-
-
-def bootstrap_curves(curves: np.ndarray, n_resamples: int = 1000, seed: Seed = 0) -> FloatArray:
-    """Mean curves of bootstrap resamples of the runs.
-
-    Args:
-        curves: shape (R, T), one curve per run.
-
-    Returns:
-        shape (n_resamples, T).
-    """
-    c = np.asarray(curves, dtype=np.float64)
-    return np.asarray(resample_weights(c.shape[0], n_resamples, seed) @ c)
-
-
-def curve_band(curves: np.ndarray, window: int, n_resamples: int = 1000, level: float = 0.95,
-               seed: Seed = 0) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Smoothed mean curve over runs and its pointwise percentile-bootstrap band.
-
-    Each resample draws R runs with replacement, averages them and smooths the mean;
-    lo/hi are the pointwise percentiles (as in :func:`percentile_interval`).
-
-    Args:
-        curves: shape (R, T).
-
-    Returns:
-        (mean, lo, hi), each shape (T,).
-    """
-    c = np.asarray(curves, dtype=np.float64)
-    mean = smooth(c.mean(axis=0), window)
-    if c.shape[0] < 2:
-        return mean, mean.copy(), mean.copy()
-    reps = np.sort(smooth(bootstrap_curves(c, n_resamples, seed), window), axis=0)
-    b = n_resamples - 1
-    lo = reps[int(np.floor((1 - level) / 2 * b))]
-    hi = reps[int(np.ceil((1 + level) / 2 * b))]
-    return mean, lo, hi
-
-
-def bootstrap_curve_stat(curves: np.ndarray, stat: Callable[[np.ndarray], np.ndarray],
-                         n_resamples: int = 2000, level: float = 0.95, seed: Seed = 0,
-                         block: int = 250) -> Interval:
-    """A statistic of the mean curve over runs, with a bootstrap interval over runs.
-
-    The estimate is ``stat(mean curve)``; each replicate is ``stat`` of the mean curve of
-    R runs drawn with replacement (resamples evaluated ``block`` at a time to bound
-    memory).
-
-    Args:
-        curves: shape (R, T).
-        stat: maps shape (..., T) to shape (...), e.g. ``lambda c: peak_after(smooth(c, 25), s)``.
-    """
-    c = np.asarray(curves, dtype=np.float64)
-    est = float(np.asarray(stat(c.mean(axis=0)[None, :]))[0])
-    if c.shape[0] < 2:
-        return Interval(est, est, est)
-    w = resample_weights(c.shape[0], n_resamples, seed)
-    reps = np.concatenate([np.asarray(stat(w[i:i + block] @ c), dtype=np.float64)
-                           for i in range(0, n_resamples, block)])
-    lo, hi = percentile_interval(reps, level)
-    return Interval(est, lo, hi)
+__all__ = ["Interval", "bootstrap_curve_stat", "bootstrap_curves", "bootstrap_mean", "curve_band",
+           "percentile_interval", "resample_weights"]

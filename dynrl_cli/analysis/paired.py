@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -132,3 +133,41 @@ def format_paired(rows: Sequence[dict[str, Any]], metrics: Sequence[str] = ("are
                      f"({r['pairs']} seeds, {r['interval']}; p {r['p']:.3g}, Holm {r['p_holm']:.3g}: "
                      f"{r['verdict']})")
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class PairedCurve:
+    """The data of the paired figure for one change: ``other - base`` by seed."""
+
+    label: str
+    start: int
+    end: int
+    x: np.ndarray
+    mean: np.ndarray
+    """(T,) smoothed mean over seeds of the per-episode difference of steps."""
+    lo: np.ndarray
+    hi: np.ndarray
+    area: np.ndarray
+    """(pairs,) per seed: the difference of the areas over the optimum."""
+    area_test: S.Paired
+
+
+def paired_curves(res: Results, base: Sequence[Group], other: Sequence[Group], p: MetricParams
+                  ) -> list[PairedCurve]:
+    """For every change start both ``base`` and ``other`` have, the per-episode paired
+    difference of steps (smoothed mean and bootstrap band over seeds) and the per-seed
+    differences of the area with their t interval."""
+    out = []
+    by_start = {(g.kind, g.start): g for g in base if g.changes and g.start < g.episodes}
+    for h in sorted((g for g in other if g.changes and (g.kind, g.start) in by_start), key=lambda g: g.start):
+        g = by_start[(h.kind, h.start)]
+        ia, ib = S.common_seeds(g.seeds, h.seeds)
+        if not ia.size:
+            continue
+        t = min(g.episodes, h.episodes)
+        d = h.steps[ib, :t] - g.steps[ia, :t]
+        mean, lo, hi = M.curve_band(d, p.smooth, p.band_boot, p.level, p.seed)
+        area = A.run_area(h, A.reference_of(res, h))[ib] - A.run_area(g, A.reference_of(res, g))[ia]
+        out.append(PairedCurve(h.change_label(), h.start, h.end, np.arange(t), mean, lo, hi, area,
+                               S.paired_t(area, p.level)))
+    return out

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynrl_cli.analysis.metrics import Seed, percentile_interval, resample_weights
+from dynrl_cli.analysis.bootstrap import Seed, percentile_interval, resample_weights
 
 
 @dataclass(frozen=True)

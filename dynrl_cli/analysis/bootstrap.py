@@ -1,0 +1,133 @@
+"""Percentile-bootstrap intervals over runs: pure numpy, vectorised (one matrix product
+per block of resamples), the number of resamples a parameter."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+FloatArray = np.ndarray
+Seed = int | np.random.Generator
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate and a percentile-bootstrap interval."""
+
+    estimate: float
+    lo: float
+    hi: float
+
+
+def _rng(seed: Seed) -> np.random.Generator:
+    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+
+def resample_weights(n: int, n_resamples: int, seed: Seed = 0) -> FloatArray:
+    """Bootstrap weights: each row holds how often each of ``n`` items was drawn, / n.
+
+    Returns:
+        shape (n_resamples, n); rows sum to 1.
+    """
+    counts = _rng(seed).multinomial(n, np.full(n, 1.0 / n), size=n_resamples)
+    return np.asarray(counts / n, dtype=np.float64)
+
+
+def percentile_interval(replicates: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Order-statistic percentile interval of bootstrap replicates, shape (B,).
+
+    lo is the floor((1-level)/2 * (B-1))-th, hi the ceil((1+level)/2 * (B-1))-th smallest
+    replicate (no interpolation, so ``inf`` replicates are handled). NaNs are dropped.
+    """
+    r = np.sort(np.asarray(replicates, dtype=np.float64).ravel())
+    r = r[~np.isnan(r)]
+    if not r.size:
+        return float("nan"), float("nan")
+    b = r.size - 1
+    return float(r[int(np.floor((1 - level) / 2 * b))]), float(r[int(np.ceil((1 + level) / 2 * b))])
+
+
+def bootstrap_mean(values: np.ndarray, n_resamples: int = 2000, level: float = 0.95,
+                   seed: Seed = 0) -> Interval:
+    """Mean of per-run values with a percentile-bootstrap interval over runs.
+
+    NaNs (e.g. runs without a detection) are left out before resampling.
+
+    Args:
+        values: shape (R,).
+    """
+    v = np.asarray(values, dtype=np.float64).ravel()
+    v = v[~np.isnan(v)]
+    if not v.size:
+        return Interval(float("nan"), float("nan"), float("nan"))
+    est = float(v.mean())
+    if v.size == 1 or np.all(v == v[0]):
+        return Interval(est, est, est)
+    reps = resample_weights(v.size, n_resamples, seed) @ v
+    lo, hi = percentile_interval(reps, level)
+    return Interval(est, lo, hi)
+
+
+def bootstrap_curves(curves: np.ndarray, n_resamples: int = 1000, seed: Seed = 0) -> FloatArray:
+    """Mean curves of bootstrap resamples of the runs.
+
+    Args:
+        curves: shape (R, T), one curve per run.
+
+    Returns:
+        shape (n_resamples, T).
+    """
+    c = np.asarray(curves, dtype=np.float64)
+    return np.asarray(resample_weights(c.shape[0], n_resamples, seed) @ c)
+
+
+def curve_band(curves: np.ndarray, window: int, n_resamples: int = 1000, level: float = 0.95,
+               seed: Seed = 0) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Smoothed mean curve over runs and its pointwise percentile-bootstrap band.
+
+    Each resample draws R runs with replacement, averages them and smooths the mean;
+    lo/hi are the pointwise percentiles (as in :func:`percentile_interval`).
+
+    Args:
+        curves: shape (R, T).
+
+    Returns:
+        (mean, lo, hi), each shape (T,).
+    """
+    from dynrl_cli.analysis.metrics import smooth
+
+    c = np.asarray(curves, dtype=np.float64)
+    mean = smooth(c.mean(axis=0), window)
+    if c.shape[0] < 2:
+        return mean, mean.copy(), mean.copy()
+    reps = np.sort(smooth(bootstrap_curves(c, n_resamples, seed), window), axis=0)
+    b = n_resamples - 1
+    lo = reps[int(np.floor((1 - level) / 2 * b))]
+    hi = reps[int(np.ceil((1 + level) / 2 * b))]
+    return mean, lo, hi
+
+
+def bootstrap_curve_stat(curves: np.ndarray, stat: Callable[[np.ndarray], np.ndarray],
+                         n_resamples: int = 2000, level: float = 0.95, seed: Seed = 0,
+                         block: int = 250) -> Interval:
+    """A statistic of the mean curve over runs, with a bootstrap interval over runs.
+
+    The estimate is ``stat(mean curve)``; each replicate is ``stat`` of the mean curve of
+    R runs drawn with replacement (resamples evaluated ``block`` at a time to bound
+    memory).
+
+    Args:
+        curves: shape (R, T).
+        stat: maps shape (..., T) to shape (...), e.g. ``lambda c: peak_after(smooth(c, 25), s)``.
+    """
+    c = np.asarray(curves, dtype=np.float64)
+    est = float(np.asarray(stat(c.mean(axis=0)[None, :]))[0])
+    if c.shape[0] < 2:
+        return Interval(est, est, est)
+    w = resample_weights(c.shape[0], n_resamples, seed)
+    reps = np.concatenate([np.asarray(stat(w[i:i + block] @ c), dtype=np.float64)
+                           for i in range(0, n_resamples, block)])
+    lo, hi = percentile_interval(reps, level)
+    return Interval(est, lo, hi)
