@@ -78,6 +78,9 @@ def plot(
         "--smooth", min=1, help="Moving-average window in episodes for curves and metrics.")] = 25,
     fmt: Annotated[Format, typer.Option("--format", help="Figure file format.")] = Format.png,
     log_y: Annotated[bool, typer.Option("--log-y", help="Log-scale y axis for the steps figures.")] = False,
+    control: Annotated[list[Path] | None, typer.Option(
+        "--control", metavar="DIR2",
+        help="Another results folder read with DIR (e.g. its no-change runs); repeatable.")] = None,
     param: Annotated[list[str] | None, typer.Option(
         "--param", "-p", metavar="GROUP.NAME=VALUE",
         help="Override a metric or classification parameter (see docs/metrics.md), "
@@ -99,14 +102,16 @@ def plot(
         dynrl plot results/pd-3e2fa9501fdb --smooth 50 --log-y --format pdf
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    from dynrl_cli.analysis import figures, report
+    from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
-    from dynrl_cli.analysis.paired import format_paired, paired_rows
+    from dynrl_cli.analysis.paired import format_paired
+    from dynrl_cli.analysis.pipeline import plot_all
 
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
-        res = report.load_results(results)
+        res = report.load_results(results, control or [])
     except report.ResultsError as exc:
         _fail(str(exc))
     figdir = out or results / "figures"
@@ -115,19 +120,17 @@ def plot(
     except OSError as exc:
         _fail(f"cannot create {figdir}: {exc.strerror or exc}")
     notes = list(res.notes)
-    groups = report.build_groups(res, notes)
-    varying = report.varying_conditions(groups)
-    rows = report.summarize(res, groups, mp, notes)
-    ranking = report.ranking_rows(rows, varying)
-    prows = paired_rows(res, groups, mp, varying)
-    typed = report.classify_groups(groups, cp, res, notes)
-    crows = report.classification_rows(typed, varying)
     written = []
-    for name, fig in figures.build_figures(res, groups, typed, mp, cp, log_y):
+
+    def save(name: str, fig: Figure) -> None:
         path = figdir / f"{name}.{fmt.value}"
         FigureCanvasAgg(fig)
         fig.savefig(path, dpi=150)
         written.append(path.name)
+
+    t = plot_all(res, mp, cp, log_y, save, notes)
+    groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,
+                                                    t.classification)
     for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("paired.csv", prows),
                        ("classification.csv", crows)):
         write_csv(data, figdir / stem)

@@ -120,10 +120,10 @@ def _window(g: Group) -> tuple[int, int]:
 
 
 def classify_groups(groups: Sequence[Group], p: ClassifyParams, res: Results | None = None,
-                    notes: list[str] | None = None) -> list[Typed]:
-    """Classify every group on the entropy basis ``p.entropy`` (falling back to
-    ``visited`` for the whole table when the snapshots do not allow it), and give each
-    group's type under the other bases the data allow."""
+                    notes: list[str] | None = None, only: Sequence[Group] | None = None) -> list[Typed]:
+    """Classify every group (of ``only``, with references from ``groups``) on the entropy
+    basis ``p.entropy`` (falling back to ``visited`` when the snapshots do not allow
+    it), and give each group's type under the other bases the data allow."""
     per: dict[str, dict[int, np.ndarray]] = {"visited": {id(g): g.entropy for g in groups}}
     if res is not None:
         for basis in BASES:
@@ -140,7 +140,7 @@ def classify_groups(groups: Sequence[Group], p: ClassifyParams, res: Results | N
                      f"{p.snapshot_gap} episodes (record.snapshot_episodes); using the mean over "
                      "visited states instead")
     out = []
-    for g in groups:
+    for g in (groups if only is None else only):
         start, end = _window(g)
         curves = per[basis].get(id(g), g.entropy)
         ref, text = reference_for(g, groups, per[basis])

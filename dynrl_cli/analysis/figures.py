@@ -70,7 +70,7 @@ def figure_layout(layout: Layout, data: LayoutFigure, step_mm: float) -> Figure:
     """Fig. 1: the room before and after the change, with the greedy and the behaviour
     (Boltzmann, heading noise) rollouts of one seed computed beforehand
     (:func:`dynrl_cli.analysis.rollout.fig1_data`), and the start state's Q margin."""
-    fig = Figure(figsize=(11.0, 6.6), layout="constrained")
+    fig = Figure(figsize=(11.0, 7.2), layout="constrained")
     axes = fig.subplots(1, 2)
     for ax, panel in zip(axes, data.panels, strict=True):
         trajs = []
@@ -373,18 +373,24 @@ def _per_detector(res: Results, gs: Sequence[Group], typed: Sequence[Typed], sfx
 
 
 def build_figures(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p: MetricParams,
-                  cp: ClassifyParams, log_y: bool) -> Iterator[tuple[str, Figure]]:
+                  cp: ClassifyParams, log_y: bool, *, varying: Sequence[str] | None = None,
+                  paper: bool | None = None, fig1: bool = True) -> Iterator[tuple[str, Figure]]:
     """Yield (file stem, Figure) for every figure of ``dynrl plot``, one at a time.
 
-    Always the paper's figures (fig1; fig2/fig3/fig4 from QL and PD-macd). When the
+    Always the paper's figures (fig1 unless ``fig1`` is False; fig2-fig5 from QL and
+    PD-macd). ``varying`` and ``paper`` describe the whole table when ``groups`` is a part
+    of it (:func:`dynrl_cli.analysis.pipeline.plot_all` draws part by part). When the
     table holds more than the paper's case (other detectors, several kinds of change),
     the entropy and policy figures are drawn per detector and kind, with the
     per-detector steps and detections figures and the comparisons (see docs/metrics.md).
     """
-    varying = varying_conditions(groups)
-    paper = paper_only(groups)
-    f1 = fig1_data(res, groups, p.greedy_steps, p.seed)
-    yield "fig1_layout", figure_layout(res.layout_of(f1.layout_path), f1, res.step_mm)
+    if varying is None:
+        varying = varying_conditions(groups)
+    if paper is None:
+        paper = paper_only(groups)
+    if fig1:
+        f1 = fig1_data(res, groups, p.greedy_steps, p.seed)
+        yield "fig1_layout", figure_layout(res.layout_of(f1.layout_path), f1, res.step_mm)
     for cond, gs in _split(groups).items():
         sfx = _suffix(cond, varying)
         pv = paper_view(gs)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,20 +24,57 @@ class Group:
     extras: tuple[tuple[str, str], ...]
     seeds: np.ndarray
     run_keys: list[str]
-    steps: np.ndarray
-    """(R, T) steps per episode."""
-    detections: np.ndarray
-    """(R, T) detections per episode."""
-    truncated: np.ndarray
-    """(R, T) bool."""
-    entropy: np.ndarray
-    """(R, T) mean normalised policy entropy over the visited states."""
+    steps_: np.ndarray | None = None
+    """(R, T) steps per episode, when given (else read on first use, :attr:`steps`)."""
+    detections_: np.ndarray | None = None
+    truncated_: np.ndarray | None = None
+    entropy_: np.ndarray | None = None
     detector: str = "macd"
     """The detector (``"none"`` for QL)."""
     hold: int = 500
     """``change.hold_episodes`` (retract)."""
     layout_path: Path | None = None
     """The runs' layout file when it is not the results' one (:attr:`Results.run_layout`)."""
+    n_episodes: int = 0
+    """Episodes of the group (its shortest run); 0: from the arrays."""
+    source: Results | None = field(default=None, repr=False)
+    """Where the curves are read from when they are not given."""
+
+    def _curve(self, name: str) -> np.ndarray:
+        v = getattr(self, name + "_")
+        if v is None:
+            if self.source is None:
+                raise ValueError(f"group {self.method} {self.kind} {self.start} has no {name} data")
+            got = self.source.curves(self.run_keys, self.episodes)
+            self.steps_, self.detections_ = got["steps"], got["detections"]
+            self.truncated_, self.entropy_ = got["truncated"], got["entropy"]
+            v = getattr(self, name + "_")
+        return np.asarray(v)
+
+    @property
+    def steps(self) -> np.ndarray:
+        """(R, T) steps per episode."""
+        return self._curve("steps")
+
+    @property
+    def detections(self) -> np.ndarray:
+        """(R, T) detections per episode."""
+        return self._curve("detections")
+
+    @property
+    def truncated(self) -> np.ndarray:
+        """(R, T) bool."""
+        return self._curve("truncated")
+
+    @property
+    def entropy(self) -> np.ndarray:
+        """(R, T) mean normalised policy entropy over the visited states."""
+        return self._curve("entropy")
+
+    def release(self) -> None:
+        """Forget the curves read (they are read again when needed)."""
+        if self.source is not None:
+            self.steps_ = self.detections_ = self.truncated_ = self.entropy_ = None
 
     @property
     def end(self) -> int:
@@ -51,7 +88,7 @@ class Group:
 
     @property
     def episodes(self) -> int:
-        return int(self.steps.shape[1])
+        return self.n_episodes if self.n_episodes else int(self.steps.shape[1])
 
     @property
     def condition(self) -> tuple[tuple[str, str], ...]:
@@ -75,41 +112,27 @@ class Group:
 
 
 def build_groups(res: Results, notes: list[str] | None = None) -> list[Group]:
-    """Group the runs; each group's arrays are cut to its shortest run."""
+    """Group the runs from the run index; no curve is read here (a group reads its runs'
+    curves on first use, cut to its shortest run)."""
     c = res.columns
-    if res.run_codes is not None:
-        codes, uk = res.run_codes, res.run_names
-    else:  # columns built by hand
-        uk_arr, codes = np.unique(c["run_key"].astype(str), return_inverse=True)
-        uk = [str(k) for k in uk_arr]
-    runs: dict[tuple[Any, ...], dict[str, np.ndarray]] = {}
-    order = np.argsort(codes, kind="stable")
-    bounds = np.r_[0, np.cumsum(np.bincount(codes, minlength=len(uk)))]
-    for i, _k in enumerate(uk):
-        idx = order[bounds[i]:bounds[i + 1]]
-        idx = idx[np.argsort(c["episode"][idx], kind="stable")]
-        j = idx[0]
-        det = res.run_detector.get(str(_k)) or ("none" if str(c["method"][j]) == "QL" else "macd")
+    runs: dict[tuple[Any, ...], list[int]] = {}
+    for j, k in enumerate(res.run_names):
+        det = res.run_detector.get(k) or ("none" if str(c["method"][j]) == "QL" else "macd")
         gk = (str(c["method"][j]), str(c["change_kind"][j]), int(c["change_start"][j]),
               int(c["change_duration"][j]), tuple((e, _fmt(c[e][j])) for e in res.extras), det)
-        runs.setdefault(gk, {})[str(_k)] = idx
+        runs.setdefault(gk, []).append(j)
     groups = []
     for gk, members in runs.items():
-        rk = sorted(members, key=lambda k: int(c["seed"][members[k][0]]))
-        t = min(len(members[k]) for k in rk)
-        if notes is not None and any(len(members[k]) != t for k in rk):
+        members = sorted(members, key=lambda j: int(c["seed"][j]))
+        rk = [res.run_names[j] for j in members]
+        lengths = [res.run_episodes[k] for k in rk]
+        t = min(lengths)
+        if notes is not None and any(n != t for n in lengths):
             notes.append(f"{gk[0]} {gk[5]} {gk[1]} start {gk[2]}: runs differ in length; "
                          f"cut to {t} episodes")
-
-        def arr(name: str, dtype: Any, rk: list[str] = rk, t: int = t,
-                members: dict[str, np.ndarray] = members) -> np.ndarray:
-            return np.stack([np.asarray(c[name][members[k][:t]], dtype=dtype) for k in rk])
-
-        groups.append(Group(gk[0], gk[1], gk[2], gk[3], gk[4],
-                            np.array([int(c["seed"][members[k][0]]) for k in rk]), rk,
-                            arr("steps", np.float64), arr("detections", np.float64),
-                            arr("truncated", bool), arr("entropy", np.float64), gk[5],
-                            res.run_hold.get(rk[0], 500), res.run_layout.get(rk[0])))
+        groups.append(Group(gk[0], gk[1], gk[2], gk[3], gk[4], np.array([int(c["seed"][j]) for j in members]),
+                            rk, detector=gk[5], hold=res.run_hold.get(rk[0], 500),
+                            layout_path=res.run_layout.get(rk[0]), n_episodes=t, source=res))
     return sorted(groups, key=Group.sort_key)
 
 

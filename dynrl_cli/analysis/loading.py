@@ -1,9 +1,11 @@
-"""Reading a results folder into memory: the per-episode table, its config and layout,
-and each run's detector, hold and layout."""
+"""Opening a results folder: its run index (one row per run, from the Parquet footers,
+:mod:`dynrl_cli.analysis.results`), config and layout, and each run's detector, hold and
+layout. The per-episode curves are read later, group by group (:meth:`Results.curves`)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -14,13 +16,19 @@ import numpy as np
 from dynrl_cli.analysis.common import ALIASES, DEFAULT_LAYOUT, MAYBE_REDUNDANT, REQUIRED, ResultsError, _fmt
 from dynrl_cli.world.layout import Layout
 
+#: Per-episode columns read for a group, and their dtypes.
+CURVES = ("steps", "detections", "truncated", "entropy")
+CURVE_DTYPES: dict[str, Any] = {"steps": np.float64, "detections": np.float64, "truncated": bool,
+                                "entropy": np.float64}
+
 
 @dataclass
 class Results:
-    """A results directory read into memory."""
+    """A results directory opened: its runs indexed, no curve read yet."""
 
     path: Path
     columns: dict[str, np.ndarray]
+    """Per run (not per episode): each constant column of the run files, in run-key order."""
     config: dict[str, Any]
     layout: Layout
     layout_path: Path
@@ -38,6 +46,12 @@ class Results:
     """Per row, the index of its run key in :attr:`run_names` (int32)."""
     run_names: list[str] = field(default_factory=list)
     """The distinct run keys, sorted."""
+    run_file: dict[str, str] = field(default_factory=dict)
+    """The Parquet file of each run, by run key."""
+    run_episodes: dict[str, int] = field(default_factory=dict)
+    """The number of episodes (rows) of each run, by run key."""
+    run_folder: dict[str, Path] = field(default_factory=dict)
+    """The results folder of each run (its snapshots are there), by run key."""
     _affected: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _layouts: dict[str, Layout] = field(default_factory=dict, repr=False)
     _paths: dict[str, tuple[float, float, float]] = field(default_factory=dict, repr=False)
@@ -114,8 +128,18 @@ class Results:
             self._affected[key] = m
         return self._affected[key]
 
+    def curves(self, keys: Sequence[str], episodes: int, columns: Sequence[str] = CURVES
+               ) -> dict[str, np.ndarray]:
+        """The per-episode ``columns`` of runs ``keys`` as (R, ``episodes``) arrays."""
+        from dynrl_cli.analysis.results import read_curves
+
+        return read_curves([self.run_file[k] for k in keys], keys, columns, episodes, CURVE_DTYPES)
+
+    def _snap_path(self, run_key: str) -> Path:
+        return self.run_folder.get(run_key, self.path) / "snapshots" / f"{run_key}.npz"
+
     def snapshot(self, run_key: str) -> dict[str, np.ndarray] | None:
-        p = self.path / "snapshots" / f"{run_key}.npz"
+        p = self._snap_path(run_key)
         if not p.is_file():
             return None
         with np.load(p) as z:
@@ -161,67 +185,97 @@ def _layout_for(out: Path, world: dict[str, Any] | None, notes: list[str]) -> tu
                        "(copy it next to the results)")
 
 
-def load_results(out: str | Path) -> Results:
-    """Read ``out/config.yaml``, every ``out/runs/*.parquet`` and the layout.
+def load_results(out: str | Path, controls: Sequence[str | Path] = ()) -> Results:
+    """Open ``out`` (its ``config.yaml``, the footers of ``out/runs/*.parquet``, the layout),
+    and with it the folders ``controls`` (e.g. a no-change sweep): their runs join the
+    table, configured by their own ``config.yaml``.
 
     Raises:
         ResultsError: missing or empty folder, unreadable files, missing columns.
     """
-    import pyarrow as pa
-    import yaml
-
-    from dynrl_cli.experiment import store
+    import pandas as pd
 
     d = Path(out)
+    parts = []
+    notes: list[str] = []
+    config: dict[str, Any] = {}
+    layout: Layout | None = None
+    lp = DEFAULT_LAYOUT
+    world: dict[str, Any] | None = None
+    for i, folder in enumerate([d, *(Path(c) for c in controls)]):
+        idx, cfg = _open_folder(folder, notes)
+        if i == 0:
+            config, world = cfg, _find_world(cfg)
+            layout, lp = _layout_for(folder, world, notes)
+        parts.append((folder, idx, cfg))
+    assert layout is not None
+    index = pd.concat([p[1] for p in parts], ignore_index=True) if len(parts) > 1 else parts[0][1]
+    if index.run_key.duplicated().any():
+        raise ResultsError(f"the same run key is in more than one of {', '.join(str(p[0]) for p in parts)}")
+    index = index.sort_values("run_key", kind="stable").reset_index(drop=True)
+    cols = {c: _column(index[c]) for c in index.columns if c not in ("file", "episodes", "folder")}
+    base = set(REQUIRED) | ALIASES
+    extras = sorted(c for c in cols if c not in base)
+    keys = [str(k) for k in index.run_key]
+    run_det: dict[str, str] = {}
+    run_hold: dict[str, int] = {}
+    run_layout: dict[str, Path] = {}
+    for folder, _idx, cfg in parts:
+        sel = np.flatnonzero(index.folder.to_numpy() == str(folder))
+        settings = _Settings(cfg, cols)
+        run_det.update({keys[j]: settings.detector(int(j)) for j in sel})
+        run_hold.update({keys[j]: settings.hold(int(j)) for j in sel})
+        named = (_find_world(cfg) or {}).get("layout") if folder == d else (world or {}).get("layout")
+        run_layout.update(_run_layouts(folder, lp, settings, cols["run_key"], sel, named, notes))
+    first = np.arange(len(keys))
+    extras = _drop_redundant(extras, cols, first, run_det, cols["run_key"])
+    return Results(d, cols, config, layout, lp, world or {}, extras, notes, run_det, run_hold, run_layout,
+                   first.astype(np.int32), keys, dict(zip(keys, index.file, strict=True)),
+                   {k: int(e) for k, e in zip(keys, index.episodes, strict=True)},
+                   {k: Path(f) for k, f in zip(keys, index.folder, strict=True)})
+
+
+def _column(s: Any) -> np.ndarray:
+    """An index column as a numpy array: numbers as numbers, anything else as objects
+    (None for missing)."""
+    if s.dtype.kind in "iufb":
+        return s.to_numpy()
+    return np.array([None if (isinstance(v, float) and math.isnan(v)) else v for v in s], dtype=object)
+
+
+def _open_folder(d: Path, notes: list[str]) -> tuple[Any, dict[str, Any]]:
+    """The run index and config of one folder, checked."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import yaml
+
+    from dynrl_cli.analysis.results import run_files, run_index
+    from dynrl_cli.experiment import store
+
     if not d.exists():
         raise ResultsError(f"results folder not found: {d}")
     if not d.is_dir():
         raise ResultsError(f"{d} is not a folder")
     try:
-        table = store.read_results(d)
+        idx = run_index([d])
+        names = set(idx.columns) | set(pq.read_schema(run_files(d)[0]).names)
     except FileNotFoundError:
         raise ResultsError(f"no results in {d} (expected {d / 'runs'}/*.parquet from dynrl run)") from None
     except (pa.ArrowException, OSError) as exc:
         raise ResultsError(f"cannot read the results in {d}: {exc}") from None
-    missing = [c for c in REQUIRED if c not in table.column_names]
+    missing = [c for c in REQUIRED if c not in names]
     if missing:
         raise ResultsError(f"results in {d} lack column(s) {', '.join(missing)}; "
                            "were they written by dynrl run?")
-    if table.num_rows == 0:
+    idx = idx[idx.episodes > 0]
+    if idx.empty:
         raise ResultsError(f"no results in {d} (the run files hold no episodes)")
-    cols: dict[str, np.ndarray] = {}
-    codes: np.ndarray | None = None
-    names: list[str] = []
-    for n in table.column_names:
-        col = table.column(n)
-        if pa.types.is_string(col.type) or pa.types.is_large_string(col.type):
-            cols[n], c, u = _strings(col)
-            if n == "run_key":
-                codes, names = c, u
-        else:
-            cols[n] = col.to_numpy(zero_copy_only=False)
-    del table
-    notes: list[str] = []
     try:
         config = store.read_config(d) or {}
     except (yaml.YAMLError, OSError, UnicodeDecodeError) as exc:
         config = {}  # a broken config.yaml only costs us the layout, which has a default
         notes.append(f"{d / 'config.yaml'} unreadable ({type(exc).__name__})")
-    world = _find_world(config)
-    layout, lp = _layout_for(d, world, notes)
-    base = set(REQUIRED) | ALIASES
-    extras = sorted(c for c in cols if c not in base)
-    settings = _Settings(config, cols)
-    keys = cols["run_key"]
-    assert codes is not None
-    # the first row of every run (the table is sorted by run; a run split in blocks repeats)
-    first = np.flatnonzero(np.r_[True, codes[1:] != codes[:-1]])
-    run_det = {str(keys[j]): settings.detector(int(j)) for j in first}
-    run_hold = {str(keys[j]): settings.hold(int(j)) for j in first}
-    run_layout = _run_layouts(d, lp, settings, keys, first, (world or {}).get("layout"), notes)
-    extras = _drop_redundant(extras, cols, first, run_det, keys)
-    return Results(d, cols, config, layout, lp, world or {}, extras, notes, run_det, run_hold,
-                   run_layout, codes, names)
+    return idx, config
 
 
 def _strings(col: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:

@@ -74,8 +74,8 @@ def compare(res: Results, base: Group, other: Group, groups: Sequence[Group], p:
     return out
 
 
-def paired_rows(res: Results, groups: Sequence[Group], p: MetricParams, varying: Sequence[str]
-                ) -> list[dict[str, Any]]:
+def paired_rows(res: Results, groups: Sequence[Group], p: MetricParams, varying: Sequence[str],
+                *, adjusted: bool = True) -> list[dict[str, Any]]:
     """One row per (change, method other than QL, metric): the mean paired difference
     ``method - QL`` with its interval, p, the number of comparisons in the table and the
     Holm-adjusted p over all of them."""
@@ -98,6 +98,12 @@ def paired_rows(res: Results, groups: Sequence[Group], p: MetricParams, varying:
                             "metric": name, "pairs": x.pairs, "diff": x.diff, "diff_lo": x.lo,
                             "diff_hi": x.hi, "interval": x.method, "p": x.p})
                 rows.append(row)
+    return adjust(rows) if adjusted else rows
+
+
+def adjust(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Count the comparisons of ``rows`` and add Holm-adjusted p-values and verdicts over
+    all of them (in place; returns ``rows``)."""
     adj = S.holm([r["p"] for r in rows])
     m = int(np.isfinite([r["p"] for r in rows]).sum()) if rows else 0
     for r, a in zip(rows, adj, strict=True):

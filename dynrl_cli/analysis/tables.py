@@ -166,21 +166,36 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
 
 
 def summarize(res: Results, groups: Sequence[Group], p: MetricParams,
-              notes: list[str] | None = None) -> list[dict[str, Any]]:
-    """One row per group (method x detector x change kind x start x swept values)."""
-    varying = varying_conditions(groups)
-    mine: list[str] = []
-    levels = A.recovery_levels(res, groups, p)
-    rows = [summary_row(res, g, p, varying, mine, groups, levels) for g in groups]
-    if notes is not None:  # one note per kind of problem, naming the groups
-        by_text: dict[str, list[str]] = {}
-        for n in mine:
-            what, _, text = n.partition(": ")
-            by_text.setdefault(text, []).append(what)
-        for text, whats in by_text.items():
-            shown = ", ".join(whats[:3]) + (f" and {len(whats) - 3} more" if len(whats) > 3 else "")
-            notes.append(f"{shown}: {text}")
+              notes: list[str] | None = None, *, context: Sequence[Group] | None = None,
+              varying: Sequence[str] | None = None, raw_notes: list[str] | None = None) -> list[dict[str, Any]]:
+    """One row per group (method x detector x change kind x start x swept values).
+
+    Args:
+        context: the groups that give controls and recovery levels (default ``groups``).
+        raw_notes: collect the per-group notes here unmerged (see :func:`merge_notes`)
+            instead of adding them, merged, to ``notes``.
+    """
+    ctx = list(context) if context is not None else list(groups)
+    vary = list(varying) if varying is not None else varying_conditions(groups)
+    mine: list[str] = [] if raw_notes is None else raw_notes
+    levels = A.recovery_levels(res, ctx, p)
+    rows = [summary_row(res, g, p, vary, mine, ctx, levels) for g in groups]
+    if notes is not None and raw_notes is None:
+        notes.extend(merge_notes(mine))
     return rows
+
+
+def merge_notes(raw: Sequence[str]) -> list[str]:
+    """One note per kind of problem, naming (up to three of) the groups it concerns."""
+    by_text: dict[str, list[str]] = {}
+    for n in raw:
+        what, _, text = n.partition(": ")
+        by_text.setdefault(text, []).append(what)
+    out = []
+    for text, whats in by_text.items():
+        shown = ", ".join(whats[:3]) + (f" and {len(whats) - 3} more" if len(whats) > 3 else "")
+        out.append(f"{shown}: {text}")
+    return out
 
 
 #: The ranking's criteria: (summary column, higher is better).

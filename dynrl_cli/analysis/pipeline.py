@@ -1,0 +1,85 @@
+"""``dynrl plot`` part by part: the table is opened from its run index, and its groups
+are processed one *part* at a time, the groups that share their swept values (and
+layout), with the no-change runs they are measured against. A part's curves are read,
+its rows, classification and figures computed and saved, and its curves dropped before
+the next part is read, so memory follows the largest part, not the folder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from dynrl_cli.analysis import figures, paired, tables
+from dynrl_cli.analysis.classification import classification_rows, classify_groups
+from dynrl_cli.analysis.classify import ClassifyParams
+from dynrl_cli.analysis.common import MetricParams
+from dynrl_cli.analysis.groups import Group, build_groups, varying_conditions
+from dynrl_cli.analysis.loading import Results
+
+
+@dataclass
+class PlotTables:
+    """The tables of ``dynrl plot``, in group order."""
+
+    summary: list[dict[str, Any]] = field(default_factory=list)
+    paired: list[dict[str, Any]] = field(default_factory=list)
+    ranking: list[dict[str, Any]] = field(default_factory=list)
+    classification: list[dict[str, Any]] = field(default_factory=list)
+    groups: list[Group] = field(default_factory=list)
+    varying: list[str] = field(default_factory=list)
+
+
+def parts(groups: Sequence[Group]) -> list[list[Group]]:
+    """The groups split by swept values and layout, in group order."""
+    out: dict[tuple[Any, ...], list[Group]] = {}
+    for g in groups:
+        out.setdefault((g.extras, str(g.layout_path or "")), []).append(g)
+    return list(out.values())
+
+
+def _borrowed(part: Sequence[Group], groups: Sequence[Group]) -> list[Group]:
+    """No-change groups of other parts a part's classification falls back on: for each
+    (method, detector) of the part without no-change runs of its own, the first such."""
+    have = {(g.method, g.detector) for g in part if not g.changes}
+    out = []
+    for md in sorted({(g.method, g.detector) for g in part} - have):
+        h = next((x for x in groups if not x.changes and (x.method, x.detector) == md), None)
+        if h is not None:
+            out.append(h)
+    return out
+
+
+def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
+             save: Callable[[str, Figure], None], notes: list[str]) -> PlotTables:
+    """Compute every table and figure of ``dynrl plot``; each figure goes to ``save`` as
+    soon as it is drawn."""
+    groups = build_groups(res, notes)
+    out = PlotTables(groups=groups, varying=varying_conditions(groups))
+    paper = figures.paper_only(groups)
+    raw_notes: list[str] = []
+    first = True
+    order = {id(g): i for i, g in enumerate(groups)}
+    typed_all = []
+    for part in parts(groups):
+        context = [*part, *_borrowed(part, groups)]
+        out.summary += tables.summarize(res, part, mp, context=context, varying=out.varying, raw_notes=raw_notes)
+        out.paired += paired.paired_rows(res, part, mp, out.varying, adjusted=False)
+        typed = classify_groups(context, cp, res, notes, only=part)
+        typed_all += typed
+        for name, fig in figures.build_figures(res, part, typed, mp, cp, log_y, varying=out.varying,
+                                               paper=paper, fig1=first):
+            save(name, fig)
+        first = False
+        for g in context:
+            g.release()
+    notes.extend(tables.merge_notes(raw_notes))
+    notes[:] = list(dict.fromkeys(notes))  # a part repeats the classification's fallback note
+    out.paired = paired.adjust(out.paired)
+    out.ranking = tables.ranking_rows(out.summary, out.varying)
+    typed_all.sort(key=lambda t: order[id(t.group)])
+    out.classification = classification_rows(typed_all, out.varying)
+    return out

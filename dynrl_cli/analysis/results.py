@@ -1,0 +1,169 @@
+"""Reading results folders without loading them whole (pyarrow).
+
+- :func:`run_index`: one row per run, from the Parquet footers alone: a run file's key
+  columns (method, change, seed, swept values) are constant, so their statistics
+  (min = max) give their values without reading any data page.
+- :func:`read_curves`: the per-episode curves of chosen runs as (R, T) arrays, only the
+  columns asked for.
+- :func:`load_results`: a filtered view (methods, detectors, change kinds and starts,
+  a seed range, an episode range, columns) as a pandas DataFrame, reading only the files
+  and rows that match: what a notebook needs to look at part of a huge folder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Per-episode columns: never constant in a run, never in the index.
+CURVE_COLUMNS = ("episode", "steps", "detections", "truncated", "wall_end_x", "entropy")
+
+
+def run_files(folder: str | Path) -> list[Path]:
+    d = Path(folder) / "runs"
+    return sorted(p for p in d.glob("*.parquet") if not p.name.startswith("."))
+
+
+def _stat_value(v: Any) -> Any:
+    return v.decode() if isinstance(v, bytes) else v
+
+
+def _footer(path: Path) -> list[dict[str, Any]] | None:
+    """The constant columns of one run file from its footer, or None when some column is
+    not constant in it (a file with several runs) and the data must be read."""
+    import pyarrow.parquet as pq
+
+    md = pq.read_metadata(path)
+    row: dict[str, Any] = {"file": str(path), "episodes": md.num_rows}
+    schema = md.schema
+    for i in range(md.num_columns):
+        name = schema.column(i).name
+        if name in CURVE_COLUMNS:
+            continue
+        vals: set[Any] = set()
+        for g in range(md.num_row_groups):
+            c = md.row_group(g).column(i)
+            st = c.statistics
+            if st is None:
+                return None
+            if st.null_count == c.num_values:
+                vals.add(None)
+            elif st.has_min_max and st.null_count == 0 and st.min == st.max:
+                vals.add(_stat_value(st.min))
+            else:
+                return None
+        if len(vals) != 1:
+            return None
+        row[name] = vals.pop()
+    return [row]
+
+
+def _read_keys(path: Path) -> list[dict[str, Any]]:
+    """The constant columns of each run in a file, reading its data (the slow path)."""
+    import pyarrow.parquet as pq
+
+    names = [n for n in pq.read_schema(path).names if n not in CURVE_COLUMNS]
+    t = pq.read_table(path, columns=names).to_pandas()
+    rows = []
+    for key, part in t.groupby("run_key", sort=True):
+        r = {c: part[c].iloc[0] for c in names}
+        r.update({"file": str(path), "episodes": len(part), "run_key": key})
+        rows.append(r)
+    return rows
+
+
+def run_index(folders: Iterable[str | Path]) -> Any:
+    """One row per run of the folders (a pandas DataFrame): its constant columns, ``file``,
+    ``folder`` and ``episodes`` (rows), sorted by run key.
+
+    Raises:
+        FileNotFoundError: a folder without run files.
+    """
+    import pandas as pd
+
+    rows: list[dict[str, Any]] = []
+    for folder in folders:
+        files = run_files(folder)
+        if not files:
+            raise FileNotFoundError(f"no results under {Path(folder) / 'runs'}")
+        for p in files:
+            got = _footer(p)
+            for r in got if got is not None else _read_keys(p):
+                r["folder"] = str(folder)
+                rows.append(r)
+    idx = pd.DataFrame(rows)
+    return idx.sort_values("run_key", kind="stable").reset_index(drop=True) if "run_key" in idx else idx
+
+
+def read_curves(files: Sequence[str], keys: Sequence[str], columns: Sequence[str], episodes: int,
+                dtypes: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The curves of runs (``files[i]`` holds run ``keys[i]``) as arrays of shape
+    (R, ``episodes``), ordered by episode; only ``columns`` are read."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    out = {c: np.empty((len(files), episodes), dtype=dtypes.get(c, np.float64)) for c in columns}
+    for i, (f, k) in enumerate(zip(files, keys, strict=True)):
+        t = pq.read_table(f, columns=["run_key", "episode", *columns])
+        if t.num_rows and pc.any(pc.not_equal(t.column("run_key"), k)).as_py():
+            t = t.filter(pc.equal(t.column("run_key"), k))
+        ep = t.column("episode").to_numpy()
+        order = np.argsort(ep, kind="stable") if np.any(np.diff(ep) < 0) else slice(None)
+        for c in columns:
+            out[c][i] = t.column(c).to_numpy(zero_copy_only=False)[order][:episodes]
+    return out
+
+
+def _as_list(v: Any) -> list[Any] | None:
+    if v is None:
+        return None
+    return [v] if isinstance(v, str | int | float) else list(v)
+
+
+def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None, detectors: Any = None,
+                 kinds: Any = None, starts: Any = None, seeds: Any = None,
+                 episodes: tuple[int, int] | range | None = None,
+                 columns: Sequence[str] | None = None) -> Any:
+    """A filtered view of one or more results folders as a pandas DataFrame.
+
+    Args:
+        path: a results folder (or several, read as one table).
+        methods, detectors, kinds, starts: keep runs whose ``method``, ``detector``,
+            ``change_kind``, ``change_start`` is one of these (a value or a list).
+        seeds: a ``range`` (or (first, last) inclusive, or a list) of seeds to keep.
+        episodes: ``(lo, hi)`` or a ``range``: keep episodes lo <= e < hi.
+        columns: the columns to return (default: all).
+
+    Only the matching run files are opened (chosen from their footers), and only the
+    matching rows and asked columns are read.
+    """
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    folders = [path] if isinstance(path, str | Path) else list(path)
+    idx = run_index(folders)
+    keep = np.ones(len(idx), dtype=bool)
+    for col, want in (("method", methods), ("detector", detectors), ("change_kind", kinds),
+                      ("change_start", starts)):
+        w = _as_list(want)
+        if w is not None and col in idx:
+            keep &= idx[col].isin(w).to_numpy()
+    if seeds is not None:
+        if isinstance(seeds, tuple) and len(seeds) == 2:
+            keep &= ((idx["seed"] >= seeds[0]) & (idx["seed"] <= seeds[1])).to_numpy()
+        else:
+            keep &= idx["seed"].isin(list(seeds)).to_numpy()
+    files = idx.loc[keep, "file"].tolist()
+    if not files:
+        return pd.DataFrame(columns=list(columns) if columns else None)
+    flt = None
+    if episodes is not None:
+        lo, hi = (episodes.start, episodes.stop) if isinstance(episodes, range) else episodes
+        flt = [("episode", ">=", int(lo)), ("episode", "<", int(hi))]
+    cols = list(columns) if columns else None
+    tables = [pq.read_table(f, columns=cols, filters=flt) for f in files]
+    return pa.concat_tables(tables, promote_options="default").to_pandas()
