@@ -84,11 +84,14 @@ def bootstrap_curves(curves: np.ndarray, n_resamples: int = 1000, seed: Seed = 0
 
 
 def curve_band(curves: np.ndarray, window: int, n_resamples: int = 1000, level: float = 0.95,
-               seed: Seed = 0) -> tuple[FloatArray, FloatArray, FloatArray]:
+               seed: Seed = 0, block: int = 1024) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Smoothed mean curve over runs and its pointwise percentile-bootstrap band.
 
     Each resample draws R runs with replacement, averages them and smooths the mean;
-    lo/hi are the pointwise percentiles (as in :func:`percentile_interval`).
+    lo/hi are the pointwise percentiles (as in :func:`percentile_interval`). Smoothing
+    is linear, so the runs are smoothed once and each replicate is a weighted mean of
+    the smoothed runs; the replicates are formed ``block`` episodes at a time (memory
+    n_resamples x block).
 
     Args:
         curves: shape (R, T).
@@ -98,14 +101,19 @@ def curve_band(curves: np.ndarray, window: int, n_resamples: int = 1000, level: 
     """
     from dynrl_cli.analysis.metrics import smooth
 
-    c = np.asarray(curves, dtype=np.float64)
-    mean = smooth(c.mean(axis=0), window)
-    if c.shape[0] < 2:
+    sm = smooth(np.asarray(curves, dtype=np.float64), window)
+    mean = sm.mean(axis=0)
+    if sm.shape[0] < 2:
         return mean, mean.copy(), mean.copy()
-    reps = np.sort(smooth(bootstrap_curves(c, n_resamples, seed), window), axis=0)
+    w = resample_weights(sm.shape[0], n_resamples, seed)
     b = n_resamples - 1
-    lo = reps[int(np.floor((1 - level) / 2 * b))]
-    hi = reps[int(np.ceil((1 + level) / 2 * b))]
+    k_lo, k_hi = int(np.floor((1 - level) / 2 * b)), int(np.ceil((1 + level) / 2 * b))
+    lo, hi = np.empty_like(mean), np.empty_like(mean)
+    wt = np.ascontiguousarray(w.T)
+    for j in range(0, sm.shape[1], block):
+        # (episodes, resamples): the order statistics along the contiguous axis
+        reps = np.partition(np.ascontiguousarray(sm[:, j:j + block].T) @ wt, [k_lo, k_hi], axis=1)
+        lo[j:j + block], hi[j:j + block] = reps[:, k_lo], reps[:, k_hi]
     return mean, lo, hi
 
 

@@ -40,12 +40,12 @@ def _per_run(res: Results, g: Group, groups: Sequence[Group], p: MetricParams, n
     return A.run_area_vs_control(g, A.control_of(g, groups))
 
 
-def _peak(c: np.ndarray, *, w: int, s: int) -> np.ndarray:
-    return M.peak_after(M.smooth(c, w), s)
+def _peak(c: np.ndarray, *, s: int) -> np.ndarray:
+    return M.peak_after(c, s)
 
 
-def _recovery(c: np.ndarray, *, w: int, e: int, lev: float, tol: float) -> np.ndarray:
-    return M.recovery_episodes(M.smooth(c, w), e, lev, tol)
+def _recovery(c: np.ndarray, *, e: int, lev: float, tol: float) -> np.ndarray:
+    return M.recovery_episodes(c, e, lev, tol)
 
 
 def compare(res: Results, base: Group, other: Group, groups: Sequence[Group], p: MetricParams,
@@ -63,13 +63,14 @@ def compare(res: Results, base: Group, other: Group, groups: Sequence[Group], p:
             continue
         ia, ib = S.common_seeds(base.seeds, other.seeds)
         t = min(base.episodes, other.episodes)
-        a, b = base.steps[ia, :t], other.steps[ib, :t]
+        # smoothed once per run (smoothing is linear, see tables.summary_row)
+        a, b = M.smooth(base.steps[ia, :t], p.smooth), M.smooth(other.steps[ib, :t], p.smooth)
         if name == "peak":
-            stat = partial(_peak, w=p.smooth, s=base.start)
+            stat = partial(_peak, s=base.start)
         elif level is None:
             continue
         else:
-            stat = partial(_recovery, w=p.smooth, e=base.end, lev=level.level, tol=p.tol)
+            stat = partial(_recovery, e=base.end, lev=level.level, tol=p.tol)
         out[name] = S.paired_bootstrap(a, b, stat, p.n_boot, p.level, p.seed)
     return out
 

@@ -64,10 +64,18 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     first = True
     order = {id(g): i for i, g in enumerate(groups)}
     typed_all = []
+    summary: list[tuple[int, dict[str, Any]]] = []
+    prows: list[tuple[int, int, dict[str, Any]]] = []
     for part in parts(groups):
         context = [*part, *_borrowed(part, groups)]
-        out.summary += tables.summarize(res, part, mp, context=context, varying=out.varying, raw_notes=raw_notes)
-        out.paired += paired.paired_rows(res, part, mp, out.varying, adjusted=False)
+        rows = tables.summarize(res, part, mp, context=context, varying=out.varying, raw_notes=raw_notes)
+        summary += [(order[id(g)], r) for g, r in zip(part, rows, strict=True)]
+        # a change's paired rows go where its first group is (as for the whole table at once)
+        first_of: dict[tuple[str, int, int], int] = {}
+        for g in part:
+            first_of.setdefault((g.kind, g.start, g.duration), order[id(g)])
+        prows += [(first_of.get((r["change_kind"], r["change_start"], r["change_duration"]), 0), i, r)
+                  for i, r in enumerate(paired.paired_rows(res, part, mp, out.varying, adjusted=False))]
         typed = classify_groups(context, cp, res, notes, only=part)
         typed_all += typed
         for name, fig in figures.build_figures(res, part, typed, mp, cp, log_y, varying=out.varying,
@@ -78,7 +86,8 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
             g.release()
     notes.extend(tables.merge_notes(raw_notes))
     notes[:] = list(dict.fromkeys(notes))  # a part repeats the classification's fallback note
-    out.paired = paired.adjust(out.paired)
+    out.summary = [r for _, r in sorted(summary, key=lambda x: x[0])]
+    out.paired = paired.adjust([r for *_, r in sorted(prows, key=lambda x: (x[0], x[1]))])
     out.ranking = tables.ranking_rows(out.summary, out.varying)
     typed_all.sort(key=lambda t: order[id(t.group)])
     out.classification = classification_rows(typed_all, out.varying)

@@ -75,7 +75,7 @@ def write_synthetic(out: str | Path, *, seeds: int = 20, methods: Sequence[str] 
                                                "seeds": list(range(seeds))}, "overrides": []}
     store.write_yaml({"dynrl_version": "synthetic", "sweep_hash": "synthetic", "sweep": sweep, "base": base},
                      d / "config.yaml")
-    kinds = [("extend", s) for s in starts] + ([("none", starts[-1])] if nochange else [])
+    kinds = [("extend", s) for s in starts] + ([("none", starts[-1] if starts else 1500)] if nochange else [])
     wall = {(k, s): np.array([layout.changing_segment(progress(k, int(x), s, duration, 500))[2]
                               for x in range(episodes)]) for k, s in set(kinds)}
     n = 0

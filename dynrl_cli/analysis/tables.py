@@ -105,12 +105,16 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     def pre(c: np.ndarray) -> np.ndarray:
         return M.pre_change_level(c, s, p.pre_window)
 
+    # smoothing is linear: the mean of smoothed runs is the smoothed mean, so the runs are
+    # smoothed once and every replicate is a weighted mean of them
+    sm = M.smooth(g.steps, w) if changed else g.steps
+
     def peak(c: np.ndarray) -> np.ndarray:
-        return M.peak_after(M.smooth(c, w), s)
+        return M.peak_after(c, s)
 
     def recovery(c: np.ndarray) -> np.ndarray:
         assert lev is not None
-        return M.recovery_episodes(M.smooth(c, w), e, lev.level, p.tol)
+        return M.recovery_episodes(c, e, lev.level, p.tol)
 
     nan = M.Interval(math.nan, math.nan, math.nan)
     # without a change every detection is a false one
@@ -118,8 +122,8 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     _, vs_ctl = A.run_area_vs_control(g, ctl) if changed else (None, np.array([]))
     stats = {
         "steps_before": M.bootstrap_curve_stat(g.steps, pre, **boot),
-        "peak": M.bootstrap_curve_stat(g.steps, peak, **boot) if changed else nan,
-        "recovery": M.bootstrap_curve_stat(g.steps, recovery, **boot) if lev is not None else nan,
+        "peak": M.bootstrap_curve_stat(sm, peak, **boot) if changed else nan,
+        "recovery": M.bootstrap_curve_stat(sm, recovery, **boot) if lev is not None else nan,
         "area": M.bootstrap_mean(A.run_area(g, ref), **boot) if changed else nan,
         "area_vs_control": M.bootstrap_mean(vs_ctl, **boot) if changed else nan,
         "final_level": M.bootstrap_mean(A.run_final(g, p), **boot),
@@ -149,7 +153,7 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     for name in INTERVAL_COLUMNS:
         iv = stats[name]
         row[name], row[f"{name}_lo"], row[f"{name}_hi"] = iv.estimate, iv.lo, iv.hi
-    mean_sm = M.smooth(g.steps.mean(0), w)
+    mean_sm = sm.mean(0)
     row["peak_episode"] = float(M.peak_episode(mean_sm, s)) if changed else math.nan
     row["recovery_reference"] = lev.level if lev is not None else math.nan
     row["recovery_basis"] = lev.basis if lev is not None else ""
