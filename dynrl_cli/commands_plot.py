@@ -7,6 +7,7 @@ Thin: loads the results, calls :mod:`dynrl_cli.analysis.report` and
 from __future__ import annotations
 
 import csv
+import gc
 import math
 from collections.abc import Sequence
 from enum import StrEnum
@@ -127,6 +128,8 @@ def plot(
         FigureCanvasAgg(fig)
         fig.savefig(path, dpi=150)
         written.append(path.name)
+        fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
+        gc.collect()
 
     t = plot_all(res, mp, cp, log_y, save, notes)
     groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,

@@ -85,13 +85,11 @@ class Results:
         """Shortest paths (mm) with the initial wall, the final wall, and to ``goal_after``."""
         key = str(layout_path or "")
         if key not in self._paths:
-            from dynrl_cli.world.geometry import shortest_path_length
+            from dynrl_cli.analysis.reference import path_length
 
             lay, r = self.layout_of(layout_path), self.radius
-            ga = lay.goal_after
-            self._paths[key] = (
-                shortest_path_length(lay, 0.0, r), shortest_path_length(lay, 1.0, r),
-                math.nan if ga is None else shortest_path_length(lay.model_copy(update={"goal": ga}), 0.0, r))
+            self._paths[key] = (path_length(lay, 0.0, r), path_length(lay, 1.0, r),
+                                path_length(lay, 0.0, r, goal_after=True))
         return self._paths[key]
 
     def optimal_lengths(self, kind: str, layout_path: Path | None = None) -> tuple[float, float]:
@@ -193,8 +191,6 @@ def load_results(out: str | Path, controls: Sequence[str | Path] = ()) -> Result
     Raises:
         ResultsError: missing or empty folder, unreadable files, missing columns.
     """
-    import pandas as pd
-
     d = Path(out)
     parts = []
     notes: list[str] = []
@@ -209,19 +205,20 @@ def load_results(out: str | Path, controls: Sequence[str | Path] = ()) -> Result
             layout, lp = _layout_for(folder, world, notes)
         parts.append((folder, idx, cfg))
     assert layout is not None
-    index = pd.concat([p[1] for p in parts], ignore_index=True) if len(parts) > 1 else parts[0][1]
-    if index.run_key.duplicated().any():
+    index = sorted((r for p in parts for r in p[1]), key=lambda r: str(r["run_key"]))
+    keys = [str(r["run_key"]) for r in index]
+    if len(set(keys)) != len(keys):
         raise ResultsError(f"the same run key is in more than one of {', '.join(str(p[0]) for p in parts)}")
-    index = index.sort_values("run_key", kind="stable").reset_index(drop=True)
-    cols = {c: _column(index[c]) for c in index.columns if c not in ("file", "episodes", "folder")}
+    names = list(dict.fromkeys(c for r in index for c in r if c not in ("file", "episodes", "folder")))
+    cols = {c: _column([r.get(c) for r in index]) for c in names}
     base = set(REQUIRED) | ALIASES
     extras = sorted(c for c in cols if c not in base)
-    keys = [str(k) for k in index.run_key]
+    folder_of = np.array([r["folder"] for r in index], dtype=object)
     run_det: dict[str, str] = {}
     run_hold: dict[str, int] = {}
     run_layout: dict[str, Path] = {}
     for folder, _idx, cfg in parts:
-        sel = np.flatnonzero(index.folder.to_numpy() == str(folder))
+        sel = np.flatnonzero(folder_of == str(folder))
         settings = _Settings(cfg, cols)
         run_det.update({keys[j]: settings.detector(int(j)) for j in sel})
         run_hold.update({keys[j]: settings.hold(int(j)) for j in sel})
@@ -230,26 +227,32 @@ def load_results(out: str | Path, controls: Sequence[str | Path] = ()) -> Result
     first = np.arange(len(keys))
     extras = _drop_redundant(extras, cols, first, run_det, cols["run_key"])
     return Results(d, cols, config, layout, lp, world or {}, extras, notes, run_det, run_hold, run_layout,
-                   first.astype(np.int32), keys, dict(zip(keys, index.file, strict=True)),
-                   {k: int(e) for k, e in zip(keys, index.episodes, strict=True)},
-                   {k: Path(f) for k, f in zip(keys, index.folder, strict=True)})
+                   first.astype(np.int32), keys, {k: r["file"] for k, r in zip(keys, index, strict=True)},
+                   {k: int(r["episodes"]) for k, r in zip(keys, index, strict=True)},
+                   {k: Path(r["folder"]) for k, r in zip(keys, index, strict=True)})
 
 
-def _column(s: Any) -> np.ndarray:
-    """An index column as a numpy array: numbers as numbers, anything else as objects
-    (None for missing)."""
-    if s.dtype.kind in "iufb":
-        return s.to_numpy()
-    return np.array([None if (isinstance(v, float) and math.isnan(v)) else v for v in s], dtype=object)
+def _column(values: list[Any]) -> np.ndarray:
+    """An index column as a numpy array: numbers as numbers, anything else (or a column
+    some runs lack) as objects, None for missing."""
+    vals = [None if (isinstance(v, float) and math.isnan(v)) else v for v in values]
+    if all(isinstance(v, bool | np.bool_) for v in vals):
+        return np.array(vals, dtype=bool)
+    if all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in vals):
+        return np.array(vals, dtype=np.int64)
+    if all(v is None or isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+           for v in vals):  # numbers with gaps: NaN where a run lacks the column, as Arrow gives
+        return np.array([math.nan if v is None else v for v in vals], dtype=np.float64)
+    return np.array(vals, dtype=object)
 
 
-def _open_folder(d: Path, notes: list[str]) -> tuple[Any, dict[str, Any]]:
+def _open_folder(d: Path, notes: list[str]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The run index and config of one folder, checked."""
     import pyarrow as pa
     import pyarrow.parquet as pq
     import yaml
 
-    from dynrl_cli.analysis.results import run_files, run_index
+    from dynrl_cli.analysis.results import index_rows, run_files
     from dynrl_cli.experiment import store
 
     if not d.exists():
@@ -257,8 +260,8 @@ def _open_folder(d: Path, notes: list[str]) -> tuple[Any, dict[str, Any]]:
     if not d.is_dir():
         raise ResultsError(f"{d} is not a folder")
     try:
-        idx = run_index([d])
-        names = set(idx.columns) | set(pq.read_schema(run_files(d)[0]).names)
+        idx = index_rows([d])
+        names = {c for r in idx for c in r} | set(pq.read_schema(run_files(d)[0]).names)
     except FileNotFoundError:
         raise ResultsError(f"no results in {d} (expected {d / 'runs'}/*.parquet from dynrl run)") from None
     except (pa.ArrowException, OSError) as exc:
@@ -267,8 +270,8 @@ def _open_folder(d: Path, notes: list[str]) -> tuple[Any, dict[str, Any]]:
     if missing:
         raise ResultsError(f"results in {d} lack column(s) {', '.join(missing)}; "
                            "were they written by dynrl run?")
-    idx = idx[idx.episodes > 0]
-    if idx.empty:
+    idx = [r for r in idx if r["episodes"] > 0]
+    if not idx:
         raise ResultsError(f"no results in {d} (the run files hold no episodes)")
     try:
         config = store.read_config(d) or {}

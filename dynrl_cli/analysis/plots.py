@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
@@ -128,12 +129,11 @@ def _room(layout: Layout, ax: Axes, grid: bool = True, goal_moved: bool = False)
     """Grid, fixed walls, start and goal area (the moved one, ``goal_after``, if
     ``goal_moved``)."""
     w, h = layout.room.width, layout.room.height
-    if grid:
+    if grid:  # one collection for all grid lines (an artist per line is slow to draw)
         cw, ch = layout.cell_size()
-        for i in range(1, layout.grid.nx):
-            ax.axvline(i * cw, color="0.88", linewidth=0.5, zorder=0)
-        for j in range(1, layout.grid.ny):
-            ax.axhline(j * ch, color="0.88", linewidth=0.5, zorder=0)
+        segs = [[(i * cw, 0.0), (i * cw, h)] for i in range(1, layout.grid.nx)]
+        segs += [[(0.0, j * ch), (w, j * ch)] for j in range(1, layout.grid.ny)]
+        ax.add_collection(LineCollection(segs, colors="0.88", linewidths=0.5, zorder=0))
     g = layout.goal_after if goal_moved and layout.goal_after is not None else layout.goal
     ax.add_patch(Rectangle((g.x_min, g.y_min), g.x_max - g.x_min, g.y_max - g.y_min,
                            facecolor="0.85", edgecolor="black", hatch="///", linewidth=0.8,
@@ -226,10 +226,11 @@ def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | No
     ax.quiver(px[learned], py[learned], np.cos(ang[learned]), np.sin(ang[learned]), angles="xy",
               scale_units="xy", scale=1 / (0.7 * min(cw, ch)), pivot="middle", width=0.004,
               color="black", zorder=5)
-    if marked is not None:
-        for s in np.nonzero(np.asarray(marked, dtype=bool))[0]:
-            ax.add_patch(Rectangle((i[s] * cw, j[s] * ch), cw, ch, fill=False, edgecolor="#0072B2",
-                                   linewidth=1.0, linestyle="--", zorder=2))
+    if marked is not None:  # the outlines of the marked cells, one collection
+        cells = [[(i[s] * cw, j[s] * ch), ((i[s] + 1) * cw, j[s] * ch), ((i[s] + 1) * cw, (j[s] + 1) * ch),
+                  (i[s] * cw, (j[s] + 1) * ch)] for s in np.nonzero(np.asarray(marked, dtype=bool))[0]]
+        ax.add_collection(PolyCollection(cells, facecolors="none", edgecolors="#0072B2", linewidths=1.0,
+                                         linestyles="--", zorder=2))
     if title:
         ax.set_title(title, fontsize=10)
     return ax

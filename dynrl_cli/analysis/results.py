@@ -75,15 +75,12 @@ def _read_keys(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def run_index(folders: Iterable[str | Path]) -> Any:
-    """One row per run of the folders (a pandas DataFrame): its constant columns, ``file``,
-    ``folder`` and ``episodes`` (rows), sorted by run key.
+def index_rows(folders: Iterable[str | Path]) -> list[dict[str, Any]]:
+    """:func:`run_index` as a list of dicts (no pandas), sorted by run key.
 
     Raises:
         FileNotFoundError: a folder without run files.
     """
-    import pandas as pd
-
     rows: list[dict[str, Any]] = []
     for folder in folders:
         files = run_files(folder)
@@ -94,8 +91,19 @@ def run_index(folders: Iterable[str | Path]) -> Any:
             for r in got if got is not None else _read_keys(p):
                 r["folder"] = str(folder)
                 rows.append(r)
-    idx = pd.DataFrame(rows)
-    return idx.sort_values("run_key", kind="stable").reset_index(drop=True) if "run_key" in idx else idx
+    return sorted(rows, key=lambda r: str(r.get("run_key")))
+
+
+def run_index(folders: Iterable[str | Path]) -> Any:
+    """One row per run of the folders (a pandas DataFrame): its constant columns, ``file``,
+    ``folder`` and ``episodes`` (rows), sorted by run key.
+
+    Raises:
+        FileNotFoundError: a folder without run files.
+    """
+    import pandas as pd
+
+    return pd.DataFrame(index_rows(folders))
 
 
 def read_curves(files: Sequence[str], keys: Sequence[str], columns: Sequence[str], episodes: int,
@@ -107,14 +115,32 @@ def read_curves(files: Sequence[str], keys: Sequence[str], columns: Sequence[str
 
     out = {c: np.empty((len(files), episodes), dtype=dtypes.get(c, np.float64)) for c in columns}
     for i, (f, k) in enumerate(zip(files, keys, strict=True)):
-        t = pq.read_table(f, columns=["run_key", "episode", *columns])
-        if t.num_rows and pc.any(pc.not_equal(t.column("run_key"), k)).as_py():
+        pf = pq.ParquetFile(f)
+        t = pf.read(columns=["run_key", "episode", *columns], use_threads=False)
+        if _footer(Path(f)) is None and t.num_rows:  # a file of several runs: keep this one's rows
             t = t.filter(pc.equal(t.column("run_key"), k))
-        ep = t.column("episode").to_numpy()
+        ep = _numpy(t.column("episode"))
         order = np.argsort(ep, kind="stable") if np.any(np.diff(ep) < 0) else slice(None)
         for c in columns:
-            out[c][i] = t.column(c).to_numpy(zero_copy_only=False)[order][:episodes]
+            out[c][i] = _numpy(t.column(c))[order][:episodes]
     return out
+
+
+def _numpy(col: Any) -> np.ndarray:
+    """A numeric or boolean Arrow column as numpy, straight from its buffers (Arrow's own
+    conversion imports pandas, some 45 MB, for nothing here); nulls take the slow path."""
+    import pyarrow as pa
+
+    a = col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+    if a.null_count or not (pa.types.is_integer(a.type) or pa.types.is_floating(a.type)
+                            or pa.types.is_boolean(a.type)):
+        return np.asarray(a.to_numpy(zero_copy_only=False))
+    buf = a.buffers()[1]
+    if pa.types.is_boolean(a.type):
+        bits = np.unpackbits(np.frombuffer(buf, dtype=np.uint8), bitorder="little")
+        return bits[a.offset:a.offset + len(a)].astype(bool)
+    dt = np.dtype(a.type.to_pandas_dtype())
+    return np.frombuffer(buf, dtype=dt, count=len(a), offset=a.offset * dt.itemsize)
 
 
 def _as_list(v: Any) -> list[Any] | None:

@@ -37,11 +37,18 @@ class Paired:
 NAN_PAIRED = Paired(math.nan, math.nan, math.nan, math.nan, 0, "")
 
 
-def t_quantile(q: float, df: int) -> float:
+def t_quantile(q: float, df: float) -> float:
     """Quantile of Student's t distribution with ``df`` degrees of freedom."""
-    from scipy.stats import t
+    from scipy.special import stdtrit
 
-    return float(t.ppf(q, df))
+    return float(stdtrit(df, q))
+
+
+def t_two_sided_p(t: float, df: float) -> float:
+    """Two-sided p-value of a t statistic with ``df`` degrees of freedom."""
+    from scipy.special import stdtr
+
+    return float(2 * stdtr(df, -abs(t)))
 
 
 def paired_t(diffs: np.ndarray, level: float = 0.95) -> Paired:
@@ -63,10 +70,7 @@ def paired_t(diffs: np.ndarray, level: float = 0.95) -> Paired:
         return Paired(m, m, m, 1.0 if m == 0 else 0.0, n, "t")
     se = sd / math.sqrt(n)
     half = t_quantile(0.5 + level / 2, n - 1) * se
-    from scipy.stats import t
-
-    p = float(2 * t.sf(abs(m) / se, n - 1))
-    return Paired(m, m - half, m + half, p, n, "t")
+    return Paired(m, m - half, m + half, t_two_sided_p(m / se, n - 1), n, "t")
 
 
 def welch_t(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Paired:
@@ -82,10 +86,8 @@ def welch_t(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Paired:
     if se == 0.0:
         return Paired(m, m, m, 1.0 if m == 0 else 0.0, min(x.size, y.size), "welch")
     df = (va + vb) ** 2 / (va ** 2 / (x.size - 1) + vb ** 2 / (y.size - 1))
-    from scipy.stats import t
-
-    half = float(t.ppf(0.5 + level / 2, df)) * se
-    return Paired(m, m - half, m + half, float(2 * t.sf(abs(m) / se, df)), min(x.size, y.size), "welch")
+    half = t_quantile(0.5 + level / 2, df) * se
+    return Paired(m, m - half, m + half, t_two_sided_p(m / se, df), min(x.size, y.size), "welch")
 
 
 def common_seeds(seeds_a: Sequence[int] | np.ndarray, seeds_b: Sequence[int] | np.ndarray
