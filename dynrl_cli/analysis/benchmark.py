@@ -34,23 +34,16 @@ def _peak_mb() -> float:
 
 
 def _task_pyarrow(d: Path, task: str) -> int:
-    import pyarrow.compute as pc
-    import pyarrow.dataset as ds
+    """The analysis's own code paths (dynrl_cli.analysis.results)."""
+    from dynrl_cli.analysis import results as R
 
     if task == "index":  # from the files' footers: a run's key columns are constant (min = max)
-        from dynrl_cli.analysis.results import run_index
-
-        return len(run_index([d]))
+        return len(R.index_rows([d]))
     keys = sorted(p.stem for p in (d / "runs").glob("*.parquet"))[:20]
     if task == "group":
-        import pyarrow.parquet as pq
-
-        tabs = [pq.read_table(d / "runs" / f"{k}.parquet", columns=CURVES) for k in keys]
-        return int(sum(pc.sum(t.column("steps")).as_py() for t in tabs))
-    data = ds.dataset(str(d / "runs"), format="parquet")
-    f = ((ds.field("method") == "PD") & (ds.field("change_start") == 500) & (ds.field("seed") <= 9)
-         & (ds.field("episode") < 1000))
-    return len(data.to_table(filter=f).to_pandas())
+        got = R.read_curves([str(d / "runs" / f"{k}.parquet") for k in keys], keys, CURVES[2:], 5000, {})
+        return int(got["steps"].sum())
+    return len(R.load_results(d, methods="PD", starts=500, seeds=(0, 9), episodes=(0, 1000)))
 
 
 def _task_duckdb(d: Path, task: str) -> int:
