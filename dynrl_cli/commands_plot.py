@@ -90,10 +90,13 @@ def plot(
     """Draw the paper's figures, the adaptation metrics and the classification.
 
     Writes to FIGDIR the figures fig1_layout, fig2_steps_ql, fig3_steps_pd,
-    fig4_detections_pd, policy_* and entropy_*, and the tables summary.csv
-    (adaptation and detection scores against the ground-truth affected states),
-    ranking.csv (detectors ranked per change) and classification.csv (all
-    printed). Runs are grouped by method, detector, change kind and change
+    fig4_detections_pd, fig5_paired_pd_ql, policy_* and entropy_*, and the tables
+    summary.csv (adaptation metrics against references common to every method,
+    detection scores against the ground-truth affected states), paired.csv
+    (every method minus QL on the same change, paired by seed, with intervals,
+    p-values and their Holm adjustment), ranking.csv (detectors ranked per
+    change) and classification.csv (all printed). --control adds another
+    folder's runs, e.g. the no-change sweep. Runs are grouped by method, detector, change kind and change
     start, and by any swept value. A table with other detectors or several kinds
     of change also gets steps_*, detections_* and compare_* figures.
     Definitions: docs/metrics.md.
