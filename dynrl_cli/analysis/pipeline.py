@@ -63,7 +63,7 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     raw_notes: list[str] = []
     first = True
     order = {id(g): i for i, g in enumerate(groups)}
-    typed_all = []
+    typed_all: list[tuple[int, dict[str, Any]]] = []
     summary: list[tuple[int, dict[str, Any]]] = []
     prows: list[tuple[int, int, dict[str, Any]]] = []
     for part in parts(groups):
@@ -77,11 +77,14 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
         prows += [(first_of.get((r["change_kind"], r["change_start"], r["change_duration"]), 0), i, r)
                   for i, r in enumerate(paired.paired_rows(res, part, mp, out.varying, adjusted=False))]
         typed = classify_groups(context, cp, res, notes, only=part)
-        typed_all += typed
+        # keep the rows, not the classifications: they hold the part's curves
+        typed_all += [(order[id(t.group)], r) for t, r in zip(typed, classification_rows(typed, out.varying),
+                                                               strict=True)]
         for name, fig in figures.build_figures(res, part, typed, mp, cp, log_y, varying=out.varying,
                                                paper=paper, fig1=first):
             save(name, fig)
         first = False
+        del typed
         for g in context:
             g.release()
     notes.extend(tables.merge_notes(raw_notes))
@@ -89,6 +92,5 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     out.summary = [r for _, r in sorted(summary, key=lambda x: x[0])]
     out.paired = paired.adjust([r for *_, r in sorted(prows, key=lambda x: (x[0], x[1]))])
     out.ranking = tables.ranking_rows(out.summary, out.varying)
-    typed_all.sort(key=lambda t: order[id(t.group)])
-    out.classification = classification_rows(typed_all, out.varying)
+    out.classification = [r for _, r in sorted(typed_all, key=lambda x: x[0])]
     return out
