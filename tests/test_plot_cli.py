@@ -219,21 +219,6 @@ def test_paper_case_keeps_its_file_names_and_scores_detections(plotted: tuple[Pa
     assert "ranking per change" in out
 
 
-def test_string_columns_share_one_object_per_value() -> None:
-    # a sweep's table has millions of rows and a handful of distinct strings per column;
-    # one Python string per row is what made `dynrl plot` of the 1800-run study take 8.7 GB
-    import pyarrow as pa
-
-    from dynrl_cli.analysis.report import _strings
-
-    col = pa.chunked_array([["b-s1", "a-s0", None], ["b-s1", "a-s0"]])
-    arr, codes, names = _strings(col)
-    assert arr.tolist() == ["b-s1", "a-s0", None, "b-s1", "a-s0"]
-    assert arr[0] is arr[3] and arr[1] is arr[4]
-    assert names == ["a-s0", "b-s1"]  # sorted
-    assert codes.tolist() == [1, 0, -1, 1, 0]
-
-
 def _cols(results: Path) -> dict[str, np.ndarray]:
     table = pa.concat_tables([pq.read_table(p) for p in sorted((results / "runs").glob("*.parquet"))])
     return {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}

@@ -281,22 +281,6 @@ def _open_folder(d: Path, notes: list[str]) -> tuple[list[dict[str, Any]], dict[
     return idx, config
 
 
-def _strings(col: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """A string column as an object array in which equal values are one shared Python
-    string (8 bytes a row instead of a string object per row: this is what keeps a sweep
-    of millions of rows in memory), the per-row index of each value among the sorted
-    distinct values, and those values. Nulls become None (index -1)."""
-    enc = col.combine_chunks().dictionary_encode()
-    values = enc.dictionary.to_pylist()
-    order = sorted(range(len(values)), key=values.__getitem__)
-    rank = np.empty(len(values) + 1, dtype=np.int32)
-    rank[order] = np.arange(len(values), dtype=np.int32)
-    rank[-1] = -1
-    idx = enc.indices.fill_null(-1).to_numpy(zero_copy_only=False).astype(np.intp)
-    shared = np.array([*values, None], dtype=object)
-    return shared[idx], rank[idx], [values[i] for i in order]
-
-
 def _run_layouts(d: Path, base: Path, settings: _Settings, keys: np.ndarray, first: np.ndarray,
                  named: Any, notes: list[str]) -> dict[str, Path]:
     """Layout files of the runs that name another ``world.layout`` than the results (a

@@ -24,7 +24,7 @@ from dynrl_cli.analysis.common import (
     parse_params,
 )
 from dynrl_cli.analysis.groups import Group, build_groups, condition_text, varying_conditions
-from dynrl_cli.analysis.loading import Results, _strings, load_results
+from dynrl_cli.analysis.loading import Results, load_results
 from dynrl_cli.analysis.rollout import greedy_trajectory
 from dynrl_cli.analysis.tables import (
     INTERVAL_COLUMNS,
@@ -39,7 +39,7 @@ from dynrl_cli.analysis.tables import (
 
 __all__ = [
     "ALIASES", "DEFAULT_LAYOUT", "DETECTORS", "INTERVAL_COLUMNS", "KINDS", "MAYBE_REDUNDANT", "PAPER_PAIRS",
-    "REQUIRED", "Group", "MetricParams", "Results", "ResultsError", "Typed", "_strings", "build_groups",
+    "REQUIRED", "Group", "MetricParams", "Results", "ResultsError", "Typed", "build_groups",
     "change_window", "classification_rows", "classify_groups", "condition_text", "detection_scores",
     "detector_order", "format_ranking", "format_table", "greedy_trajectory", "kind_order", "load_results",
     "parse_params", "ranking_rows", "reference_for", "summarize", "summary_row", "varying_conditions",
