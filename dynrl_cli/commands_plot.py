@@ -134,6 +134,9 @@ def plot(
         fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
         gc.collect()
 
+    from dynrl_cli.analysis.common import one_blas_thread
+
+    one_blas_thread()  # small products only: BLAS threads would just spin
     t = plot_all(res, mp, cp, log_y, save, notes)
     groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,
                                                     t.classification)

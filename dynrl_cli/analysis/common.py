@@ -113,3 +113,32 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float) and v.is_integer():
         return str(int(v))
     return str(v)
+
+
+def one_blas_thread() -> bool:
+    """Limit numpy's OpenBLAS to one thread, if it can be found (Linux); True if done.
+
+    The analysis multiplies many small matrices (resample weights by ~20 runs): BLAS
+    threads there only spin, which doubled ``dynrl plot``'s CPU time on two busy cores.
+    The environment variable ``OPENBLAS_NUM_THREADS`` is read when numpy loads, which
+    the CLI has done before a command runs; this sets the same at run time.
+    """
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as fh:
+            libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ln.split()[-1].startswith("/")})
+    except OSError:
+        return False
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn(1)
+                return True
+    return False
