@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -15,45 +15,80 @@ def findings(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
     window: Annotated[int, typer.Option("--window", min=1,
                                         help="Episodes after the change start that measure influence.")] = 1000,
+    holm: Annotated[bool, typer.Option("--holm", help="Holm-adjust the p-values over every comparison "
+                                                      "of the matrix.")] = False,
+    alpha: Annotated[float, typer.Option("--alpha", min=1e-6, max=0.5,
+                                         help="Significance level of each comparison.")] = 0.05,
 ) -> None:
-    """The paper's five findings (SPEC section 5) as verdicts, with the numbers behind them.
+    """The paper's five findings (its section 5) as verdicts, with the numbers behind them.
 
     Reads one or more results folders as one table (a study sweep and its no-change
     control, for example) and prints, per variant, whether each finding holds, partly
-    holds or does not, with its number. The definitions are in docs/fidelity.md.
+    holds or does not, with its number, and per change start PD's influence minus
+    QL's paired by seed with its t interval. Each comparison is a two-sided paired
+    t-test at --alpha; the matrix says how many it makes. The definitions are in
+    docs/fidelity.md.
 
     Example:
 
         dynrl findings results/study results/study-control --out docs/findings.csv
     """
     import pandas as pd
+    import pyarrow.parquet as pq
 
-    from dynrl_cli.analysis.findings import findings_matrix
+    from dynrl_cli.analysis.findings import findings_matrix, pd_minus_ql
+    from dynrl_cli.analysis.results import load_results, run_files
     from dynrl_cli.cli import fail
-    from dynrl_cli.experiment import store
 
+    need = {"method", "change_kind", "change_start", "change_duration", "seed", "episode",
+            "steps", "detections"}
     frames = []
+    names: set[str] = set()
     for d in dirs:
         if not d.is_dir():
             fail(f"results folder not found: {d}")
+        files = run_files(d)
+        if not files:
+            fail(f"no results under {d / 'runs'}")
+        for f in files:  # footers only: name a damaged file before reading any data
+            try:
+                pq.read_metadata(f)
+            except Exception as exc:  # pyarrow raises several kinds for a damaged file
+                first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+                fail(f"cannot read the results in {d}: {f} is damaged ({first}); delete it and run "
+                     "the same command again to recompute it")
         try:
-            frames.append(store.read_results(d).to_pandas())
+            have = set(pq.read_schema(files[0]).names)
+            names |= have
+            # only the columns the findings use (and the variants' column), not the whole table
+            cols = [c for c in sorted(need | {by or "variant"}) if c in have]
+            frames.append(load_results(d, columns=cols))
         except FileNotFoundError as exc:
             fail(str(exc))
-        except OSError as exc:  # a damaged run file (store.ResultsReadError)
-            fail(f"cannot read the results in {d}: {exc}")
+        except (OSError, ValueError) as exc:  # a damaged run file
+            first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+            fail(f"cannot read the results in {d}: {first}")
     df = pd.concat(frames, ignore_index=True)
-    need = {"method", "change_kind", "change_start", "change_duration", "seed", "episode",
-            "steps", "detections"}
     missing = need - set(df.columns)
     if missing:
         fail(f"results lack the columns {sorted(missing)}")
     col = by or ("variant" if "variant" in df.columns else None)
     if col is not None and col not in df.columns:
-        fail(f"--by {col}: no such column (have: {', '.join(df.columns)})")
-    m = findings_matrix(df, by=col, window=window)
+        fail(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
+    m = findings_matrix(df, by=col, window=window, alpha=alpha, holm_adjust=holm)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         m.to_csv(out, index=False)
     with pd.option_context("display.max_colwidth", 80, "display.width", 250):
         typer.echo(m.to_string(index=False))
+    total = int(m.comparisons_total.iloc[0]) if len(m) else 0
+    typer.echo(f"\n{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
+               f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
+                                                    "; --holm adjusts for their number"))
+    parts: list[tuple[Any, Any]] = list(df.groupby(col)) if col else [("all", df)]
+    typer.echo(f"\nPD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
+               "95% t interval:")
+    for name, d in parts:
+        for r in pd_minus_ql(d, window).itertuples():
+            typer.echo(f"  {name}: start {r.change_start}: {r.pd_minus_ql:+.2f} [{r.lo:+.2f}, {r.hi:+.2f}] "
+                       f"({r.pairs} seeds, p {r.p:.3g})")

@@ -7,6 +7,7 @@ Thin: loads the results, calls :mod:`dynrl_cli.analysis.report` and
 from __future__ import annotations
 
 import csv
+import gc
 import math
 import os
 from collections.abc import Sequence
@@ -66,7 +67,8 @@ def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str])
         t_ec = "" if math.isnan(r["t_ec"]) else f", first rise at episode {r['t_ec']:.0f}"
         cond = "".join(f", {k}={r[k]}" for k in varying if k in r)
         lines.append(f"  {who(r):<{width}} {r['change_kind']:<7} start {r['change_start']:>6}{cond}: "
-                     f"{r['type']}{t_ec} (phases from {r['phase_reference']})")
+                     f"{r['type']}{t_ec} (entropy over {r['entropy_basis']} states; "
+                     f"phases from {r['phase_reference']})")
     return "\n".join(lines)
 
 
@@ -79,6 +81,9 @@ def plot(
         "--smooth", min=1, help="Moving-average window in episodes for curves and metrics.")] = 25,
     fmt: Annotated[Format, typer.Option("--format", help="Figure file format.")] = Format.png,
     log_y: Annotated[bool, typer.Option("--log-y", help="Log-scale y axis for the steps figures.")] = False,
+    control: Annotated[list[Path] | None, typer.Option(
+        "--control", metavar="DIR2",
+        help="Another results folder read with DIR (e.g. its no-change runs); repeatable.")] = None,
     param: Annotated[list[str] | None, typer.Option(
         "--param", "-p", metavar="GROUP.NAME=VALUE",
         help="Override a metric or classification parameter (see docs/metrics.md), "
@@ -87,10 +92,13 @@ def plot(
     """Draw the paper's figures, the adaptation metrics and the classification.
 
     Writes to FIGDIR the figures fig1_layout, fig2_steps_ql, fig3_steps_pd,
-    fig4_detections_pd, policy_* and entropy_*, and the tables summary.csv
-    (adaptation and detection scores against the ground-truth affected states),
-    ranking.csv (detectors ranked per change) and classification.csv (all
-    printed). Runs are grouped by method, detector, change kind and change
+    fig4_detections_pd, fig5_paired_pd_ql, policy_* and entropy_*, and the tables
+    summary.csv (adaptation metrics against references common to every method,
+    detection scores against the ground-truth affected states), paired.csv
+    (every method minus QL on the same change, paired by seed, with intervals,
+    p-values and their Holm adjustment), ranking.csv (detectors ranked per
+    change) and classification.csv (all printed). --control adds another
+    folder's runs, e.g. the no-change sweep. Runs are grouped by method, detector, change kind and change
     start, and by any swept value. A table with other detectors or several kinds
     of change also gets steps_*, detections_* and compare_* figures.
     Definitions: docs/metrics.md.
@@ -104,7 +112,7 @@ def plot(
 
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
-        res = report.load_results(results)
+        res = report.load_results(results, control or [])
     except report.ResultsError as exc:
         _fail(str(exc))
     figdir = out or results / "figures"
@@ -124,23 +132,31 @@ def plot(
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    from dynrl_cli.analysis import figures, report
+    from dynrl_cli.analysis import report
+    from dynrl_cli.analysis.paired import format_paired
+    from dynrl_cli.analysis.pipeline import plot_all
 
     notes = list(res.notes)
-    groups = report.build_groups(res, notes)
-    varying = report.varying_conditions(groups)
-    rows = report.summarize(res, groups, mp, notes)
-    ranking = report.ranking_rows(rows, varying)
-    typed = report.classify_groups(groups, cp)
-    crows = report.classification_rows(typed, varying)
     written = []
-    for name, fig in figures.build_figures(res, groups, typed, mp, cp, log_y):
+
+    def save(name: str, fig: Figure) -> None:
         path = figdir / f"{name}.{fmt.value}"
         FigureCanvasAgg(fig)
         fig.savefig(path, dpi=150)
         written.append(path.name)
-    for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("classification.csv", crows)):
+        fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
+        gc.collect()
+
+    from dynrl_cli.analysis.common import one_blas_thread
+
+    one_blas_thread()  # small products only: BLAS threads would just spin
+    t = plot_all(res, mp, cp, log_y, save, notes)
+    groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,
+                                                    t.classification)
+    for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("paired.csv", prows),
+                       ("classification.csv", crows)):
         write_csv(data, figdir / stem)
         written.append(stem)
     for method in ("QL", "PD"):
@@ -155,14 +171,18 @@ def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any) ->
                    "use more seeds", err=True)
     typer.echo(f"adaptation metrics (mean over runs, {mp.level:.0%} bootstrap interval over runs, "
                f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
-    typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "truncated")))
+    typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "area_vs_control",
+                                          "final_level", "truncated")))
     typer.echo("")
     typer.echo(report.format_table(rows, ("false_detections", "false_alarm_rate", "detection_delay",
                                           "detected_runs")))
     typer.echo("")
     typer.echo(report.format_table(rows, ("precision", "recall", "f1")))
+    typer.echo("\npaired differences from QL (mean over common seeds, "
+               f"{mp.level:.0%} interval; area against the optimum, recovery against one level per change):")
+    typer.echo(format_paired(prows))
     typer.echo("\nranking per change (#1 = best; recovery and area: lower is better, F1: higher):")
     typer.echo(report.format_ranking(ranking))
-    typer.echo("\nclassification (SPEC section 4):")
+    typer.echo("\nclassification (the paper's section 4):")
     typer.echo(_classification_text(crows, varying))
     typer.echo(f"\n{len(written)} files in {figdir}: {', '.join(written)}")
