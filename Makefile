@@ -26,7 +26,7 @@ setup: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
 	$(BIN)/dynrl sweep --config configs/sweeps/no_change.yaml --out $(NO_CHANGE)
-	$(BIN)/dynrl plot $(OUT) --out $(OUT)/figures
+	$(BIN)/dynrl plot $(OUT) --control $(NO_CHANGE) --out $(OUT)/figures
 
 ## ruff, mypy, pytest and the documentation build.
 test: $(STAMP)
