@@ -20,6 +20,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 import dynrl_cli  # noqa: E402
 from dynrl_cli.analysis.reference import change_reference  # noqa: E402
@@ -40,10 +41,11 @@ def main() -> None:
         ref = change_reference(lay, "extend", int(start), 175, 500, 25.0, 25.0, 2500)
         sub = df[df.change_start == start]
 
-        def per_seed(variant: str) -> tuple[np.ndarray, np.ndarray]:
+        def per_seed(variant: str, sub: pd.DataFrame = sub, start: int = int(start),
+                     after: float = ref.after) -> tuple[np.ndarray, np.ndarray]:
             v = sub[sub.variant == variant].pivot(index="seed", columns="episode", values="steps")
             steps = v.to_numpy(dtype=float)
-            excess = (steps[:, start:start + WINDOW] - ref.after).mean(axis=1)
+            excess = (steps[:, start:start + WINDOW] - after).mean(axis=1)
             pre = steps[:, start - PRE:start].mean(axis=1)
             return excess, pre
 
