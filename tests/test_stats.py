@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import PAPER_LAYOUT
 from scipy import stats as sps
 
 from dynrl_cli.analysis import metrics as M
 from dynrl_cli.analysis import stats as S
-from tests.conftest import PAPER_LAYOUT
 
 
 def test_paired_t_matches_scipy_and_its_interval_covers_the_mean() -> None:
