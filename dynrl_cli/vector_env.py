@@ -34,7 +34,7 @@ from dynrl_cli.env import DEFAULT_LAYOUT, check_env_args, check_episode
 from dynrl_cli.experiment import kernel as K
 from dynrl_cli.experiment.engine import WorldSpec, geometry_array
 from dynrl_cli.world.layout import load_layout, validate_layout
-from dynrl_cli.world.physics import N_H, BatchPhysics, native_round
+from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, N_H, BatchPhysics, native_round
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 
 NOISE_BLOCK = 1024  # heading-noise draws taken from each sub-env's generator at a time
@@ -164,7 +164,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                  change_start_episode: int = 1500, change_duration_episodes: int = 175,
                  change_kind: str = "extend", change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
-                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = 2,
+                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = DEFAULT_SUBSTEPS,
                  render_mode: str | None = None) -> None:
         who = "DynamicPathPlanningVectorEnv"
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
