@@ -150,7 +150,7 @@ def scope_states(nx: int, ny: int, Qb: np.ndarray, s: int, scope: int, radius: i
 
 
 @nb.njit(cache=True)
-def _incoming_to_mean(nx: int, ny: int, Q: np.ndarray, pol_ok: np.ndarray, b: int,
+def incoming_to_mean(nx: int, ny: int, Q: np.ndarray, pol_ok: np.ndarray, b: int,
                       s: int) -> None:
     """``detector.reset_target: state_and_incoming``: Q(s', a') to the mean of Q(s', .)
     for each neighbour s' whose action a' points into s."""
@@ -305,7 +305,7 @@ def on_detection(nx: int, ny: int, Q: np.ndarray, pol_ok: np.ndarray, rxi: np.nd
         if dur > 0:
             rcnt[b, s2] = dur
     if rxi[b, RX_TARGET] == 1:
-        _incoming_to_mean(nx, ny, Q, pol_ok, b, s)
+        incoming_to_mean(nx, ny, Q, pol_ok, b, s)
     if rxi[b, RX_PLAN_WIN] > 0:
         rxi[b, RX_PLAN_LEFT] = rxi[b, RX_PLAN_WIN] + 1  # this episode, then plan_episodes
     if rxi[b, RX_REPLAN] > 0:

@@ -215,21 +215,7 @@ def _reset_state(g: np.ndarray, Q: np.ndarray, pol_ok: np.ndarray, b: int, s: in
     pol_ok[b, s] = 0
     if target != TARGET_INCOMING:
         return
-    nx = int(g[G_NX])
-    ny = int(g[G_NY])
-    i = s % nx
-    j = s // nx
-    n_act = Q.shape[2]
-    for a in range(n_act):
-        th = a * 2.0 * math.pi / n_act
-        di = int(round(math.cos(th)))
-        dj = int(round(math.sin(th)))
-        i2 = i - di
-        j2 = j - dj
-        if 0 <= i2 < nx and 0 <= j2 < ny and (di != 0 or dj != 0):
-            q2 = Q[b, j2 * nx + i2]
-            q2[a] = q2.mean()
-            pol_ok[b, j2 * nx + i2] = 0
+    R.incoming_to_mean(int(g[G_NX]), int(g[G_NY]), Q, pol_ok, b, s)
 
 
 @nb.njit(cache=True)
