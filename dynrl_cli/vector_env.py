@@ -1,19 +1,25 @@
-"""The room as a native Gymnasium vector env: many agents per Pymunk space.
+"""The room as a native Gymnasium vector env: all sub-envs stepped in one compiled call.
 
 ``gymnasium.make_vec("dynrl/DynamicPathPlanning-v0", num_envs=N,
 vectorization_mode="vector_entry_point")`` builds :class:`DynamicPathPlanningVectorEnv`.
-It steps all ``N`` agents at once on the batch engine's pieces: the compiled free-move
-test and exact integration of :mod:`dynrl_cli.experiment.kernel` for every agent in
-one call, and one :meth:`~dynrl_cli.world.physics.BatchPhysics.step_rows` round per
-Pymunk space for the moves that touch a wall. A space holds up to
-:data:`~dynrl_cli.world.physics.MAX_SLOTS` agents; more envs use more spaces.
+One step of all ``N`` sub-envs is one compiled call (:func:`_step_all`): every heading,
+the free-move test and exact integration of :mod:`dynrl_cli.experiment.kernel`, the
+Pymunk move (:func:`~dynrl_cli.world.physics.native_round`) of each sub-env whose move
+can touch a wall, and every goal test, step cap, reward and grid cell. Python only
+draws heading noise in blocks, resets ended episodes and copies the results out.
+
+Each sub-env has its own Pymunk space (one agent in it), as the single env has: Chipmunk
+keeps contact history (cached arbiters whose impulses warm-start the next contact, aged
+by the space's steps), so in a shared space an agent's history would also be aged by its
+neighbours' moves, and its trajectory would no longer be guaranteed to be the single
+env's. Any ``N`` works.
 
 Sub-env ``i`` is the single :class:`~dynrl_cli.env.DynamicPathPlanningEnv` with the
 same arguments and the same seed, move for move: the same heading-noise stream (drawn
 in blocks from the same generator), the same schedule over its own episodes, the same
-physics (shape filters keep agents in one space apart). Autoreset follows Gymnasium
-1.x's default ``AutoresetMode.NEXT_STEP``: the step after an episode ends resets that
-sub-env (its action is ignored, reward 0, the observation and ``info`` of the reset).
+Pymunk calls on a space built the same way. Autoreset follows Gymnasium 1.x's default
+``AutoresetMode.NEXT_STEP``: the step after an episode ends resets that sub-env (its
+action is ignored, reward 0, the observation and ``info`` of the reset).
 """
 
 from __future__ import annotations
@@ -28,7 +34,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba.typed import List
+from numba.core import types
+from numba.extending import intrinsic
 
 from dynrl_cli.env import DEFAULT_LAYOUT, check_env_args, check_episode
 from dynrl_cli.experiment import kernel as K
@@ -38,6 +45,27 @@ from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, N_H, BatchPhysics, native_
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 
 NOISE_BLOCK = 1024  # heading-noise draws taken from each sub-env's generator at a time
+
+# columns of the address array ``mem`` (n, N_MEM): where each sub-env's Pymunk buffers live,
+# its row of the move buffer, its row of the output positions, and the three ``num`` fields
+# (int32 x 4 each) that native_round resets. Addresses rather than a numba typed List of
+# arrays: unboxing five typed Lists cost about 6 us per step, more than the rest of the call.
+M_PV, M_GOT, M_NPV, M_NV, M_NP = range(5)
+N_MEM = 5
+
+
+def _as_ptr_typer(typingctx, addr, ty):  # type: ignore[no-untyped-def]
+    """The int64 address ``addr`` as a pointer to the dtype ``ty`` (for ``nb.carray``)."""
+    ptr = types.CPointer(ty.dtype)
+    sig = ptr(types.int64, ty)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return builder.inttoptr(args[0], context.get_value_type(ptr))
+
+    return sig, codegen
+
+
+_as_ptr: Any = intrinsic(_as_ptr_typer)
 
 
 @nb.njit(cache=True)
@@ -74,25 +102,28 @@ def _moves(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, pos: np.ndarray,
 
 @nb.njit(cache=True)
 def _rounds(blocked: np.ndarray, pos: np.ndarray, disp: np.ndarray, n_sub: int, h: np.ndarray,
-            rows: np.ndarray, pvs: Any, npvs: Any, nvs: Any, nps: Any, gots: Any) -> bool:
+            mem: np.ndarray) -> bool:
     """The Pymunk move of every blocked sub-env in its own space: what
     :meth:`~dynrl_cli.world.physics.BatchPhysics.move` does (fill the move buffer, one
     :func:`~dynrl_cli.world.physics.native_round`, read the position), for all of them in
-    one compiled call. Returns False if Pymunk moved an output buffer."""
+    one compiled call. ``mem`` holds the addresses of each space's buffers (``M_*``).
+    Returns False if Pymunk moved an output buffer."""
     for i in range(blocked.shape[0]):
         if not blocked[i]:
             continue
-        pv = pvs[i]
-        r = rows[i]
-        pv[r, 0] = pos[i, 0]
-        pv[r, 1] = pos[i, 1]
-        pv[r, 2] = disp[i, 0] / n_sub
-        pv[r, 3] = disp[i, 1] / n_sub
-        if not native_round(h[i], npvs[i], nvs[i], nps[i]):
+        m = mem[i]
+        pv = nb.carray(_as_ptr(m[M_PV], np.float64), 4)
+        pv[0] = pos[i, 0]
+        pv[1] = pos[i, 1]
+        pv[2] = disp[i, 0] / n_sub
+        pv[3] = disp[i, 1] / n_sub
+        if not native_round(h[i], nb.carray(_as_ptr(m[M_NPV], np.int32), 4),
+                            nb.carray(_as_ptr(m[M_NV], np.int32), 4),
+                            nb.carray(_as_ptr(m[M_NP], np.int32), 4)):
             return False
-        got = gots[i]
-        pos[i, 0] = got[r, 0]
-        pos[i, 1] = got[r, 1]
+        got = nb.carray(_as_ptr(m[M_GOT], np.float64), 2)
+        pos[i, 0] = got[0]
+        pos[i, 1] = got[1]
     return True
 
 
@@ -123,7 +154,7 @@ def _step_all(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, goals: np.ndar
               cursor: np.ndarray, sigma: float, step_len: float, n_sub: int, max_steps: int,
               disp: np.ndarray, blocked: np.ndarray, steps: np.ndarray, terminated: np.ndarray,
               truncated: np.ndarray, rewards: np.ndarray, state: np.ndarray, h: np.ndarray,
-              rows: np.ndarray, pvs: Any, npvs: Any, nvs: Any, nps: Any, gots: Any) -> int:
+              mem: np.ndarray) -> int:
     """One step of every sub-env in one compiled call: :func:`_moves`, :func:`_rounds`
     and :func:`_outcome`. Returns flags: ``BAD_ACTION`` (nothing was changed),
     ``BUFFER_MOVED``, ``ANY_DONE`` (an episode ended), ``NEED_NOISE`` (a sub-env used
@@ -134,7 +165,7 @@ def _step_all(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, goals: np.ndar
     flags = 0
     n_blocked = _moves(g, segs, walls, pos, actions, moving, noise, cursor, sigma, step_len,
                        n_sub, disp, blocked)
-    if n_blocked > 0 and not _rounds(blocked, pos, disp, n_sub, h, rows, pvs, npvs, nvs, nps, gots):
+    if n_blocked > 0 and not _rounds(blocked, pos, disp, n_sub, h, mem):
         return BUFFER_MOVED
     _outcome(g, pos, goals, moving, steps, max_steps, terminated, truncated, rewards, state)
     for i in range(pos.shape[0]):
@@ -149,12 +180,12 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
     """``num_envs`` copies of :class:`~dynrl_cli.env.DynamicPathPlanningEnv`, stepped together.
 
     Takes the single env's arguments (checked the same way) plus ``num_envs`` (>= 1,
-    any size: every 31 sub-envs share one Pymunk space). ``reset(seed=s)`` seeds sub-env
+    any size; each sub-env has its own Pymunk space). ``reset(seed=s)`` seeds sub-env
     ``i`` with ``s + i`` (a list gives one seed each), as ``SyncVectorEnv`` does;
     ``options={"episode": e}`` sets every reset sub-env's schedule episode and
     ``options={"reset_mask": mask}`` resets only some. ``info`` holds the single env's
     keys as arrays (``change_episode``, ``wall_end_x``, ``state``, ``steps``), each with
-    its ``_key`` mask.
+    its ``_key`` mask (all True, one read-only array shared by the four keys).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10,
@@ -206,17 +237,12 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._segs = lay.fixed_segments()
         self.physics = [BatchPhysics(lay, 1, w.agent_radius_mm, self.substeps) for _ in range(n)]
         self._fast = all(p.fast for p in self.physics)
-        # what _rounds needs of each space; an entry is renewed when its body is replaced
+        # what _rounds needs of each space; a row is renewed when its body is replaced
         self._h = np.zeros((n, N_H), dtype=np.int64)
-        self._rows = np.zeros(n, dtype=np.int64)
-        self._pvs: Any = List()
-        self._npvs: Any = List()
-        self._nvs: Any = List()
-        self._nps: Any = List()
-        self._gots: Any = List()
+        self._mem = np.zeros((n, N_MEM), dtype=np.int64)
         if self._fast:
             for i in range(n):
-                self._native(i, new=True)
+                self._native(i)
         self._start = np.array(lay.start, dtype=np.float64)
         self._pos = np.tile(self._start, (n, 1))
         self._walls = np.tile(lay.changing_segment(0.0), (n, 1))
@@ -239,6 +265,8 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._any_done = False  # some sub-env's episode ended: it resets on the next step
         self._need_noise = True  # some sub-env needs new heading-noise draws
         self._all_moving = np.ones(n, dtype=np.bool_)
+        self._info_mask = np.ones(n, dtype=np.bool_)
+        self._info_mask.flags.writeable = False
 
     # -- the schedule and the reset of one sub-env --------------------------------------
 
@@ -268,24 +296,26 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._steps[i] = 0
         self._state[i] = K.cell_of(self._g, self._start[0], self._start[1])
 
-    def _native(self, i: int, new: bool = False) -> None:
+    def _native(self, i: int) -> None:
+        """Sub-env i's rows of the handle and address arrays, read from its space. The
+        arrays they point into belong to ``self.physics[i]`` and stay valid until its
+        body is replaced, when this is called again."""
         phys = self.physics[i]
         h, n_pv, n_v, n_p, got = phys.native()
+        r = int(phys.rows[0])
+        pv = phys.pv
+        for a in (pv, got, n_pv, n_v, n_p):  # rows of C-contiguous arrays: what _rounds reads
+            assert a.flags.c_contiguous
         self._h[i] = h
-        self._rows[i] = phys.rows[0]
-        for lst, arr in ((self._pvs, phys.pv), (self._npvs, n_pv), (self._nvs, n_v),
-                         (self._nps, n_p), (self._gots, got)):
-            if new:
-                lst.append(arr)
-            else:
-                lst[i] = arr
+        self._mem[i] = (pv[r].ctypes.data, got[r].ctypes.data, n_pv.ctypes.data,
+                        n_v.ctypes.data, n_p.ctypes.data)
 
     def _infos(self) -> dict[str, Any]:
-        mask = np.ones(self.num_envs, dtype=np.bool_)
+        mask = self._info_mask  # every key is set for every sub-env: one read-only mask
         return {"change_episode": self._episode.copy(), "_change_episode": mask,
-                "wall_end_x": self._walls[:, 2].copy(), "_wall_end_x": mask.copy(),
-                "state": self._state.copy(), "_state": mask.copy(),
-                "steps": self._steps.copy(), "_steps": mask.copy()}
+                "wall_end_x": self._walls[:, 2].copy(), "_wall_end_x": mask,
+                "state": self._state.copy(), "_state": mask,
+                "steps": self._steps.copy(), "_steps": mask}
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -351,8 +381,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                               moving, self._noise, self._cursor, self.sigma, self.step_mm,
                               self.substeps, self.max_steps, self._disp, self._blocked,
                               self._steps, self._terminated, self._truncated, self._rewards,
-                              self._state, self._h, self._rows, self._pvs, self._npvs, self._nvs,
-                              self._nps, self._gots)
+                              self._state, self._h, self._mem)
             if flags & BAD_ACTION:
                 raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
             if flags & BUFFER_MOVED:
