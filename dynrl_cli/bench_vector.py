@@ -70,11 +70,11 @@ def _timed_native_rounds(acc: list[float]) -> Iterator[None]:
         return V.ANY_DONE | V.NEED_NOISE
 
     orig = V._step_all
-    V._step_all = step_all
+    setattr(V, "_step_all", step_all)  # noqa: B010  (a measurement swap; mypy sees a Dispatcher)
     try:
         yield
     finally:
-        V._step_all = orig
+        setattr(V, "_step_all", orig)  # noqa: B010
 
 
 @contextmanager
@@ -91,11 +91,11 @@ def _timed_sync_rounds(acc: list[float]) -> Iterator[None]:
         acc[1] += 1
         return ok
 
-    P.native_round = rnd
+    setattr(P, "native_round", rnd)  # noqa: B010  (as above)
     try:
         yield
     finally:
-        P.native_round = orig
+        setattr(P, "native_round", orig)  # noqa: B010
 
 
 def _pymunk_share(venv: Any, actions: np.ndarray,
@@ -132,13 +132,12 @@ def vector_bench(num_envs: int = 31, steps: int = 2000, seed: int = 0,
     pairs = []
     for k in range(repeat):
         if k % 2 == 0:
-            r_native = _rate(native, actions)
-            r_sync = _rate(sync, actions)
+            rn = _rate(native, actions)
+            rs = _rate(sync, actions)
         else:  # every other pair the other way round, so neither always runs first
-            r_sync = _rate(sync, actions)
-            r_native = _rate(native, actions)
-        pairs.append((r_native[0] / r_sync[0], r_native[0], r_sync[0],
-                      r_native[1] / r_sync[1], r_native[1], r_sync[1]))
+            rs = _rate(sync, actions)
+            rn = _rate(native, actions)
+        pairs.append((rn[0] / rs[0], rn[0], rs[0], rn[1] / rs[1], rn[1], rs[1]))
     shares = [(*_pymunk_share(native, actions, _timed_native_rounds),
                *_pymunk_share(sync, actions, _timed_sync_rounds)) for _ in range(repeat)]
     native.close()
