@@ -12,7 +12,8 @@ Each sub-env has its own Pymunk space (one agent in it), as the single env has: 
 keeps contact history (cached arbiters whose impulses warm-start the next contact, aged
 by the space's steps), so in a shared space an agent's history would also be aged by its
 neighbours' moves, and its trajectory would no longer be guaranteed to be the single
-env's. Any ``N`` works.
+env's. (A shared space of 31, the engine's way, was also measured slower here: see the
+performance docs.) Any ``N`` works.
 
 Sub-env ``i`` is the single :class:`~dynrl_cli.env.DynamicPathPlanningEnv` with the
 same arguments and the same seed, move for move: the same heading-noise stream (drawn
