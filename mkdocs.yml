@@ -106,6 +106,9 @@ nav:
   - API reference:
       - dynrl_cli.config: api/config.md
       - dynrl_cli.world.layout: api/layout.md
+      - dynrl_cli.world.validate: api/validate.md
+      - dynrl_cli.world.motion: api/motion.md
+      - dynrl_cli.world.render: api/render.md
       - dynrl_cli.world.schedule: api/schedule.md
       - dynrl_cli.world.physics: api/physics.md
       - dynrl_cli (Python API): api/api.md
@@ -113,6 +116,7 @@ nav:
       - dynrl_cli.vector_env: api/vector_env.md
       - dynrl_cli.agents.qlearning: api/qlearning.md
       - dynrl_cli.agents.detector: api/detector.md
+      - dynrl_cli.experiment.spec: api/spec.md
       - dynrl_cli.experiment.engine: api/engine.md
       - dynrl_cli.experiment.runner: api/runner.md
       - dynrl_cli.experiment.store: api/store.md

@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 import pymunk
 
-from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, RunSpec, WorldSpec, run_streams
-from dynrl_cli.world.layout import Layout
-from dynrl_cli.world.physics import SETTLE_STEPS, SOLVER_ITERATIONS
+from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, WorldSpec, run_streams
+from dynrl_cli.experiment.spec import RunSpec, make_spec
+from dynrl_cli.world.layout import GOAL_REWARD, Layout
+from dynrl_cli.world.physics import MAX_SLOTS, SETTLE_STEPS, SOLVER_ITERATIONS
 from dynrl_cli.world.schedule import progress
 
 
@@ -51,10 +52,11 @@ class _RefDetector:
 
     def update(self, h: float, spec: RunSpec) -> bool:
         self.nsamp += 1
-        if self.nsamp < spec.theta_t:
+        d = spec.detector
+        if self.nsamp < d.theta_t:
             return False
         self.nsamp = 0
-        ks, kl = 2.0 / (spec.ema_short + 1.0), 2.0 / (spec.ema_long + 1.0)
+        ks, kl = 2.0 / (d.ema_short + 1.0), 2.0 / (d.ema_long + 1.0)
         if self.n == 0:
             self.es = self.el = h
         else:
@@ -63,12 +65,12 @@ class _RefDetector:
         macd = self.es - self.el
         self.n += 1
         self.hist.append(macd)
-        if len(self.hist) > spec.signal:
+        if len(self.hist) > d.signal:
             self.hist.pop(0)
         hit = False
-        if self.n >= spec.signal:
-            sig = sum(self.hist) / spec.signal
-            hit = self.below and macd > sig and macd < 0.0 and macd - self.prev > spec.theta_m
+        if self.n >= d.signal:
+            sig = sum(self.hist) / d.signal
+            hit = self.below and macd > sig and macd < 0.0 and macd - self.prev > d.theta_m
             self.below = macd < sig
         self.prev = macd
         return hit
@@ -98,18 +100,19 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
     w, h = lay.room.width, lay.room.height
     g = lay.goal
     n_sub = world.substeps
-    q = [[spec.q_init] * 8 for _ in range(nx * ny)]
+    q = [[spec.agent.q_init] * 8 for _ in range(nx * ny)]
     dets = [_RefDetector() for _ in range(nx * ny)]
     ru, rn = run_streams(spec.seed)
     unif: list[float] = []
     norm: list[float] = []
     cursor = RNG_BLOCK
     steps_out = np.zeros(spec.episodes, dtype=np.int64)
-    tau, alpha, gamma = spec.tau, spec.alpha, spec.gamma
+    tau, alpha, gamma = spec.agent.tau, spec.agent.alpha, spec.agent.gamma
+    ch, sigma = spec.change, spec.world.heading_noise_rad
     last_wall = (c0[2], c0[3])
     for ep in range(spec.episodes):
-        cw = lay.changing_segment(progress(spec.change_kind, ep, spec.change_start,
-                                           spec.change_duration))
+        cw = lay.changing_segment(progress(ch.kind, ep, ch.start_episode,
+                                           ch.duration_episodes))
         if (cw[2], cw[3]) != last_wall:
             wall.unsafe_set_endpoints((cw[0], cw[1]), (cw[2], cw[3]))
             space.reindex_shape(wall)
@@ -134,7 +137,7 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
                 if thresh < c:
                     a = i
                     break
-            theta = a * (2.0 * math.pi / 8) + spec.heading_noise_rad * z
+            theta = a * (2.0 * math.pi / 8) + sigma * z
             dx, dy = world.step_mm * math.cos(theta), world.step_mm * math.sin(theta)
             body.position = (x, y)
             body.velocity = (0.0, 0.0)
@@ -149,7 +152,7 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
             greedy = qs[a] >= m
             reached = g.x_min <= x <= g.x_max and g.y_min <= y <= g.y_max
             s2 = min(ny - 1, max(0, int(y * ny / h))) * nx + min(nx - 1, max(0, int(x * nx / w)))
-            target = spec.reward if reached else gamma * max(q[s2])
+            target = GOAL_REWARD if reached else gamma * max(q[s2])
             qs[a] += alpha * (target - qs[a])
             steps += 1
             if spec.method == "PD" and greedy and dets[s].update(_entropy(qs, tau), spec):
@@ -198,8 +201,10 @@ class BenchResult:
 def bench_specs(runs: int, episodes: int) -> list[RunSpec]:
     """The benchmark workload: PD on the paper room, the change in the middle."""
     start = episodes // 2
-    return [RunSpec(key=f"bench-{s}", seed=s, episodes=episodes, method="PD",
-                    change_start=start, change_duration=max(1, episodes // 4)) for s in range(runs)]
+    return [make_spec(f"bench-{s}", s, {"episodes": episodes, "agent.method": "PD",
+                                        "change.start_episode": start,
+                                        "change.duration_episodes": max(1, episodes // 4)})
+            for s in range(runs)]
 
 
 def peak_rss_mb() -> float:
@@ -218,7 +223,7 @@ def run_bench(world: WorldSpec, runs: int, episodes: int, reference_runs: int | 
     list(Engine(world, n_slots=1).run(bench_specs(1, 2)))
     warm = time.perf_counter() - t0
     specs = bench_specs(runs, episodes)
-    eng = Engine(world, n_slots=min(31, runs))
+    eng = Engine(world, n_slots=min(MAX_SLOTS, runs))
     t0 = time.perf_counter()
     eres = {r.spec.key: r.steps for r in eng.run(specs)}
     t_eng = time.perf_counter() - t0
@@ -248,7 +253,7 @@ def scaling(world: WorldSpec, sizes: list[int], episodes: int) -> list[dict[str,
     rows = []
     for n in sizes:
         specs = bench_specs(n, episodes)
-        eng = Engine(world, n_slots=min(31, n))
+        eng = Engine(world, n_slots=min(MAX_SLOTS, n))
         t0 = time.perf_counter()
         steps = sum(int(r.steps.sum()) for r in eng.run(specs))
         dt = time.perf_counter() - t0

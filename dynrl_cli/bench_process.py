@@ -23,7 +23,8 @@ from typing import Any
 import typer
 import yaml
 
-from dynrl_cli.experiment.engine import RunSpec, WorldSpec
+from dynrl_cli.experiment.engine import WorldSpec
+from dynrl_cli.experiment.spec import make_spec
 
 LAYOUT = Path(__file__).resolve().parent / "layouts" / "paper.yaml"
 
@@ -84,8 +85,10 @@ def whole_process(seeds: int = 31, episodes: int = 150, start: int = 50, duratio
         engine_steps = int(sum(table.column("steps").to_pylist()))
     world = WorldSpec(load_layout(LAYOUT))
     n_ref = min(seeds, reference_runs or seeds)
-    specs = [RunSpec(key=f"ref-{s}", seed=s, episodes=episodes, method="PD",
-                     change_start=start, change_duration=duration) for s in range(n_ref)]
+    specs = [make_spec(f"ref-{s}", s, {"episodes": episodes, "agent.method": "PD",
+                                       "change.start_episode": start,
+                                       "change.duration_episodes": duration})
+             for s in range(n_ref)]
     t0 = time.perf_counter()
     ref_steps = sum(int(reference_run(world, s).sum()) for s in specs)
     ref_s = time.perf_counter() - t0

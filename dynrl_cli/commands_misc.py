@@ -106,7 +106,8 @@ def layout(
         dynrl layout configs/layouts/paper.yaml --out room.png
     """
     from dynrl_cli.world.geometry import shortest_path_length
-    from dynrl_cli.world.layout import LayoutError, load_layout, validate_layout
+    from dynrl_cli.world.layout import LayoutError, load_layout
+    from dynrl_cli.world.validate import validate_layout
 
     if not 0.0 < radius <= 100.0:
         fail(f"--radius {radius}: must be in (0, 100] mm")

@@ -1,7 +1,7 @@
 """The dynamic path-planning room as a Gymnasium environment (one run, batch of one).
 
 It uses the same pieces as the batch engine: the free-move test and exact integration
-of :mod:`dynrl_cli.experiment.kernel`, and Pymunk through
+of :mod:`dynrl_cli.world.motion`, and Pymunk through
 :class:`dynrl_cli.world.physics.BatchPhysics` for moves that touch a wall. The changing
 wall follows its schedule over the episodes counted across ``reset`` calls.
 
@@ -20,11 +20,11 @@ import numpy as np
 from gymnasium import spaces
 from pydantic import ValidationError
 
-from dynrl_cli.experiment import kernel as K
-from dynrl_cli.experiment.engine import WorldSpec, geometry_array
-from dynrl_cli.world.layout import load_layout, validate_layout
+from dynrl_cli.world.layout import GOAL_REWARD, load_layout
+from dynrl_cli.world.motion import cell_of, free_move, geometry_array, move_is_free
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
+from dynrl_cli.world.validate import validate_layout
 
 DEFAULT_LAYOUT = Path(__file__).parent / "layouts" / "paper.yaml"
 
@@ -103,7 +103,8 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ``Box(0, [width, height], (2,), float64)``: the agent centre (x, y) in mm.
 
     ## Reward
-    ``10`` on the step whose end position lies in the goal area, else ``0``.
+    ``10`` (:data:`~dynrl_cli.world.layout.GOAL_REWARD`, as in the engine) on the step
+    whose end position lies in the goal area, else ``0``.
 
     ## Starting state
     The layout's start point (default (450, 50)).
@@ -164,7 +165,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self.render_mode = render_mode
         lay = self.layout
         self.physics = BatchPhysics(lay, 1, agent_radius_mm, self.substeps)
-        self._g = geometry_array(WorldSpec(lay, self.step_mm, agent_radius_mm, self.substeps))
+        self._g = geometry_array(lay, self.step_mm, agent_radius_mm, self.substeps)
         self._segs = lay.fixed_segments()
         self.action_space = spaces.Discrete(8)
         self.observation_space = spaces.Box(
@@ -183,7 +184,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
 
     def _info(self) -> dict[str, Any]:
         return {"change_episode": self._episode, "wall_end_x": float(self._wall[2]),
-                "state": int(K.cell_of(self._g, self._pos[0], self._pos[1])),
+                "state": int(cell_of(self._g, self._pos[0], self._pos[1])),
                 "steps": self._steps}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -217,8 +218,8 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         theta = int(action) * (math.pi / 4) + self.sigma * float(self.np_random.standard_normal())
         dx, dy = self.step_mm * math.cos(theta), self.step_mm * math.sin(theta)
         x, y = float(self._pos[0]), float(self._pos[1])
-        if K.move_is_free(self._g, self._segs, self._wall, x, y, dx, dy):
-            self._pos = np.array(K.free_move(x, y, dx, dy, self.substeps))
+        if move_is_free(self._g, self._segs, self._wall, x, y, dx, dy):
+            self._pos = np.array(free_move(x, y, dx, dy, self.substeps))
         else:
             self._pos = self.physics.move(self._pos[None, :], np.array([[dx, dy]]))[0]
         self._steps += 1
@@ -227,11 +228,12 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
                           and gl.y_min <= self._pos[1] <= gl.y_max)
         truncated = (not terminated) and self._steps >= self.max_steps
         self._over = terminated or truncated
-        return self._pos.copy(), 10.0 if terminated else 0.0, terminated, truncated, self._info()
+        return self._pos.copy(), GOAL_REWARD if terminated else 0.0, terminated, truncated, self._info()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         from dynrl_cli.world.render import render_rgb
 
-        return render_rgb(self.layout, self._wall, self._pos, self.physics.radius)
+        return render_rgb(self.layout, self._wall, self._pos, self.physics.radius,
+                          goal=self._goal)

@@ -3,7 +3,7 @@
 ``gymnasium.make_vec("dynrl/DynamicPathPlanning-v0", num_envs=N,
 vectorization_mode="vector_entry_point")`` builds :class:`DynamicPathPlanningVectorEnv`.
 It steps all ``N`` agents at once on the batch engine's pieces: the compiled free-move
-test and exact integration of :mod:`dynrl_cli.experiment.kernel` for every agent in
+test and exact integration of :mod:`dynrl_cli.world.motion` for every agent in
 one call, and one :meth:`~dynrl_cli.world.physics.BatchPhysics.step_rows` round per
 Pymunk space for the moves that touch a wall. A space holds up to
 :data:`~dynrl_cli.world.physics.MAX_SLOTS` agents; more envs use more spaces.
@@ -31,11 +31,11 @@ from gymnasium.vector.utils import batch_space
 from numba.typed import List
 
 from dynrl_cli.env import DEFAULT_LAYOUT, check_env_args, check_episode
-from dynrl_cli.experiment import kernel as K
-from dynrl_cli.experiment.engine import WorldSpec, geometry_array
-from dynrl_cli.world.layout import load_layout, validate_layout
+from dynrl_cli.world import motion as M
+from dynrl_cli.world.layout import GOAL_REWARD, load_layout
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, N_H, BatchPhysics, native_round
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
+from dynrl_cli.world.validate import validate_layout
 
 NOISE_BLOCK = 1024  # heading-noise draws taken from each sub-env's generator at a time
 
@@ -60,8 +60,8 @@ def _moves(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, pos: np.ndarray,
         dy = step_len * math.sin(theta)
         x = pos[i, 0]
         y = pos[i, 1]
-        if K.move_is_free(g, segs, walls[i], x, y, dx, dy):
-            nx, ny = K.free_move(x, y, dx, dy, n_sub)
+        if M.move_is_free(g, segs, walls[i], x, y, dx, dy):
+            nx, ny = M.free_move(x, y, dx, dy, n_sub)
             pos[i, 0] = nx
             pos[i, 1] = ny
         else:
@@ -104,14 +104,14 @@ def _outcome(g: np.ndarray, pos: np.ndarray, goals: np.ndarray, moving: np.ndarr
     for i in range(pos.shape[0]):
         x = pos[i, 0]
         y = pos[i, 1]
-        state[i] = K.cell_of(g, x, y)
+        state[i] = M.cell_of(g, x, y)
         if not moving[i]:
             continue
         steps[i] += 1
         term = goals[i, 0] <= x <= goals[i, 2] and goals[i, 1] <= y <= goals[i, 3]
         terminated[i] = term
         truncated[i] = (not term) and steps[i] >= max_steps
-        rewards[i] = 10.0 if term else 0.0
+        rewards[i] = GOAL_REWARD if term else 0.0
 
 
 BAD_ACTION, BUFFER_MOVED, ANY_DONE, NEED_NOISE = 1, 2, 4, 8  # flags of _step_all
@@ -202,7 +202,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             low=np.zeros(2), high=np.array([lay.room.width, lay.room.height]), dtype=np.float64)
         self.observation_space = batch_space(self.single_observation_space, n)
 
-        self._g = geometry_array(WorldSpec(lay, self.step_mm, w.agent_radius_mm, self.substeps))
+        self._g = M.geometry_array(lay, self.step_mm, w.agent_radius_mm, self.substeps)
         self._segs = lay.fixed_segments()
         self.physics = [BatchPhysics(lay, 1, w.agent_radius_mm, self.substeps) for _ in range(n)]
         self._fast = all(p.fast for p in self.physics)
@@ -266,7 +266,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             self._native(i)
         self._pos[i] = self._start
         self._steps[i] = 0
-        self._state[i] = K.cell_of(self._g, self._start[0], self._start[1])
+        self._state[i] = M.cell_of(self._g, self._start[0], self._start[1])
 
     def _native(self, i: int, new: bool = False) -> None:
         phys = self.physics[i]

@@ -13,8 +13,10 @@ from conftest import PAPER_LAYOUT
 import dynrl_cli  # noqa: F401
 from dynrl_cli.agents.detector import DI_NMACD
 from dynrl_cli.experiment import kernel as K
-from dynrl_cli.experiment.engine import Engine, RunSpec, WorldSpec
+from dynrl_cli.experiment.engine import Engine, WorldSpec
+from dynrl_cli.experiment.spec import RunSpec, make_spec
 from dynrl_cli.world.layout import load_layout
+from dynrl_cli.world.physics import MAX_SLOTS
 from dynrl_cli.world.schedule import progress
 
 LAYOUT = load_layout(PAPER_LAYOUT)
@@ -30,13 +32,14 @@ def test_schedules_of_each_kind() -> None:
 
 
 def _run(specs: list[RunSpec], layout: object = LAYOUT) -> dict[str, object]:
-    eng = Engine(WorldSpec(layout), n_slots=min(31, len(specs)))  # type: ignore[arg-type]
+    eng = Engine(WorldSpec(layout), n_slots=min(MAX_SLOTS, len(specs)))  # type: ignore[arg-type]
     return {r.spec.key: r for r in eng.run(specs)}
 
 
 def test_wall_follows_each_kind_in_the_engine() -> None:
-    specs = [RunSpec(key=k, seed=0, episodes=8, change_kind=k, change_start=2, change_duration=2,
-                     change_hold=1, method="QL", max_steps=3000)
+    specs = [make_spec(k, 0, {"episodes": 8, "change.kind": k, "change.start_episode": 2,
+                              "change.duration_episodes": 2, "change.hold_episodes": 1,
+                              "agent.method": "QL", "max_steps": 3000})
              for k in ("extend", "abrupt", "retract", "goal", "none")]
     res = _run(specs)
     walls = {k: r.wall_end_x.tolist() for k, r in res.items()}  # type: ignore[attr-defined]
@@ -69,8 +72,8 @@ def test_oracle_resets_exactly_the_affected_states_at_the_change_start() -> None
     eng = Engine(WorldSpec(LAYOUT), n_slots=1)
     mask = eng.affected_mask("extend")
     assert mask.sum() > 50
-    spec = RunSpec(key="o", seed=0, episodes=6, detector_kind="oracle", change_start=3,
-                   change_duration=2, snapshot_episodes=(2, 3), max_steps=3000)
+    spec = make_spec("o", 0, {"episodes": 6, "detector.kind": "oracle", "change.start_episode": 3,
+                              "change.duration_episodes": 2, "max_steps": 3000}, snapshot_episodes=(2, 3))
     res = next(iter(eng.run([spec])))
     # one reset per affected state, all in episode 3, none before or after
     assert res.detections.tolist() == [0, 0, 0, int(mask.sum()), 0, 0]
@@ -92,7 +95,8 @@ def test_oracle_resets_exactly_the_affected_states_at_the_change_start() -> None
 
 
 def test_periodic_resets_every_state_each_period() -> None:
-    spec = RunSpec(key="p", seed=0, episodes=7, detector_kind="periodic", period=3, max_steps=3000)
+    spec = make_spec("p", 0, {"episodes": 7, "detector.kind": "periodic", "detector.period_episodes": 3,
+                              "max_steps": 3000})
     res = _run([spec])["p"]
     S = LAYOUT.n_states
     assert res.detections.tolist() == [0, 0, 0, S, 0, 0, S]  # type: ignore[attr-defined]
@@ -103,22 +107,25 @@ def test_rival_detectors_run_in_the_engine(corridor_layout: Path) -> None:
     # learns: two-sided tests see that fall, one-sided ("up") tests see nothing.
     lay = load_layout(corridor_layout)
 
-    def dets(**kw: object) -> int:
-        spec = RunSpec(key="r", seed=1, episodes=200, change_kind="none", heading_noise_rad=0.0, **kw)  # type: ignore[arg-type]
+    def dets(detector: dict[str, object]) -> int:
+        spec = make_spec("r", 1, {"episodes": 200, "change.kind": "none", "world.heading_noise_rad": 0.0,
+                                  "detector": detector})
         return int(next(iter(Engine(WorldSpec(lay), n_slots=1).run([spec]))).detections.sum())
 
-    assert dets(detector_kind="adwin", adwin_direction="both") > 0
-    assert dets(detector_kind="adwin", adwin_direction="up") == 0
-    assert dets(detector_kind="page_hinkley", ph_mode="both", ph_threshold=1.0) > 0
-    assert dets(detector_kind="page_hinkley", ph_mode="both", ph_threshold=1e9) == 0
+    assert dets({"kind": "adwin", "adwin": {"direction": "both"}}) > 0
+    assert dets({"kind": "adwin", "adwin": {"direction": "up"}}) == 0
+    assert dets({"kind": "page_hinkley", "page_hinkley": {"mode": "both", "threshold": 1.0}}) > 0
+    assert dets({"kind": "page_hinkley", "page_hinkley": {"mode": "both", "threshold": 1e9}}) == 0
 
 
 @pytest.mark.parametrize("kind", ["page_hinkley", "adwin"])
 def test_rival_detectors_do_not_depend_on_the_batch(kind: str) -> None:
-    spec = RunSpec(key=kind, seed=1, episodes=6, detector_kind=kind, change_start=2,
-                   change_duration=2, max_steps=5000, ph_threshold=0.2, adwin_direction="both")
+    spec = make_spec(kind, 1, {"episodes": 6, "detector.kind": kind, "change.start_episode": 2,
+                               "change.duration_episodes": 2, "max_steps": 5000,
+                               "detector.page_hinkley.threshold": 0.2,
+                               "detector.adwin.direction": "both"})
     r1 = _run([spec])[kind]
-    r2 = _run([RunSpec(key="other", seed=5, episodes=3, max_steps=3000), spec])[kind]
+    r2 = _run([make_spec("other", 5, {"episodes": 3, "max_steps": 3000}), spec])[kind]
     assert np.array_equal(r1.steps, r2.steps)  # type: ignore[attr-defined]
     assert np.array_equal(r1.detections, r2.detections)  # type: ignore[attr-defined]
 
@@ -128,8 +135,9 @@ def test_sample_all_feeds_every_step(corridor_layout: Path) -> None:
     counts = {}
     for sample in ("greedy", "all"):
         eng = Engine(WorldSpec(lay), n_slots=1)
-        spec = RunSpec(key=sample, seed=0, episodes=20, theta_t=1, sample=sample, change_kind="none",
-                       heading_noise_rad=0.0, theta_m=10.0)  # theta_m: never detect
+        spec = make_spec(sample, 0, {"episodes": 20, "detector.theta_t": 1, "detector.sample": sample,
+                                     "change.kind": "none", "world.heading_noise_rad": 0.0,
+                                     "detector.theta_m": 10.0})  # theta_m: never detect
         res = next(iter(eng.run([spec])))
         counts[sample] = (int(eng.dint[0, :, DI_NMACD].sum()), int(res.steps.sum()))
     # with theta_t = 1 every sample makes one MACD value: all steps vs greedy steps only
@@ -160,12 +168,14 @@ def test_reset_target_incoming() -> None:
 def test_oracle_at_the_end_of_a_gradual_change() -> None:
     eng = Engine(WorldSpec(LAYOUT), n_slots=1)
     n = int(eng.affected_mask("extend").sum())
-    spec = RunSpec(key="o", seed=0, episodes=7, detector_kind="oracle", oracle_at="end",
-                   change_start=2, change_duration=3, max_steps=3000)
+    spec = make_spec("o", 0, {"episodes": 7, "detector.kind": "oracle", "detector.oracle_at": "end",
+                              "change.start_episode": 2, "change.duration_episodes": 3,
+                              "max_steps": 3000})
     res = next(iter(eng.run([spec])))
     assert res.detections.tolist() == [0, 0, 0, 0, 0, n, 0]  # at t_EE = 5
-    abrupt = RunSpec(key="a", seed=0, episodes=4, detector_kind="oracle", oracle_at="end",
-                     change_kind="abrupt", change_start=2, change_duration=3, max_steps=3000)
+    abrupt = make_spec("a", 0, {"episodes": 4, "detector.kind": "oracle", "detector.oracle_at": "end",
+                                "change.kind": "abrupt", "change.start_episode": 2,
+                                "change.duration_episodes": 3, "max_steps": 3000})
     res = next(iter(eng.run([abrupt])))
     assert res.detections.tolist() == [0, 0, n, 0]  # an abrupt change ends where it starts
 

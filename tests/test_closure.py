@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from conftest import PAPER_LAYOUT
 
-from dynrl_cli.experiment.engine import Engine, RunSpec, WorldSpec
+from dynrl_cli.experiment.engine import Engine, WorldSpec
+from dynrl_cli.experiment.spec import make_spec
 from dynrl_cli.world.closure import closure_episode, closure_offset, differs, path_length
 from dynrl_cli.world.geometry import segment_segment_distance
 from dynrl_cli.world.layout import load_layout
@@ -69,9 +70,10 @@ def test_no_episode_after_closure_is_shorter_than_the_new_shortest_path() -> Non
     bound = _min_steps(path_length(LAYOUT, progress("extend", close, start, dur), R))
     before = _min_steps(path_length(LAYOUT, 0.0, R))
     assert bound > 2 * before
-    specs = [RunSpec(key=str(s), seed=s, episodes=close + n_after, method="QL",
-                     change_kind="extend", change_start=start, change_duration=dur,
-                     max_steps=20_000, tau=0.02, alpha=0.5) for s in range(4)]
+    specs = [make_spec(str(s), s, {"episodes": close + n_after, "agent.method": "QL",
+                                   "change.kind": "extend", "change.start_episode": start,
+                                   "change.duration_episodes": dur, "max_steps": 20_000,
+                                   "agent.tau": 0.02, "agent.alpha": 0.5}) for s in range(4)]
     res = list(Engine(WorldSpec(LAYOUT), n_slots=4).run(specs))
     for r in res:
         assert (r.steps >= before).all()
@@ -83,9 +85,10 @@ def test_no_episode_after_closure_is_shorter_than_the_new_shortest_path() -> Non
 def test_oracle_at_closure_resets_in_the_closure_episode_for_every_kind() -> None:
     eng = Engine(WorldSpec(LAYOUT), n_slots=4)
     start, dur = 3, 20
-    specs = [RunSpec(key=k, seed=0, episodes=start + dur + 2, detector_kind="oracle",
-                     oracle_at="closure", change_kind=k, change_start=start,
-                     change_duration=dur, max_steps=3000)
+    specs = [make_spec(k, 0, {"episodes": start + dur + 2, "detector.kind": "oracle",
+                              "detector.oracle_at": "closure", "change.kind": k,
+                              "change.start_episode": start, "change.duration_episodes": dur,
+                              "max_steps": 3000})
              for k in ("extend", "abrupt", "retract", "goal")]
     res = {r.spec.key: r for r in eng.run(specs)}
     for k, r in res.items():
@@ -98,6 +101,6 @@ def test_oracle_at_closure_resets_in_the_closure_episode_for_every_kind() -> Non
         assert r.detections.tolist() == want.tolist(), k
     assert closure_episode(LAYOUT, "extend", start, dur, R) > start
     # no closure, no reset
-    none = RunSpec(key="n", seed=0, episodes=6, detector_kind="oracle", oracle_at="closure",
-                   change_kind="none", change_start=2, max_steps=3000)
+    none = make_spec("n", 0, {"episodes": 6, "detector.kind": "oracle", "detector.oracle_at": "closure",
+                              "change.kind": "none", "change.start_episode": 2, "max_steps": 3000})
     assert next(iter(eng.run([none]))).detections.sum() == 0

@@ -9,17 +9,19 @@ from pathlib import Path
 import numpy as np
 from conftest import PAPER_LAYOUT
 
-from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
+from dynrl_cli.experiment.engine import Engine, RunResult, WorldSpec
+from dynrl_cli.experiment.spec import RunSpec, make_spec
 from dynrl_cli.world.layout import load_layout
 
 LAYOUT = load_layout(PAPER_LAYOUT)
 
 
-def _spec(seed: int, method: str = "PD", **kw: object) -> RunSpec:
-    args: dict = {"episodes": 8, "change_start": 2, "change_duration": 3, "max_steps": 4000,
-                  "snapshot_episodes": (1, 5, 7)}
-    args.update(kw)
-    return RunSpec(key=f"{method}-{seed}-{sorted(kw.items())}", seed=seed, method=method, **args)
+def _spec(seed: int, method: str = "PD", settings: dict | None = None,
+          snapshot_episodes: tuple[int, ...] = (1, 5, 7)) -> RunSpec:
+    args: dict = {"episodes": 8, "change.start_episode": 2, "change.duration_episodes": 3,
+                  "max_steps": 4000, **(settings or {}), "agent.method": method}
+    return make_spec(f"{method}-{seed}-{sorted((settings or {}).items())}", seed, args,
+                     snapshot_episodes)
 
 
 def _run(specs: list[RunSpec], n_slots: int) -> dict[str, RunResult]:
@@ -35,7 +37,7 @@ def _same(a: RunResult, b: RunResult) -> bool:
 
 
 def test_runs_identical_alone_in_a_batch_and_in_another_order() -> None:
-    probe = [_spec(0), _spec(1, "QL"), _spec(2, tau=0.2)]
+    probe = [_spec(0), _spec(1, "QL"), _spec(2, settings={"agent.tau": 0.2})]
     others = [_spec(s, m) for s in range(3, 17) for m in ("QL", "PD")][:28]
     alone = {k: v for s in probe for k, v in _run([s], 1).items()}
     batch = _run(probe + others, 31)
@@ -58,17 +60,24 @@ def test_records_are_consistent() -> None:
 
 
 def test_step_cap_truncates() -> None:
-    res = _run([_spec(0, episodes=3, max_steps=5)], 1)[_spec(0, episodes=3, max_steps=5).key]
+    spec = _spec(0, settings={"episodes": 3, "max_steps": 5})
+    res = _run([spec], 1)[spec.key]
     assert res.steps.tolist() == [5, 5, 5]
     assert res.truncated.all()
 
 
-def test_same_seed_same_first_episode_for_ql_and_pd() -> None:
-    # QL and PD share seeds; until PD's first detection they behave identically
-    r = _run([_spec(4, "QL", episodes=2), _spec(4, "PD", episodes=2)], 2)
-    ql, pd = r[_spec(4, "QL", episodes=2).key], r[_spec(4, "PD", episodes=2).key]
-    if pd.detections[0] == 0:
-        assert ql.steps[0] == pd.steps[0]
+def test_pd_is_ql_until_its_first_detection() -> None:
+    # QL and PD share seeds and streams: a PD whose detector never fires is QL record for
+    # record, and the paper's PD follows QL episode for episode until its first detection
+    ql = _spec(4, "QL")
+    pd = _spec(4, "PD", settings={"detector.sample": "all", "detector.theta_m": 0.0})
+    mute = _spec(4, "PD", settings={"detector.theta_m": 1e9})
+    r = _run([ql, pd, mute], 3)
+    assert r[mute.key].detections.sum() == 0
+    assert _same(r[mute.key], r[ql.key])
+    first = int(np.flatnonzero(r[pd.key].detections)[0])  # IndexError: PD never detected
+    assert np.array_equal(r[ql.key].steps[:first], r[pd.key].steps[:first])
+    assert not _same(r[pd.key], r[ql.key])
 
 
 def test_corridor_known_answer(corridor_layout: Path) -> None:
@@ -79,8 +88,9 @@ def test_corridor_known_answer(corridor_layout: Path) -> None:
     # optimum.
     lay = load_layout(corridor_layout)
     eng = Engine(WorldSpec(lay), n_slots=4)
-    specs = [RunSpec(key=str(s), seed=s, episodes=300, heading_noise_rad=0.0, change_kind="none",
-                     method="QL", max_steps=5000) for s in range(4)]
+    specs = [make_spec(str(s), s, {"episodes": 300, "world.heading_noise_rad": 0.0,
+                                   "change.kind": "none", "agent.method": "QL", "max_steps": 5000})
+             for s in range(4)]
     res = list(eng.run(specs))
     for r in res:
         assert (r.steps >= 9).all()
@@ -96,9 +106,12 @@ def test_policy_cache_matches_q_table_bit_for_bit() -> None:
     from dynrl_cli.agents.qlearning import policy_entropy
     from dynrl_cli.experiment import kernel as K
 
-    specs = [_spec(0, episodes=30, change_start=10, change_duration=5, snapshot_episodes=()),
-             _spec(1, episodes=30, change_start=10, change_duration=5, snapshot_episodes=(),
-                   reset_target="state_and_incoming", sample="all", theta_m=0.0)]
+    specs = [_spec(0, settings={"episodes": 30, "change.start_episode": 10,
+                                "change.duration_episodes": 5}, snapshot_episodes=()),
+             _spec(1, settings={"episodes": 30, "change.start_episode": 10,
+                                "change.duration_episodes": 5,
+                                "detector.reset_target": "state_and_incoming", "detector.sample": "all",
+                                "detector.theta_m": 0.0}, snapshot_episodes=())]
     eng = Engine(WorldSpec(LAYOUT), n_slots=2)
     done = list(eng.run(specs))  # each slot keeps its run's final tables
     assert len(done) == 2 and done[1].detections.sum() > 0
@@ -123,7 +136,8 @@ def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
     # through pymunk's public API must give the same runs, including while the wall
     # moves (rounds that return to Python to move it) and when the compiled loop stops
     # after a few rounds to report progress.
-    specs = [_spec(s, m, episodes=12, change_start=3, change_duration=4) for s in range(6)
+    specs = [_spec(s, m, settings={"episodes": 12, "change.start_episode": 3,
+                                   "change.duration_episodes": 4}) for s in range(6)
              for m in ("QL", "PD")]
     results = {}
     for native, rounds in ((False, 0), (True, 2000), (True, 3)):
@@ -146,44 +160,53 @@ def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
             assert _same(results[key][k], r), (key, k)
 
 
-def test_runspec_defaults_are_the_config_defaults() -> None:
-    # RunSpec's defaults serve code that builds a run by hand (tests, dynrl bench); they
-    # must say what the config schema says, or a benchmark would measure another run
-    import dataclasses
-
+def test_a_run_built_by_hand_is_the_default_config_run() -> None:
+    # make_spec serves code that builds a run by hand (tests, dynrl bench): with no
+    # settings it must compute what the default config computes, or a benchmark would
+    # measure another run; recording (snapshots) is the runner's choice, not a run's
     from dynrl_cli.config import RunConfig
-    from dynrl_cli.experiment.runner import spec_for
+    from dynrl_cli.experiment.spec import identity, spec_for
 
     from_config = spec_for(RunConfig(), 0, "k")
-    by_hand = RunSpec(key="k", seed=0)
-    differ = [f.name for f in dataclasses.fields(RunSpec)
-              if getattr(from_config, f.name) != getattr(by_hand, f.name)]
-    assert differ == ["snapshot_episodes"]  # recording is the runner's choice, not a run's
+    by_hand = make_spec("k", 0)
+    assert from_config.snapshot_episodes and not by_hand.snapshot_episodes
+    assert identity(dataclasses.replace(from_config, snapshot_episodes=())) == identity(by_hand)
+    assert identity(from_config) != identity(by_hand)
+    assert identity(by_hand.with_settings({"agent.tau": 0.2})) != identity(by_hand)
 
 
-# every detector setting, each set away from its default
+# every detector setting (the config's detector section), each set away from its default
 _DETECTOR_ALT: dict[str, list[object]] = {
-    "theta_t": [3], "theta_m": [0.05], "ema_short": [5], "ema_long": [10], "signal": [4],
+    "theta_t": [3], "theta_m": [0.05], "ema_short": [5], "ema_long": [40], "signal": [4],
     "signal_kind": ["ema"], "feed": ["mean"], "reset_history": [True],
-    "detector_kind": ["page_hinkley", "adwin", "oracle", "periodic"], "sample": ["all"],
-    "reset_target": ["state_and_incoming"], "period": [2], "ph_min_instances": [5],
-    "ph_delta": [0.1], "ph_threshold": [0.2], "ph_alpha": [0.9], "ph_mode": ["both"],
-    "adwin_delta": [0.1], "adwin_clock": [4], "adwin_min_window": [2], "adwin_grace": [3],
-    "adwin_direction": ["both"], "oracle_at": ["end"]}
+    "kind": ["page_hinkley", "adwin", "oracle", "periodic"], "sample": ["all"],
+    "reset_target": ["state_and_incoming"], "period_episodes": [2],
+    "page_hinkley.min_instances": [5], "page_hinkley.delta": [0.1],
+    "page_hinkley.threshold": [0.2], "page_hinkley.alpha": [0.9], "page_hinkley.mode": ["both"],
+    "adwin.delta": [0.1], "adwin.clock": [4], "adwin.min_window_length": [2],
+    "adwin.grace_period": [3], "adwin.direction": ["both"], "oracle_at": ["end"],
+    "entropy": ["bits"]}
+
+
+def _leaves(d: dict, prefix: str = "") -> list[str]:
+    return [k for n, v in d.items()
+            for k in (_leaves(v, f"{prefix}{n}.") if isinstance(v, dict) else [prefix + n])]
 
 
 def test_ql_records_ignore_every_detector_setting() -> None:
-    # what lets a sweep compute a QL run once for all detector settings (runner.identity)
-    from dynrl_cli.experiment.runner import DETECTOR_FIELDS, identity
+    # what lets a sweep compute a QL run once for all detector settings (spec.identity)
+    from dynrl_cli.config import DetectorConfig
+    from dynrl_cli.experiment.spec import identity
 
-    assert sorted(_DETECTOR_ALT) == sorted(DETECTOR_FIELDS)
-    base = _spec(0, "QL", episodes=6, change_start=2, change_duration=2)
-    specs = [base] + [dataclasses.replace(base, key=f"{f}={v}", **{f: v})
+    assert sorted(_DETECTOR_ALT) == sorted(_leaves(DetectorConfig().model_dump()))
+    base = _spec(0, "QL", settings={"episodes": 6, "change.start_episode": 2,
+                                    "change.duration_episodes": 2})
+    specs = [base] + [base.with_settings({f"detector.{f}": v}, key=f"{f}={v}")
                       for f, vs in _DETECTOR_ALT.items() for v in vs]
     assert len({identity(s) for s in specs}) == 1
     res = _run(specs, 31)
     for s in specs[1:]:
         assert _same(res[s.key], res[base.key]), s.key
     # while for PD they are settings that matter
-    pd_spec = dataclasses.replace(base, method="PD")
-    assert identity(dataclasses.replace(pd_spec, theta_m=0.05)) != identity(pd_spec)
+    pd_spec = base.with_settings({"agent.method": "PD"})
+    assert identity(pd_spec.with_settings({"detector.theta_m": 0.05})) != identity(pd_spec)

@@ -9,8 +9,9 @@ import yaml
 from conftest import CORRIDOR, PAPER_LAYOUT
 
 from dynrl_cli.world.geometry import shortest_path_length
-from dynrl_cli.world.layout import LayoutError, load_layout, validate_layout
+from dynrl_cli.world.layout import LayoutError, load_layout
 from dynrl_cli.world.schedule import progress
+from dynrl_cli.world.validate import validate_layout
 
 
 def test_paper_room_paths_before_and_after() -> None:

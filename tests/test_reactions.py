@@ -11,7 +11,8 @@ import pytest
 from conftest import PAPER_LAYOUT
 
 from dynrl_cli.agents import reactions as R
-from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
+from dynrl_cli.experiment.engine import Engine, RunResult, WorldSpec
+from dynrl_cli.experiment.spec import RunSpec, make_spec
 from dynrl_cli.world.layout import load_layout
 
 NX = NY = 20
@@ -326,11 +327,10 @@ def test_planning_window_opens_on_detection_and_closes_after_plan_episodes() -> 
 
 # --- the engine ----------------------------------------------------------------------------
 
-def _spec(key: str, **kw: object) -> RunSpec:
-    args: dict = {"episodes": 14, "change_start": 5, "change_duration": 4, "max_steps": 4000,
-                  "snapshot_episodes": (4, 13)}
-    args.update(kw)
-    return RunSpec(key=key, **args)  # type: ignore[arg-type]
+def _spec(key: str, seed: int, settings: dict) -> RunSpec:
+    args = {"episodes": 14, "change.start_episode": 5, "change.duration_episodes": 4,
+            "max_steps": 4000, **settings}
+    return make_spec(key, seed, args, snapshot_episodes=(4, 13))
 
 
 def _run(specs: list[RunSpec], n_slots: int) -> dict[str, RunResult]:
@@ -343,22 +343,20 @@ def _same(a: RunResult, b: RunResult) -> bool:
             and np.array_equal(a.snapshot_q, b.snapshot_q))
 
 
-_REACTIVE = {"sample": "all", "theta_m": 0.0}
+_REACTIVE = {"agent.method": "PD", "detector.sample": "all", "detector.theta_m": 0.0}
 PROBES = [
-    _spec("dynaq0", seed=3, method="DynaQ", planning_steps=0),
-    _spec("ql", seed=3, method="QL"),
-    _spec("dynaq", seed=3, method="DynaQ", planning_steps=7),
-    _spec("dynaq+", seed=4, method="DynaQPlus", planning_steps=3, kappa=0.01),
-    _spec("radius", seed=5, method="PD", react_scope="radius", react_reset="zero", **_REACTIVE),
-    _spec("boost", seed=5, method="PD", react_boost_tau=0.5, react_duration=5, **_REACTIVE),
-    _spec("bonus", seed=6, method="PD", react_bonus_kappa=0.05, react_unit="episodes",
-          react_duration=2, **_REACTIVE),
-    _spec("replan", seed=6, method="PD", react_replan_steps=30, react_scope="greedy_in",
-          **_REACTIVE),
-    _spec("oracle", seed=7, method="PD", detector_kind="oracle", react_replan_steps=200,
-          react_reset="min"),
-    _spec("planwin", seed=8, method="PD", react_plan_steps=4, react_plan_episodes=3,
-          **_REACTIVE),
+    _spec("dynaq0", 3, {"agent.method": "DynaQ", "agent.planning_steps": 0}),
+    _spec("ql", 3, {"agent.method": "QL"}),
+    _spec("dynaq", 3, {"agent.method": "DynaQ", "agent.planning_steps": 7}),
+    _spec("dynaq+", 4, {"agent.method": "DynaQPlus", "agent.planning_steps": 3, "agent.kappa": 0.01}),
+    _spec("radius", 5, {"reaction": {"scope": "radius", "reset": "zero"}, **_REACTIVE}),
+    _spec("boost", 5, {"reaction": {"boost_tau": 0.5, "duration": 5}, **_REACTIVE}),
+    _spec("bonus", 6, {"reaction": {"bonus_kappa": 0.05, "duration_unit": "episodes", "duration": 2},
+                       **_REACTIVE}),
+    _spec("replan", 6, {"reaction": {"replan_steps": 30, "scope": "greedy_in"}, **_REACTIVE}),
+    _spec("oracle", 7, {"agent.method": "PD", "detector.kind": "oracle",
+                        "reaction": {"replan_steps": 200, "reset": "min"}}),
+    _spec("planwin", 8, {"reaction": {"plan_steps": 4, "plan_episodes": 3}, **_REACTIVE}),
 ]
 
 
@@ -375,10 +373,9 @@ def test_dyna_q_without_planning_is_q_learning_record_for_record(
 
 
 def test_every_reaction_changes_the_run_and_detects(probes: dict[str, RunResult]) -> None:
-    paper = _run([dataclasses.replace(p, key=p.key + "-paper", react_reset="mean",
-                                      react_scope="state", react_boost_tau=0.0,
-                                      react_bonus_kappa=0.0, react_replan_steps=0,
-                                      react_plan_steps=0)
+    from dynrl_cli.config import ReactionConfig
+
+    paper = _run([p.with_settings({"reaction": ReactionConfig().model_dump()}, key=p.key + "-paper")
                   for p in PROBES[4:]], 5)
     for p in PROBES[4:]:
         assert probes[p.key].detections.sum() > 0, p.key
@@ -415,9 +412,10 @@ def test_policy_cache_stays_true_to_the_q_table_under_every_reaction() -> None:
 def test_oracle_reset_to_zero_with_radius_zero_hits_exactly_the_affected_states() -> None:
     # one step per episode: the snapshot after the oracle's episode shows its reset, bar
     # the one pair that episode's step updated
-    spec = RunSpec(key="o", seed=0, method="PD", detector_kind="oracle", episodes=4,
-                   change_start=3, max_steps=1, react_reset="zero", react_scope="radius",
-                   react_radius=0, snapshot_episodes=(3,))
+    spec = make_spec("o", 0, {"agent.method": "PD", "detector.kind": "oracle", "episodes": 4,
+                              "change.start_episode": 3, "max_steps": 1,
+                              "reaction": {"reset": "zero", "scope": "radius", "radius": 0}},
+                     snapshot_episodes=(3,))
     eng = Engine(WorldSpec(LAYOUT), n_slots=1)
     res = next(iter(eng.run([spec])))
     aff = eng.affected_mask("extend")
@@ -430,11 +428,13 @@ def test_oracle_reset_to_zero_with_radius_zero_hits_exactly_the_affected_states(
 
 def test_entropy_in_nats_is_the_normalised_detector_with_theta_m_times_ln_8() -> None:
     # MACD is linear in its input: scaling the entropy and theta_m alike detects alike
-    base = _spec("n", seed=2, method="PD", sample="all", episodes=30, theta_m=0.002)
-    runs = _run([base, dataclasses.replace(base, key="nats", entropy="nats",
-                                           theta_m=0.002 * math.log(8)),
-                 dataclasses.replace(base, key="nats-raw", entropy="nats"),
-                 dataclasses.replace(base, key="bits", entropy="bits", theta_m=0.006)], 4)
+    base = _spec("n", 2, {"agent.method": "PD", "detector.sample": "all", "episodes": 30,
+                          "detector.theta_m": 0.002})
+    runs = _run([base, base.with_settings({"detector.entropy": "nats",
+                                           "detector.theta_m": 0.002 * math.log(8)}, key="nats"),
+                 base.with_settings({"detector.entropy": "nats"}, key="nats-raw"),
+                 base.with_settings({"detector.entropy": "bits", "detector.theta_m": 0.006},
+                                    key="bits")], 4)
     assert runs["n"].detections.sum() > 0
     assert np.array_equal(runs["nats"].steps, runs["n"].steps)
     assert np.array_equal(runs["nats"].detections, runs["n"].detections)
@@ -448,30 +448,43 @@ def test_entropy_in_nats_is_the_normalised_detector_with_theta_m_times_ln_8() ->
 def test_goal_bootstrap_lifts_q_above_the_reward(corridor_layout: object) -> None:
     # eq. 1 read literally at the goal: target 10 + 0.9 * Q(goal cell) = 10 + 0.9 * 5
     lay = load_layout(corridor_layout)  # type: ignore[arg-type]
-    specs = [RunSpec(key=g, seed=0, episodes=200, heading_noise_rad=0.0, change_kind="none",
-                     method="QL", goal_target=g, snapshot_episodes=(199,)) for g in
-             ("reward", "bootstrap")]
+    specs = [make_spec(g, 0, {"episodes": 200, "world.heading_noise_rad": 0.0, "change.kind": "none",
+                              "agent.method": "QL", "agent.goal_target": g}, snapshot_episodes=(199,))
+             for g in ("reward", "bootstrap")]
     res = {r.spec.key: r for r in Engine(WorldSpec(lay), n_slots=2).run(specs)}
     assert res["reward"].snapshot_q.max() <= 10.0 + 1e-9
     assert res["bootstrap"].snapshot_q.max() > 10.5
 
 
-def test_identity_ignores_what_a_method_does_not_read() -> None:
-    from dynrl_cli.experiment.runner import PLANNING_FIELDS, REACTION_FIELDS, identity
+# every reaction setting (the config's reaction section), each set away from its default
+_REACTION_ALT = {"reset": "zero", "scope": "radius", "radius": 3, "boost_tau": 0.5,
+                 "bonus_kappa": 0.1, "duration": 7, "duration_unit": "episodes",
+                 "replan_steps": 4, "replan_theta": 0.1, "plan_steps": 5, "plan_episodes": 7}
 
-    ql = RunSpec(key="", seed=0, method="QL")
-    assert identity(dataclasses.replace(ql, react_reset="zero", entropy="bits",
-                                        planning_steps=9)) == identity(ql)
-    pd = dataclasses.replace(ql, method="PD")
-    for f, v in zip(REACTION_FIELDS, ("bits", "zero", "radius", 3, 0.5, 0.1, 7, "episodes", 4,
-                                      0.1, 5, 7), strict=True):
-        assert identity(dataclasses.replace(pd, **{f: v})) != identity(pd), f
-    dq = dataclasses.replace(ql, method="DynaQ")
+
+def test_identity_ignores_what_a_method_does_not_read() -> None:
+    from dynrl_cli.config import ReactionConfig
+    from dynrl_cli.experiment.spec import identity
+
+    assert sorted(_REACTION_ALT) == sorted(ReactionConfig().model_dump())
+    ql = make_spec("", 0, {"agent.method": "QL"})
+    assert identity(ql.with_settings({"reaction.reset": "zero", "detector.entropy": "bits",
+                                      "agent.planning_steps": 9, "agent.kappa": 0.5})) == identity(ql)
+    pd = ql.with_settings({"agent.method": "PD"})
+    for f, v in _REACTION_ALT.items():
+        assert identity(pd.with_settings({f"reaction.{f}": v})) != identity(pd), f
+    assert identity(pd.with_settings({"detector.entropy": "bits"})) != identity(pd)
+    dq = ql.with_settings({"agent.method": "DynaQ"})
     assert identity(dq) != identity(ql)
-    assert identity(dataclasses.replace(dq, kappa=0.5)) == identity(dq)
-    dqp = dataclasses.replace(ql, method="DynaQPlus")
-    for f in PLANNING_FIELDS:
-        assert identity(dataclasses.replace(dqp, **{f: 3})) != identity(dqp), f
+    assert identity(dq.with_settings({"agent.kappa": 0.5})) == identity(dq)
+    assert identity(dq.with_settings({"agent.planning_steps": 3})) != identity(dq)
+    dqp = ql.with_settings({"agent.method": "DynaQPlus"})
+    for f in ("planning_steps", "kappa"):
+        assert identity(dqp.with_settings({f"agent.{f}": 3})) != identity(dqp), f
+    # what every method reads counts for each
+    for spec in (ql, pd, dq, dqp):
+        assert identity(spec.with_settings({"agent.tau": 0.2})) != identity(spec)
+        assert identity(spec.with_settings({"change.start_episode": 7})) != identity(spec)
 
 
 def test_new_config_fields_keep_old_config_hashes() -> None:

@@ -83,15 +83,15 @@ def test_cross_product_seeds_and_set(tmp_path: Path) -> None:
     runs = s.runs()
     assert len(runs) == 4 * 3 and len({r.key for r in runs}) == 12
     assert [r.spec.seed for r in runs[:3]] == [0, 1, 2]
-    assert {(r.spec.method, r.spec.change_start) for r in runs} == {
+    assert {(r.spec.method, r.spec.change.start_episode) for r in runs} == {
         ("QL", 1), ("QL", 3), ("PD", 1), ("PD", 3)}
     assert all(r.spec.max_steps == 1500 and r.spec.episodes == 6 for r in runs)
     assert all(dict(r.columns) == {"agent.method": r.spec.method,
-                                   "change.start_episode": r.spec.change_start} for r in runs)
+                                   "change.start_episode": r.spec.change.start_episode} for r in runs)
 
     s2 = load_sweep(sw, ["episodes=3", "seeds=[7, 8]", "agent.tau=0.2"])
     assert len(s2.runs()) == 4 * 2
-    assert all(r.spec.episodes == 3 and r.spec.tau == 0.2 for r in s2.runs())
+    assert all(r.spec.episodes == 3 and r.spec.agent.tau == 0.2 for r in s2.runs())
     assert {r.spec.seed for r in s2.runs()} == {7, 8}
     assert s2.hash != s.hash
 
@@ -112,14 +112,14 @@ def test_shipped_sweeps_load() -> None:
     paper = load_sweep(REPO / "configs" / "paper.yaml")
     assert paper.keys == ("agent.method", "change.start_episode") and len(paper.runs()) == 120
     assert {r.spec.episodes for r in paper.runs()} == {5000}
-    assert {(r.spec.method, r.spec.change_start) for r in paper.runs()} == {
+    assert {(r.spec.method, r.spec.change.start_episode) for r in paper.runs()} == {
         (m, c) for m in ("QL", "PD") for c in (50, 500, 1500)}
     sens = load_sweep(REPO / "configs" / "sweeps" / "sensitivity.yaml")
     assert len(sens.points) == 9 and {r.spec.method for r in sens.runs()} == {"PD"}
-    assert {(r.spec.theta_m, r.spec.theta_t) for r in sens.runs()} == {
+    assert {(r.spec.detector.theta_m, r.spec.detector.theta_t) for r in sens.runs()} == {
         (m, t) for m in (0.005, 0.01, 0.02) for t in (3, 5, 8)}
     none = load_sweep(REPO / "configs" / "sweeps" / "no_change.yaml")
-    assert {(r.spec.method, r.spec.change_kind) for r in none.runs()} == {("QL", "none"), ("PD", "none")}
+    assert {(r.spec.method, r.spec.change.kind) for r in none.runs()} == {("QL", "none"), ("PD", "none")}
 
 
 BAD = {

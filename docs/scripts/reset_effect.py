@@ -20,7 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from dynrl_cli.experiment.engine import Engine, RunSpec, WorldSpec  # noqa: E402
+from dynrl_cli.experiment.engine import Engine, WorldSpec  # noqa: E402
+from dynrl_cli.experiment.spec import make_spec  # noqa: E402
 from dynrl_cli.world.groundtruth import affected_states, optimal_actions  # noqa: E402
 from dynrl_cli.world.layout import load_layout  # noqa: E402
 
@@ -28,19 +29,19 @@ ROOT = Path(__file__).resolve().parents[2]
 LAYOUT = load_layout(ROOT / "configs" / "layouts" / "paper.yaml")
 SNAPS = tuple(range(1475, 2500, 25))
 VARIANTS = {
-    "QL (no detector)": {"method": "QL"},
-    "PD (paper)": {"method": "PD"},
-    "PD, reset incoming too": {"method": "PD", "reset_target": "state_and_incoming"},
-    "oracle at t_ES": {"method": "PD", "detector_kind": "oracle"},
-    "oracle at t_EE": {"method": "PD", "detector_kind": "oracle", "oracle_at": "end"},
+    "QL (no detector)": {"agent.method": "QL"},
+    "PD (paper)": {"agent.method": "PD"},
+    "PD, reset incoming too": {"agent.method": "PD", "detector.reset_target": "state_and_incoming"},
+    "oracle at t_ES": {"agent.method": "PD", "detector.kind": "oracle"},
+    "oracle at t_EE": {"agent.method": "PD", "detector.kind": "oracle", "detector.oracle_at": "end"},
 }
 
 
 def main() -> None:
     mask = affected_states(LAYOUT)
     after = optimal_actions(LAYOUT, 1.0)
-    specs = [RunSpec(key=f"{name}|{seed}", seed=seed, episodes=2500, change_start=1500,
-                     snapshot_episodes=SNAPS, **kw)  # type: ignore[arg-type]
+    specs = [make_spec(f"{name}|{seed}", seed, {"episodes": 2500, "change.start_episode": 1500, **kw},
+                       snapshot_episodes=SNAPS)
              for name, kw in VARIANTS.items() for seed in range(20)]
     res = list(Engine(WorldSpec(LAYOUT), n_slots=31).run(specs))
     frac: dict[str, np.ndarray] = {}

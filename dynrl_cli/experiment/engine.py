@@ -21,17 +21,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dynrl_cli.agents import reactions as R
-from dynrl_cli.agents.detector import FEED_LATEST, FEED_MEAN, N_DF, N_DI, SIGNAL_EMA, SIGNAL_SMA
-from dynrl_cli.agents.rivals import ADWIN_ROWS, MAX_BUCKETS, N_AD, N_PH, PH_BOTH, PH_DOWN, PH_UP
+from dynrl_cli.agents.detector import N_DF, N_DI
+from dynrl_cli.agents.rivals import ADWIN_ROWS, MAX_BUCKETS, N_AD, N_PH
 from dynrl_cli.experiment import kernel as K
-from dynrl_cli.world.closure import closure_episode
-from dynrl_cli.world.groundtruth import affected_states
+from dynrl_cli.experiment.spec import (
+    RunSpec,
+    oracle_episode,
+    pack_params,
+    pack_reaction,
+    planning_block,
+)
+from dynrl_cli.world.groundtruth import affected_by_change
 from dynrl_cli.world.layout import Layout
+from dynrl_cli.world.motion import geometry_array
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, MAX_SLOTS, BatchPhysics
-from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 RNG_BLOCK = 4096
-PLAN_BLOCK_STEPS = 1024  # agent steps per block of the planning stream
 NATIVE_ROUNDS = 2000  # Pymunk rounds per compiled call, between progress reports
 MAX_EVENTS = 32768  # detection events logged per run (episode, state); counts stay exact beyond
 N_ACTIONS = 8
@@ -46,66 +51,6 @@ class WorldSpec:
     radius_mm: float = 25.0
     substeps: int = DEFAULT_SUBSTEPS
     collision_slop_mm: float = 0.01
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """Everything that makes one run, besides its world. ``key`` identifies it."""
-
-    key: str
-    seed: int
-    episodes: int = 5000
-    max_steps: int = 20_000
-    method: str = "PD"
-    planning_steps: int = 5
-    kappa: float = 0.001
-    goal_target: str = "reward"
-    alpha: float = 0.1
-    tau: float = 0.1
-    gamma: float = 0.9
-    q_init: float = 5.0
-    theta_t: int = 5
-    theta_m: float = 0.01
-    ema_short: int = 12
-    ema_long: int = 26
-    signal: int = 9
-    signal_kind: str = "sma"
-    feed: str = "latest"
-    reset_history: bool = False
-    change_kind: str = "extend"
-    change_start: int = 1500
-    change_duration: int = 175
-    change_hold: int = 500
-    detector_kind: str = "macd"
-    sample: str = "greedy"
-    reset_target: str = "state"
-    period: int = 500
-    ph_min_instances: int = 30
-    ph_delta: float = 0.005
-    ph_threshold: float = 1.0
-    ph_alpha: float = 1 - 0.0001
-    ph_mode: str = "up"
-    adwin_delta: float = 0.002
-    adwin_clock: int = 32
-    adwin_min_window: int = 5
-    adwin_grace: int = 10
-    adwin_direction: str = "up"
-    oracle_at: str = "start"
-    entropy: str = "normalised"
-    react_reset: str = "mean"
-    react_scope: str = "state"
-    react_radius: int = 1
-    react_boost_tau: float = 0.0
-    react_bonus_kappa: float = 0.0
-    react_duration: int = 20
-    react_unit: str = "visits"
-    react_replan_steps: int = 0
-    react_replan_theta: float = 1e-4
-    react_plan_steps: int = 0
-    react_plan_episodes: int = 100
-    heading_noise_rad: float = 0.1
-    reward: float = 10.0
-    snapshot_episodes: tuple[int, ...] = ()
 
 
 @dataclass
@@ -127,26 +72,6 @@ class RunResult:
     computed_as: str = ""  # the key of the run that computed these records, if another
 
 
-def geometry_array(world: WorldSpec) -> np.ndarray:
-    """The kernel's shared geometry (``kernel.G_*`` columns) of a world."""
-    lay = world.layout
-    g = np.zeros(K.N_G)
-    g[K.G_W], g[K.G_H] = lay.room.width, lay.room.height
-    g[K.G_NX], g[K.G_NY] = lay.grid.nx, lay.grid.ny
-    gl = lay.goal
-    g[K.G_GX0], g[K.G_GY0], g[K.G_GX1], g[K.G_GY1] = gl.x_min, gl.y_min, gl.x_max, gl.y_max
-    g[K.G_SX], g[K.G_SY] = lay.start
-    g[K.G_STEP], g[K.G_RADIUS], g[K.G_SUBSTEPS] = world.step_mm, world.radius_mm, world.substeps
-    ga = lay.goal_after or gl
-    g[K.G_AX0], g[K.G_AY0], g[K.G_AX1], g[K.G_AY1] = ga.x_min, ga.y_min, ga.x_max, ga.y_max
-    cw = lay.changing_wall
-    g[K.G_CFX], g[K.G_CFY] = cw.fixed_end
-    g[K.G_C0X], g[K.G_C0Y] = cw.free_end
-    g[K.G_C1X], g[K.G_C1Y] = cw.final_free_end
-    g[K.G_MARGIN] = 1e-6
-    return g
-
-
 def run_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     """The two random streams of a run: action selection, heading noise."""
     a, b = np.random.SeedSequence(seed).spawn(2)
@@ -157,41 +82,6 @@ def planning_stream(seed: int) -> np.random.Generator:
     """The run's third stream, for Dyna's planning draws: the third child of
     ``SeedSequence(seed)`` (the first two are :func:`run_streams`, unchanged by it)."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))
-
-
-def planning_block(spec: RunSpec) -> int:
-    """Uniforms per block of a run's planning stream (0 without planning): enough for
-    PLAN_BLOCK_STEPS agent steps, one uniform per planning update."""
-    if spec.method in R.METHOD_MODELS:
-        return spec.planning_steps * PLAN_BLOCK_STEPS
-    return spec.react_plan_steps * PLAN_BLOCK_STEPS if spec.method == "PD" else 0
-
-
-def reaction_flags(spec: RunSpec) -> int:
-    """The kernel's ``RX_ON`` flags of a run (0: the paper's PD, or QL)."""
-    on = 0
-    if spec.method == "PD":
-        if (spec.react_reset != "mean" or spec.react_scope != "state"
-                or spec.react_boost_tau > 0 or spec.react_bonus_kappa > 0
-                or spec.react_replan_steps > 0 or spec.react_plan_steps > 0):
-            on |= R.ON_REACT
-        if (spec.react_boost_tau > 0 or spec.react_bonus_kappa > 0) and spec.react_duration > 0:
-            on |= R.ON_SELECT
-            if spec.react_unit == "episodes":
-                on |= R.ON_EPDECAY
-        if spec.react_bonus_kappa > 0:
-            on |= R.ON_TRACK
-        if spec.react_replan_steps > 0:
-            on |= R.ON_MODEL
-        if spec.react_plan_steps > 0:
-            on |= R.ON_MODEL | R.ON_PLAN
-    elif spec.method in R.METHOD_MODELS:
-        on |= R.ON_MODEL
-        if spec.method == "DynaQPlus":
-            on |= R.ON_TRACK
-        if spec.planning_steps > 0:
-            on |= R.ON_PLAN
-    return on
 
 
 class Engine:
@@ -213,7 +103,7 @@ class Engine:
         A = N_ACTIONS
         self.physics = BatchPhysics(lay, B, world.radius_mm, world.substeps,
                                     world.collision_slop_mm)
-        self.g = geometry_array(world)
+        self.g = geometry_array(lay, world.step_mm, world.radius_mm, world.substeps)
         self.segs = lay.fixed_segments()
         self.si = np.zeros((B, K.N_SI), dtype=np.int64)
         self.si[:, K.SI_STATUS] = K.EMPTY
@@ -242,7 +132,6 @@ class Engine:
         self.prio = np.zeros((B, S * A))
         self.punif = np.zeros((B, 1))
         self._plan_rngs: list[np.random.Generator | None] = [None] * B
-        self._affected_cache: dict[str, np.ndarray] = {}
         self._alloc_adwin(1)
         self.unif = np.zeros((B, RNG_BLOCK))
         self.norm = np.zeros((B, RNG_BLOCK))
@@ -268,31 +157,9 @@ class Engine:
         return st
 
     def affected_mask(self, change_kind: str) -> np.ndarray:
-        """The states the change affects (ground truth for the oracle), cached per kind."""
-        if change_kind not in self._affected_cache:
-            lay, w = self.world.layout, self.world
-            kind = KINDS[change_kind]
-            if kind == KIND_NONE:
-                m = np.zeros(lay.n_states, dtype=bool)
-            elif kind == KIND_GOAL:
-                m = affected_states(lay, w.radius_mm, w.step_mm, 0.0, 0.0, lay.goal_after)
-            else:
-                m = affected_states(lay, w.radius_mm, w.step_mm, 0.0, 1.0)
-            self._affected_cache[change_kind] = m
-        return self._affected_cache[change_kind]
-
-    def oracle_episode(self, spec: RunSpec) -> int:
-        """The episode the ``oracle`` resets in (-1: never): t_ES, t_EE (gradual kinds) or
-        the closure episode (:mod:`dynrl_cli.world.closure`), by ``spec.oracle_at``."""
-        if spec.oracle_at == "closure":
-            if spec.detector_kind != "oracle" or spec.method != "PD":
-                return -1  # computing the closure costs seconds: only for oracle runs
-            ep = closure_episode(self.world.layout, spec.change_kind, spec.change_start,
-                                 spec.change_duration, self.world.radius_mm)
-            return -1 if ep is None else ep
-        gradual = spec.change_kind in ("extend", "retract")
-        return spec.change_start + (spec.change_duration if spec.oracle_at == "end" and gradual
-                                    else 0)
+        """The states the change affects (ground truth for the oracle, cached)."""
+        w = self.world
+        return affected_by_change(w.layout, change_kind, w.radius_mm, w.step_mm)
 
     def _alloc_records(self, max_episodes: int, max_snapshots: int) -> None:
         B, S, A = self.Q.shape
@@ -311,32 +178,9 @@ class Engine:
         sf[b] = 0.0
         sf[b, K.SF_X], sf[b, K.SF_Y] = self.world.layout.start
         sf[b, K.SF_W0:K.SF_W3 + 1] = np.nan
-        pf[b, K.PF_ALPHA], pf[b, K.PF_TAU], pf[b, K.PF_GAMMA] = spec.alpha, spec.tau, spec.gamma
-        pf[b, K.PF_QINIT], pf[b, K.PF_THETA_M] = spec.q_init, spec.theta_m
-        pf[b, K.PF_KS] = 2.0 / (spec.ema_short + 1.0)
-        pf[b, K.PF_KL] = 2.0 / (spec.ema_long + 1.0)
-        pf[b, K.PF_SIGMA], pf[b, K.PF_REWARD] = spec.heading_noise_rad, spec.reward
-        pi[b, K.PI_DET_KIND] = K.DET_KINDS[spec.detector_kind] if spec.method == "PD" else K.DET_NONE
-        pi[b, K.PI_THETA_T], pi[b, K.PI_SIGLEN] = spec.theta_t, spec.signal
-        pi[b, K.PI_SIGKIND] = SIGNAL_SMA if spec.signal_kind == "sma" else SIGNAL_EMA
-        pi[b, K.PI_FEED] = FEED_LATEST if spec.feed == "latest" else FEED_MEAN
-        pi[b, K.PI_RESET] = int(spec.reset_history)
-        pi[b, K.PI_CHANGE_KIND] = KINDS[spec.change_kind]
-        pi[b, K.PI_CHANGE_START], pi[b, K.PI_CHANGE_DUR] = spec.change_start, spec.change_duration
-        pi[b, K.PI_CHANGE_HOLD] = spec.change_hold
-        pi[b, K.PI_SAMPLE] = K.SAMPLE_ALL if spec.sample == "all" else K.SAMPLE_GREEDY
-        pi[b, K.PI_RESET_TARGET] = (K.TARGET_INCOMING if spec.reset_target == "state_and_incoming"
-                                    else K.TARGET_STATE)
-        pi[b, K.PI_PERIOD] = spec.period
-        pi[b, K.PI_PH_MIN] = spec.ph_min_instances
-        pi[b, K.PI_PH_MODE] = {"up": PH_UP, "down": PH_DOWN, "both": PH_BOTH}[spec.ph_mode]
-        pf[b, K.PF_PH_DELTA], pf[b, K.PF_PH_THRESH] = spec.ph_delta, spec.ph_threshold
-        pf[b, K.PF_PH_ALPHA], pf[b, K.PF_AD_DELTA] = spec.ph_alpha, spec.adwin_delta
-        pi[b, K.PI_AD_CLOCK], pi[b, K.PI_AD_MINLEN] = spec.adwin_clock, spec.adwin_min_window
-        pi[b, K.PI_AD_GRACE] = spec.adwin_grace
-        pi[b, K.PI_AD_BOTH] = int(spec.adwin_direction == "both")
-        pi[b, K.PI_ORACLE_EP] = self.oracle_episode(spec)
-        self.Q[b] = spec.q_init
+        w = self.world
+        pack_params(spec, oracle_episode(spec, w.layout, w.radius_mm), pi[b], pf[b])
+        self.Q[b] = spec.agent.q_init
         self.pol_ok[b] = 0
         self._load_reaction(b, spec)
         self.dfl[b] = 0.0
@@ -344,8 +188,9 @@ class Engine:
         self.ring[b] = 0.0
         self.det_count[b] = 0
         self.vis_flag[b] = 0
-        self.affected[b] = self.affected_mask(spec.change_kind) if spec.detector_kind == "oracle" else 0
-        if spec.method == "PD" and spec.detector_kind == "adwin" and self.ad_sc.shape[1] == 1:
+        oracle = spec.detector.kind == "oracle"
+        self.affected[b] = self.affected_mask(spec.change.kind) if oracle else 0
+        if spec.detector_name == "adwin" and self.ad_sc.shape[1] == 1:
             self._alloc_adwin(self.Q.shape[1])
         self.ad_sc[b] = 0.0  # ADWIN re-initialises a zeroed state on first use
         n_snap = len(spec.snapshot_episodes)
@@ -364,31 +209,7 @@ class Engine:
 
     def _load_reaction(self, b: int, spec: RunSpec) -> None:
         """The reaction's settings and an empty model, bonus clock and queue for slot b."""
-        rxi, rxf = self.rxi, self.rxf
-        rxi[b] = 0
-        rxf[b] = 0.0
-        on = reaction_flags(spec)
-        rxi[b, R.RX_ON] = on
-        rxi[b, R.RX_RESET] = R.RESETS[spec.react_reset]
-        rxi[b, R.RX_SCOPE] = R.SCOPES[spec.react_scope]
-        rxi[b, R.RX_RADIUS] = spec.react_radius
-        rxi[b, R.RX_DUR] = spec.react_duration
-        rxi[b, R.RX_UNIT] = R.UNIT_EPISODES if spec.react_unit == "episodes" else R.UNIT_VISITS
-        rxi[b, R.RX_TARGET] = int(spec.reset_target == "state_and_incoming")
-        rxi[b, R.RX_REPLAN] = spec.react_replan_steps if spec.method == "PD" else 0
-        rxi[b, R.RX_MODEL] = R.METHOD_MODELS.get(spec.method, R.MODEL_NONE)
-        rxi[b, R.RX_PLAN_N] = spec.planning_steps if on & R.ON_PLAN else 0
-        if spec.method == "PD" and on & R.ON_PLAN:  # Dyna-Q planning, opened by a detection
-            rxi[b, R.RX_MODEL] = R.MODEL_DYNA_Q
-            rxi[b, R.RX_PLAN_N] = spec.react_plan_steps
-            rxi[b, R.RX_PLAN_WIN] = spec.react_plan_episodes
-        rxi[b, R.RX_GOALBOOT] = int(spec.goal_target == "bootstrap")
-        rxf[b, R.RXF_BOOST_TAU] = spec.react_boost_tau
-        rxf[b, R.RXF_BONUS] = spec.react_bonus_kappa
-        rxf[b, R.RXF_KAPPA] = spec.kappa
-        rxf[b, R.RXF_THETA] = spec.react_replan_theta
-        rxf[b, R.RXF_HSCALE] = R.ENTROPY_SCALES[spec.entropy] if spec.method == "PD" else 1.0
-        rxf[b, R.RXF_QINIT] = spec.q_init
+        on = pack_reaction(spec, self.rxi[b], self.rxf[b])
         self.rcnt[b] = 0
         self.last[b] = 0
         self.m_s2[b] = R.UNSEEN
@@ -399,7 +220,7 @@ class Engine:
             old = self.punif
             self.punif = np.zeros((self.n_slots, n))
             self.punif[:, : old.shape[1]] = old
-        rxi[b, R.RX_PLEN] = n
+        self.rxi[b, R.RX_PLEN] = n
         self._plan_rngs[b] = planning_stream(spec.seed) if n > 0 else None
 
     def _refill(self, b: int, spent_only: bool = False) -> None:
@@ -487,13 +308,15 @@ class Engine:
             last = time.perf_counter()
 
         native = self.native and phys.fast
+        # the changing walls move from the compiled loop (empty: from Python, below)
+        walls = phys.wall_shapes if native else np.zeros(0, dtype=np.int64)
         step_first = False
         while True:
             if native:
                 h, n_pv, n_v, n_p, got = phys.native()
                 taken, flags, has_got = K.run_rounds(
                     self.g, self.segs, self._state(), self.unif, self.norm, got, rows, pv,
-                    park, has_got, step_first, h, n_pv, n_v, n_p, self.native_rounds)
+                    park, has_got, step_first, h, n_pv, n_v, n_p, walls, self.native_rounds)
                 step_first = False
                 if flags & K.F_MOVED:
                     raise RuntimeError("Pymunk moved its output buffer; cannot continue")

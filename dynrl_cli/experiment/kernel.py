@@ -2,12 +2,12 @@
 
 :func:`advance` moves each slot on by as many agent steps as it can without Python:
 it finishes a move whose contact Pymunk has just resolved, then keeps choosing actions
-and moving through every move that cannot touch a wall (computed exactly as Pymunk
-would: the same ``substeps`` additions of ``d / substeps``), until the slot needs
-Pymunk (status WAIT_PHYS), fresh random numbers (NEED_RNG), or has finished its run
-(DONE). Slots never interact, so a run's trajectory does not depend on its neighbours.
-:func:`run_rounds` alternates :func:`advance` and the batched Pymunk round until Python
-is needed.
+and moving through every move that cannot touch a wall (the free-move test and its exact
+integration of :mod:`dynrl_cli.world.motion`), until the slot needs Pymunk (status
+WAIT_PHYS), fresh random numbers (NEED_RNG), or has finished its run (DONE). Slots never
+interact, so a run's trajectory does not depend on its neighbours. :func:`run_rounds`
+alternates :func:`advance` and the batched Pymunk round (moving a changing wall first
+when a new episode moved it) until Python is needed.
 
 All state lives in arrays indexed by slot, passed around as one tuple ``st`` (see
 :data:`STATE_FIELDS`); the column constants below name their columns.
@@ -30,8 +30,26 @@ from dynrl_cli.agents.qlearning import (
     reset_to_mean,
 )
 from dynrl_cli.agents.rivals import adwin_update, ph_update
-from dynrl_cli.world.geometry import segments_within
-from dynrl_cli.world.physics import native_round
+from dynrl_cli.world.motion import (
+    G_AX0,
+    G_C0X,
+    G_C0Y,
+    G_C1X,
+    G_C1Y,
+    G_CFX,
+    G_CFY,
+    G_GX0,
+    G_NX,
+    G_NY,
+    G_STEP,
+    G_SUBSTEPS,
+    G_SX,
+    G_SY,
+    free_move,
+    move_is_free,
+)
+from dynrl_cli.world.motion import cell as _cell
+from dynrl_cli.world.physics import native_round, native_set_wall
 from dynrl_cli.world.schedule import goal_moved, wall_progress
 
 # slot status
@@ -55,11 +73,6 @@ N_PF = 13
  PI_PH_MIN, PI_PH_MODE, PI_AD_CLOCK, PI_AD_MINLEN, PI_AD_GRACE, PI_AD_BOTH,
  PI_ORACLE_EP) = range(20)
 N_PI = 20
-# shared geometry
-(G_W, G_H, G_NX, G_NY, G_GX0, G_GY0, G_GX1, G_GY1, G_SX, G_SY, G_STEP, G_RADIUS,
- G_SUBSTEPS, G_CFX, G_CFY, G_C0X, G_C0Y, G_C1X, G_C1Y, G_MARGIN, G_AX0, G_AY0, G_AX1,
- G_AY1) = range(24)
-N_G = 24
 # records
 RI_STEPS, RI_DET, RI_TRUNC = 0, 1, 2
 N_RI = 3
@@ -87,49 +100,6 @@ STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count",
 # entropy_at compute, in the same order, so using them changes no result; it saves the
 # exponentials of the next visit and of the entropy (Boltzmann weights, see docs/performance.md).
 POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
-
-
-@nb.njit(cache=True, inline="always")
-def _cell(g: np.ndarray, x: float, y: float) -> int:
-    nx = int(g[G_NX])
-    ny = int(g[G_NY])
-    i = int(x * nx / g[G_W])
-    j = int(y * ny / g[G_H])
-    i = 0 if i < 0 else (nx - 1 if i >= nx else i)
-    j = 0 if j < 0 else (ny - 1 if j >= ny else j)
-    return j * nx + i
-
-
-@nb.njit(cache=True)
-def cell_of(g: np.ndarray, x: float, y: float) -> int:
-    """State index (row-major from the bottom-left cell) of the point (x, y)."""
-    return _cell(g, x, y)
-
-
-@nb.njit(cache=True)
-def move_is_free(g: np.ndarray, segs: np.ndarray, wall: np.ndarray, x: float, y: float,
-                 dx: float, dy: float) -> bool:
-    """True when no point of the move (x, y) -> (x + dx, y + dy) comes within the
-    agent's radius (plus a margin) of any wall, so Pymunk would find no contact."""
-    lim = g[G_RADIUS] + g[G_MARGIN]
-    ex = x + dx
-    ey = y + dy
-    for i in range(segs.shape[0]):
-        if segments_within(x, y, ex, ey, segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3], lim):
-            return False
-    return not segments_within(x, y, ex, ey, wall[0], wall[1], wall[2], wall[3], lim)
-
-
-@nb.njit(cache=True, inline="always")
-def free_move(x: float, y: float, dx: float, dy: float, n_sub: int) -> tuple[float, float]:
-    """Where a move that touches no wall ends: exactly Pymunk's integration, ``n_sub``
-    steps of p += v * dt with v = d / n_sub and dt = 1 (bit-identical to Pymunk)."""
-    vx = dx / n_sub
-    vy = dy / n_sub
-    for _ in range(n_sub):
-        x = x + vx * 1.0
-        y = y + vy * 1.0
-    return x, y
 
 
 @nb.njit(cache=True)
@@ -480,12 +450,17 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
 def run_rounds(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: np.ndarray,
                norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
                park: np.ndarray, has_got: bool, step_first: bool, h: np.ndarray,
-               n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray,
+               n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray, walls: np.ndarray,
                max_rounds: int) -> tuple[int, int, bool]:
     """:func:`advance` and the Pymunk round (:func:`~dynrl_cli.world.physics.native_round`)
     in turn, without returning to Python, until Python is needed: fresh random numbers,
-    a finished run, a changing wall to move in Pymunk, or no slot left waiting; or until
-    ``max_rounds`` rounds are done (so the caller can report progress).
+    a finished run, or no slot left waiting; or until ``max_rounds`` rounds are done (so
+    the caller can report progress).
+
+    A changing wall that moved since Pymunk last saw it (a new episode while the wall
+    moves) is moved here, before the round, in slot order
+    (:func:`~dynrl_cli.world.physics.native_set_wall` on ``walls``, each slot's wall
+    shape); with ``walls`` empty the call returns F_DIRTY instead and Python moves it.
 
     ``step_first`` makes a Pymunk round before the first advance (after Python moved a
     wall). ``got`` is the array the round writes the new positions into.
@@ -499,13 +474,23 @@ def run_rounds(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif
         if not native_round(h, n_pv, n_v, n_p):
             return total, F_MOVED, False
         has_got = True
+    si, sf = st[0], st[1]
     flags = 0
     for _ in range(max_rounds):
         taken, flags = advance(g, segs, st, unif, norm, got, rows, pv, park, has_got)
         total += taken
         has_got = False
-        if flags & (F_NEED_RNG | F_DONE | F_DIRTY) or not flags & F_WAIT:
+        if flags & (F_NEED_RNG | F_DONE) or not flags & F_WAIT:
             return total, flags, False
+        if flags & F_DIRTY:
+            if walls.shape[0] == 0:
+                return total, flags, False
+            for b in range(si.shape[0]):
+                if si[b, SI_WALL_DIRTY] == 1:
+                    native_set_wall(h, walls[b], sf[b, SF_W0], sf[b, SF_W1], sf[b, SF_W2],
+                                    sf[b, SF_W3])
+                    si[b, SI_WALL_DIRTY] = 0
+            flags &= ~F_DIRTY
         if not native_round(h, n_pv, n_v, n_p):
             return total, F_MOVED, False
         has_got = True

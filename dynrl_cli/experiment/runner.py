@@ -21,9 +21,11 @@ import pyarrow as pa
 from dynrl_cli import __version__
 from dynrl_cli.config import RunConfig, config_hash, resolve_layout_path
 from dynrl_cli.experiment import store, warmup
-from dynrl_cli.experiment.engine import Engine, RunResult, RunSpec, WorldSpec
-from dynrl_cli.world.layout import Layout, LayoutError, load_layout, validate_layout
+from dynrl_cli.experiment.engine import Engine, RunResult, WorldSpec
+from dynrl_cli.experiment.spec import RunSpec, identity, spec_for
+from dynrl_cli.world.layout import Layout, LayoutError, load_layout
 from dynrl_cli.world.physics import MAX_SLOTS
+from dynrl_cli.world.validate import validate_layout
 
 
 @dataclass(frozen=True)
@@ -90,38 +92,6 @@ def prepare(cfg: RunConfig, base_dir: Path, columns: Sequence[tuple[str, Any]] =
     return PreparedConfig(cfg, lp, text, layout, config_hash(cfg, text), tuple(columns))
 
 
-def spec_for(cfg: RunConfig, seed: int, key: str) -> RunSpec:
-    a, d, c, rx = cfg.agent, cfg.detector, cfg.change, cfg.reaction
-    return RunSpec(
-        key=key, seed=seed, episodes=cfg.episodes, max_steps=cfg.max_steps,
-        method=a.method, alpha=a.alpha, tau=a.tau, gamma=a.gamma, q_init=a.q_init,
-        theta_t=d.theta_t, theta_m=d.theta_m, ema_short=d.ema_short, ema_long=d.ema_long,
-        signal=d.signal, signal_kind=d.signal_kind, feed=d.feed,
-        reset_history=d.reset_history, change_kind=c.kind, change_start=c.start_episode,
-        change_duration=c.duration_episodes, change_hold=c.hold_episodes,
-        detector_kind=d.kind, sample=d.sample, reset_target=d.reset_target,
-        period=d.period_episodes, ph_min_instances=d.page_hinkley.min_instances,
-        ph_delta=d.page_hinkley.delta, ph_threshold=d.page_hinkley.threshold,
-        ph_alpha=d.page_hinkley.alpha, ph_mode=d.page_hinkley.mode, adwin_delta=d.adwin.delta,
-        adwin_clock=d.adwin.clock, adwin_min_window=d.adwin.min_window_length,
-        adwin_grace=d.adwin.grace_period, adwin_direction=d.adwin.direction,
-        oracle_at=d.oracle_at, entropy=d.entropy,
-        planning_steps=a.planning_steps, kappa=a.kappa, goal_target=a.goal_target,
-        react_reset=rx.reset, react_scope=rx.scope, react_radius=rx.radius,
-        react_boost_tau=rx.boost_tau, react_bonus_kappa=rx.bonus_kappa,
-        react_duration=rx.duration, react_unit=rx.duration_unit,
-        react_replan_steps=rx.replan_steps, react_replan_theta=rx.replan_theta,
-        react_plan_steps=rx.plan_steps, react_plan_episodes=rx.plan_episodes,
-        heading_noise_rad=cfg.world.heading_noise_rad,
-        snapshot_episodes=tuple(cfg.snapshot_episodes()),
-    )
-
-
-def detector_name(spec: RunSpec) -> str:
-    """The detector a run used: the spec's detector kind for PD, else ``"none"``."""
-    return spec.detector_kind if spec.method == "PD" else "none"
-
-
 def result_table(res: RunResult, config_hash: str,
                  columns: Sequence[tuple[str, Any]] = ()) -> pa.Table:
     """The per-episode table of one run (see :data:`store.BASE_SCHEMA`), plus ``columns``
@@ -132,10 +102,10 @@ def result_table(res: RunResult, config_hash: str,
         "run_key": pa.array([s.key] * n, pa.string()),
         "config_hash": pa.array([config_hash] * n, pa.string()),
         "method": pa.array([s.method] * n, pa.string()),
-        "detector": pa.array([detector_name(s)] * n, pa.string()),
-        "change_kind": pa.array([s.change_kind] * n, pa.string()),
-        "change_start": pa.array(np.full(n, s.change_start, dtype=np.int64)),
-        "change_duration": pa.array(np.full(n, s.change_duration, dtype=np.int64)),
+        "detector": pa.array([s.detector_name] * n, pa.string()),
+        "change_kind": pa.array([s.change.kind] * n, pa.string()),
+        "change_start": pa.array(np.full(n, s.change.start_episode, dtype=np.int64)),
+        "change_duration": pa.array(np.full(n, s.change.duration_episodes, dtype=np.int64)),
         "seed": pa.array(np.full(n, s.seed, dtype=np.int64)),
         "episode": pa.array(np.arange(n, dtype=np.int64)),
         "steps": pa.array(res.steps.astype(np.int64)),
@@ -166,41 +136,9 @@ def write_result(out: Path, res: RunResult, config_hash: str,
     store.write_table(table, store.run_path(out, res.spec.key))
 
 
-#: The RunSpec fields only a detector reads: method QL runs none, so a QL run's records do
-#: not depend on them (``tests/test_engine.py`` checks each one).
-DETECTOR_FIELDS = ("theta_t", "theta_m", "ema_short", "ema_long", "signal", "signal_kind",
-                   "feed", "reset_history", "detector_kind", "sample", "reset_target", "period",
-                   "ph_min_instances", "ph_delta", "ph_threshold", "ph_alpha", "ph_mode",
-                   "adwin_delta", "adwin_clock", "adwin_min_window", "adwin_grace",
-                   "adwin_direction", "oracle_at")
-#: The RunSpec fields only method PD reads besides DETECTOR_FIELDS: the detector's input
-#: scale and the reaction to a detection.
-REACTION_FIELDS = ("entropy", "react_reset", "react_scope", "react_radius", "react_boost_tau",
-                   "react_bonus_kappa", "react_duration", "react_unit", "react_replan_steps",
-                   "react_replan_theta", "react_plan_steps", "react_plan_episodes")
-#: The RunSpec fields only Dyna-Q and Dyna-Q+ read.
-PLANNING_FIELDS = ("planning_steps", "kappa")
-_BLANK = RunSpec(key="", seed=0)
-
-
-def identity(spec: RunSpec) -> RunSpec:
-    """What a run computes: its spec without its key and without the settings its method
-    does not read (a detector's and a reaction's unless PD, planning unless Dyna). Runs
-    of one world with the same identity give the same records, so a sweep computes each
-    identity once (a QL baseline crossed with detector parameters, for instance)."""
-    s = replace(spec, key="")
-    if s.method != "PD":
-        s = replace(s, **{f: getattr(_BLANK, f) for f in DETECTOR_FIELDS + REACTION_FIELDS})
-    if s.method not in ("DynaQ", "DynaQPlus"):
-        s = replace(s, **{f: getattr(_BLANK, f) for f in PLANNING_FIELDS})
-    elif s.method == "DynaQ":
-        s = replace(s, kappa=_BLANK.kappa)
-    return s
-
-
 def same_runs(runs: Sequence[PreparedRun]) -> list[list[PreparedRun]]:
     """``runs`` grouped by world and :func:`identity`, in first-seen order."""
-    groups: dict[tuple[str, RunSpec], list[PreparedRun]] = {}
+    groups: dict[tuple[str, str], list[PreparedRun]] = {}
     for r in runs:
         groups.setdefault((r.world_key, identity(r.spec)), []).append(r)
     return list(groups.values())

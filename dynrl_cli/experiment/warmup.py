@@ -52,20 +52,22 @@ def warm_up(geometry: bool = False) -> float:
     ground-truth functions (layout checks, the oracle). Returns the seconds it took."""
     global _WARM
     t0 = time.perf_counter()
-    from dynrl_cli.experiment.engine import Engine, RunSpec, WorldSpec
+    from dynrl_cli.experiment.engine import Engine, WorldSpec
+    from dynrl_cli.experiment.spec import make_spec
     from dynrl_cli.world.layout import load_layout
 
     layout = load_layout(Path(__file__).resolve().parent.parent / "layouts" / "paper.yaml")
     if geometry:
         from dynrl_cli.world.groundtruth import affected_states
-        from dynrl_cli.world.layout import validate_layout
+        from dynrl_cli.world.validate import validate_layout
 
         validate_layout(layout, 25.0)
         affected_states(layout)
     if not _WARM:
         eng = Engine(WorldSpec(layout), n_slots=1, max_episodes=2, max_snapshots=1)
-        spec = RunSpec(key="warm-up", seed=0, episodes=2, max_steps=50, change_start=0,
-                       change_duration=1, snapshot_episodes=(0,))
+        spec = make_spec("warm-up", 0, {"episodes": 2, "max_steps": 50,
+                                        "change.start_episode": 0,
+                                        "change.duration_episodes": 1}, snapshot_episodes=(0,))
         for _ in eng.run([spec]):
             pass
         _WARM = True

@@ -9,13 +9,11 @@ and measures distances for the docs and the ground truth.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numba as nb
 import numpy as np
 
-if TYPE_CHECKING:
-    from dynrl_cli.world.layout import Layout
+from dynrl_cli.world.layout import Layout
 
 
 @nb.njit(cache=True, inline="always")
@@ -130,6 +128,25 @@ def _free_mask(nx: int, ny: int, res: float, w: float, h: float, segs: np.ndarra
     return free
 
 
+@nb.njit(cache=True, inline="always")
+def _sift_down(hd: np.ndarray, hi: np.ndarray, c: int, n: int) -> None:
+    """Move entry c of the binary min-heap (keys ``hd``, items ``hi``, n entries) down
+    until neither child is smaller."""
+    while True:
+        lft = 2 * c + 1
+        if lft >= n:
+            return
+        m = lft
+        if lft + 1 < n and hd[lft + 1] < hd[lft]:
+            m = lft + 1
+        if hd[m] < hd[c]:
+            hd[m], hd[c] = hd[c], hd[m]
+            hi[m], hi[c] = hi[c], hi[m]
+            c = m
+        else:
+            return
+
+
 @nb.njit(cache=True)
 def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
     nx, ny = free.shape
@@ -147,40 +164,14 @@ def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
         n += 1
     # heapify by sift-down from the middle
     for start in range(n // 2 - 1, -1, -1):
-        c = start
-        while True:
-            lft = 2 * c + 1
-            if lft >= n:
-                break
-            m = lft
-            if lft + 1 < n and hd[lft + 1] < hd[lft]:
-                m = lft + 1
-            if hd[m] < hd[c]:
-                hd[m], hd[c] = hd[c], hd[m]
-                hi[m], hi[c] = hi[c], hi[m]
-                c = m
-            else:
-                break
+        _sift_down(hd, hi, start, n)
     while n > 0:
         d0 = hd[0]
         idx = hi[0]
         n -= 1
         hd[0] = hd[n]
         hi[0] = hi[n]
-        c = 0
-        while True:
-            lft = 2 * c + 1
-            if lft >= n:
-                break
-            m = lft
-            if lft + 1 < n and hd[lft + 1] < hd[lft]:
-                m = lft + 1
-            if hd[m] < hd[c]:
-                hd[m], hd[c] = hd[c], hd[m]
-                hi[m], hi[c] = hi[c], hi[m]
-                c = m
-            else:
-                break
+        _sift_down(hd, hi, 0, n)
         i = idx // ny
         j = idx % ny
         if d0 > dist[i, j]:

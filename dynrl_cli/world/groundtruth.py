@@ -4,17 +4,20 @@ From the shortest-path distance field to the goal (walls dilated by the agent ra
 :func:`dynrl_cli.world.geometry.distance_field`), the optimal action of a state is the
 one of the 8 moves that brings the agent closest to the goal, averaged over sample
 points of the state's cell where the agent can stand. A state's *affected* when its
-optimal action differs before and after the change.
+optimal action differs before and after the change; :func:`affected_by_change` gives that
+mask for a change kind (the oracle's ground truth, and the analysis's).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from dynrl_cli.world.geometry import distance_field
 from dynrl_cli.world.layout import GoalArea, Layout
+from dynrl_cli.world.schedule import KIND_GOAL, KIND_NONE, KINDS
 
 N_ACTIONS = 8
 
@@ -78,3 +81,32 @@ def affected_states(layout: Layout, radius: float = 25.0, step: float = 25.0,
     a0 = optimal_actions(layout, before, radius, step)
     a1 = optimal_actions(layout, after, radius, step, goal=goal_after)
     return (a0 >= 0) & (a1 >= 0) & (a0 != a1)
+
+
+def affected_by_change(layout: Layout, kind: str, radius: float = 25.0,
+                       step: float = 25.0) -> np.ndarray:
+    """The states a change of ``kind`` affects, (S,) bool, read-only; cached.
+
+    For ``extend``, ``abrupt`` and ``retract`` the wall at its initial and its final
+    length (:func:`affected_states` with progress 0 and 1); for ``goal`` the goal area and
+    the layout's ``goal_after`` (no state when the layout has none); for ``none`` no state.
+
+    Raises:
+        ValueError: an unknown ``kind``.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"change kind must be one of {sorted(KINDS)}, got {kind!r}")
+    return _affected(layout.model_dump_json(), KINDS[kind], float(radius), float(step))
+
+
+@functools.lru_cache(maxsize=64)
+def _affected(layout_json: str, kind: int, radius: float, step: float) -> np.ndarray:
+    lay = Layout.model_validate_json(layout_json)
+    if kind == KIND_NONE or (kind == KIND_GOAL and lay.goal_after is None):
+        m = np.zeros(lay.n_states, dtype=bool)
+    elif kind == KIND_GOAL:
+        m = affected_states(lay, radius, step, 0.0, 0.0, lay.goal_after)
+    else:
+        m = affected_states(lay, radius, step, 0.0, 1.0)
+    m.flags.writeable = False
+    return m

@@ -3,7 +3,8 @@
 A layout is a YAML file (see ``configs/layouts/paper.yaml``). Units are millimetres,
 origin bottom-left, x to the right and y up. The outer walls are implied by the room
 size. Geometry checks that need the agent's size (start or goal inside a wall, goal
-unreachable) live in :func:`validate_layout`, which the runner calls before any run.
+unreachable) live in :func:`dynrl_cli.world.validate.validate_layout`, which the runner
+calls before any run.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ Segment = tuple[Point, Point]
 
 #: Largest room side, mm: the path checks walk a 2.5 mm grid over the room.
 MAX_ROOM_MM = 5000.0
+#: The reward of the step whose end point lies in the goal area (every other step: 0).
+GOAL_REWARD = 10.0
 
 
 class _Frozen(BaseModel):
@@ -104,7 +107,8 @@ class LayoutError(ValueError):
 
 
 def load_layout(path: str | Path) -> Layout:
-    """Read and validate a layout YAML file (schema only; see :func:`validate_layout`)."""
+    """Read and validate a layout YAML file (schema only; see
+    :func:`dynrl_cli.world.validate.validate_layout`)."""
     from pydantic import ValidationError
 
     from dynrl_cli.yamlio import YamlError, read_yaml_file, show
@@ -147,40 +151,3 @@ def layout_warnings(layout: Layout, where: str = "layout") -> list[str]:
             out.append(f"{where}: {label} {a} -> {b} reaches outside the room "
                        f"(0..{w:g} x 0..{h:g} mm); the agent never meets that part")
     return out
-
-
-def validate_layout(layout: Layout, radius: float, where: str = "layout") -> None:
-    """Reject a layout the agent cannot use: start or goal inside a wall, goal unreachable.
-
-    Checked at the wall's initial and final positions (and at the start point for every
-    position in between, since the agent stands there when the wall moves).
-
-    Raises:
-        LayoutError: naming the problem.
-    """
-    from dynrl_cli.world.geometry import point_segment_distance, shortest_path_length
-
-    w, h = layout.room.width, layout.room.height
-    sx, sy = layout.start
-    if not (radius <= sx <= w - radius and radius <= sy <= h - radius):
-        raise LayoutError(f"{where}: start {layout.start} is not inside the room (radius {radius})")
-    fixed = layout.fixed_segments()
-    for progress in np.linspace(0.0, 1.0, 11):
-        segs = np.vstack([fixed, layout.changing_segment(float(progress))[None, :]])
-        d = min(point_segment_distance(sx, sy, *s) for s in segs)
-        if d < radius:
-            raise LayoutError(
-                f"{where}: start {layout.start} lies inside a wall "
-                f"(needs {radius} mm clearance, has {d:.1f} mm at change progress {progress:.1f})"
-            )
-    g = layout.goal
-    if g.x_max <= radius or g.x_min >= w - radius or g.y_max <= radius or g.y_min >= h - radius:
-        raise LayoutError(f"{where}: goal area {g} cannot hold the agent centre")
-    for progress, label in ((0.0, "before"), (1.0, "after")):
-        length = shortest_path_length(layout, progress, radius)
-        if not np.isfinite(length):
-            raise LayoutError(f"{where}: the goal cannot be reached {label} the change")
-    if layout.goal_after is not None:
-        moved = layout.model_copy(update={"goal": layout.goal_after})
-        if not np.isfinite(shortest_path_length(moved, 0.0, radius)):
-            raise LayoutError(f"{where}: goal_after cannot be reached")

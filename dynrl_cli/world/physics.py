@@ -40,6 +40,8 @@ on the same buffers, so a run never returns to Python between Pymunk rounds.
 
 from __future__ import annotations
 
+import platform
+import sys
 from typing import Any
 
 import numba as nb
@@ -58,7 +60,8 @@ try:  # pymunk's own cffi handles: skip the Python wrappers on the hot path
 
     _FAST = all(hasattr(_lib, n) for n in (
         "cpSpaceStep", "cpSpaceEachBody", "pmSpaceBodySetIteratorFuncBatched",
-        "pmSpaceBodyGetIteratorFuncBatched"))
+        "pmSpaceBodyGetIteratorFuncBatched", "cpSegmentShapeSetEndpoints",
+        "cpSpaceReindexShape"))
     if _FAST:
         # what the compiled round relies on: the C signatures it calls and the layout of
         # pymunk's float array {int num, max; double *arr}
@@ -66,15 +69,25 @@ try:  # pymunk's own cffi handles: skip the Python wrappers on the hot path
         _FAST = (_ffi.typeof(_lib.cpSpaceStep).cname == "void(*)(struct cpSpace *, double)"
                  and _ffi.typeof(_lib.cpSpaceEachBody).cname
                  == "void(*)(struct cpSpace *, void(*)(struct cpBody *, void *), void *)"
+                 and _ffi.typeof(_lib.cpSegmentShapeSetEndpoints).cname
+                 == "void(*)(struct cpShape *, struct cpVect, struct cpVect)"
+                 and _ffi.typeof(_lib.cpSpaceReindexShape).cname
+                 == "void(*)(struct cpSpace *, struct cpShape *)"
+                 and _ffi.sizeof("cpVect") == 16 and _ffi.sizeof("cpFloat") == 8
                  and _ffi.sizeof("pmFloatArray") == 16 and _fa["num"].offset == 0
                  and _ffi.sizeof(_fa["num"].type) == 4 and _fa["arr"].offset == 8)
 except ImportError:  # pragma: no cover - a pymunk without them takes the public API
     _FAST = False
+# native_set_wall passes a cpVect (two doubles) by value as two double arguments: right for
+# the System V (x86-64) and AArch64 calling conventions, not for Windows x64 (by reference);
+# elsewhere the engine moves the walls from Python
+_NATIVE_WALLS = _FAST and sys.platform != "win32" and platform.machine().lower() in (
+    "x86_64", "amd64", "aarch64", "arm64")
 
 # rows of the handle array of :meth:`BatchPhysics.native`: the addresses native_round calls
 (H_SPACE, H_STEP, H_EACH, H_SET, H_GET, H_D_PV, H_D_V, H_D_P, H_N_PV, H_N_V, H_SUBSTEPS,
- H_OUT, H_SETTLE) = range(13)
-N_H = 13
+ H_OUT, H_SETTLE, H_SET_ENDS, H_REINDEX) = range(15)
+N_H = 15
 
 _OUT_SPARE = 8
 SOLVER_ITERATIONS = 50  # Chipmunk's default 10 lets a disc creep through a near-diameter gap
@@ -231,7 +244,13 @@ class BatchPhysics:
                 int(_ffi.cast("uintptr_t", self._c_get)),
                 *(int(_ffi.cast("uintptr_t", d)) for d in self._c_data),
                 self._c_data[0].floatArray.num, self._c_data[1].floatArray.num,
-                self.substeps, self._out_arr.ctypes.data, self.settle_steps], dtype=np.int64)
+                self.substeps, self._out_arr.ctypes.data, self.settle_steps,
+                int(_ffi.cast("uintptr_t", _ffi.addressof(_lib, "cpSegmentShapeSetEndpoints"))),
+                int(_ffi.cast("uintptr_t", _ffi.addressof(_lib, "cpSpaceReindexShape")))],
+                dtype=np.int64)
+            # each slot's changing wall (a cpShape *), for native_set_wall
+            self._wall_shapes = np.array([int(_ffi.cast("uintptr_t", w._shape))
+                                          for w in self._walls], dtype=np.int64)
             # each batch array's struct {int num, max; double *arr} as an int32 view: num
             # is the element count (a cursor while setting), arr the data pointer
             self._nums = [np.frombuffer(_ffi.buffer(d.floatArray, 16), dtype=np.int32)
@@ -264,6 +283,17 @@ class BatchPhysics:
             self._refresh()
         n_pv, n_v, n_p = self._nums
         return self._handles, n_pv, n_v, n_p, self._got
+
+    @property
+    def wall_shapes(self) -> np.ndarray:
+        """Each slot's changing wall as a ``cpShape *`` address, (n_slots,), for
+        :func:`native_set_wall` (the walls live as long as the space); empty where the
+        walls cannot be moved from compiled code (then Python moves them)."""
+        if not (self.fast and _NATIVE_WALLS):
+            return np.zeros(0, dtype=np.int64)
+        if self._order is None:
+            self._refresh()
+        return self._wall_shapes
 
     def step_rows(self) -> np.ndarray:
         """One move of every body from :attr:`pv`; return the new positions, (rows, 2).
@@ -340,6 +370,56 @@ def _c_each_typer(typingctx, fn, space, func, data):  # type: ignore[no-untyped-
 
 
 _c_each: Any = intrinsic(_c_each_typer)
+
+
+def _c_set_ends_typer(typingctx, fn, shape, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
+    """Call ``void cpSegmentShapeSetEndpoints(cpShape *, cpVect a, cpVect b)`` at ``fn``.
+
+    A ``cpVect`` is a struct of two doubles, passed by value: in the C calling conventions
+    of x86-64 (System V) and AArch64 its two doubles go in two floating-point registers,
+    as two double arguments would, which is how a C compiler lowers such a call too."""
+    sig = types.void(types.int64, types.int64, types.float64, types.float64, types.float64,
+                     types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        f, sh, a, b, c, d = args
+        dbl = ir.DoubleType()
+        fnty = ir.FunctionType(ir.VoidType(), [_VOIDP, dbl, dbl, dbl, dbl])
+        builder.call(builder.inttoptr(f, fnty.as_pointer()),
+                     [builder.inttoptr(sh, _VOIDP), a, b, c, d])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_c_set_ends: Any = intrinsic(_c_set_ends_typer)
+
+
+def _c_reindex_typer(typingctx, fn, space, shape):  # type: ignore[no-untyped-def]
+    """Call ``void cpSpaceReindexShape(cpSpace *, cpShape *)`` at address ``fn``."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        f, sp, sh = args
+        fnty = ir.FunctionType(ir.VoidType(), [_VOIDP, _VOIDP])
+        builder.call(builder.inttoptr(f, fnty.as_pointer()),
+                     [builder.inttoptr(sp, _VOIDP), builder.inttoptr(sh, _VOIDP)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_c_reindex: Any = intrinsic(_c_reindex_typer)
+
+
+@nb.njit(cache=True)
+def native_set_wall(h: np.ndarray, shape: int, x1: float, y1: float, x2: float,
+                    y2: float) -> None:
+    """:meth:`BatchPhysics.set_changing_wall` from compiled code: the same two Chipmunk
+    calls (set the segment's end points, reindex the shape), through their addresses in
+    the handle array; ``shape`` is the slot's entry of :attr:`BatchPhysics.wall_shapes`."""
+    _c_set_ends(h[H_SET_ENDS], shape, x1, y1, x2, y2)
+    _c_reindex(h[H_REINDEX], h[H_SPACE], shape)
 
 
 @nb.njit(cache=True)
