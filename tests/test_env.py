@@ -68,8 +68,63 @@ def test_truncation_and_bad_arguments() -> None:
         e.step(9)
 
 
+def _pixel(img: np.ndarray, x: float, y: float) -> tuple[int, ...]:
+    """The colour at room point (x, y) mm of a 256 px picture of the 500 mm room."""
+    n = img.shape[0]
+    return tuple(int(c) for c in img[n - 1 - int(y / 500.0 * n), int(x / 500.0 * n)])
+
+
 def test_render_rgb() -> None:
     env = gym.make("dynrl/DynamicPathPlanning-v0", render_mode="rgb_array")
     env.reset(seed=0)
     img = env.render()
-    assert isinstance(img, np.ndarray) and img.shape[2] == 3 and img.dtype == np.uint8
+    assert isinstance(img, np.ndarray) and img.shape == (256, 256, 3) and img.dtype == np.uint8
+    assert _pixel(img, 450, 50) == (0x2C, 0x6F, 0xBB)  # the agent, blue, at the start
+    assert _pixel(img, 470, 470) == (0x9B, 0xE3, 0x9B)  # the goal area, green
+    assert _pixel(img, 30, 470) == (255, 255, 255)  # goal_after is not the goal yet
+    assert _pixel(img, 250, 150) == (255, 255, 255)
+    assert _pixel(img, 200, 250) == (0xC0, 0x39, 0x2B)  # the changing wall, red
+
+
+def test_render_draws_the_moved_goal_area() -> None:
+    env = gym.make("dynrl/DynamicPathPlanning-v0", render_mode="rgb_array", change_kind="goal",
+                   change_start_episode=1)
+    env.reset(seed=0)
+    env.reset()  # episode 1: the goal area is goal_after
+    img = env.render()
+    assert _pixel(img, 30, 470) == (0x9B, 0xE3, 0x9B)
+    assert _pixel(img, 470, 470) == (255, 255, 255)
+
+
+def test_env_and_engine_make_the_same_episode() -> None:
+    # the env and the engine share the world's pieces (free moves, Pymunk, the schedule):
+    # Q-learning driven through the env with the engine's random streams makes the engine's
+    # first episode step for step and ends with the engine's Q-table, bit for bit
+    from dynrl_cli.agents.qlearning import boltzmann_sample, q_learned
+    from dynrl_cli.env import DynamicPathPlanningEnv
+    from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, WorldSpec, run_streams
+    from dynrl_cli.experiment.spec import make_spec
+    from dynrl_cli.world.layout import load_layout
+
+    seed = 3
+    spec = make_spec("e", seed, {"agent.method": "QL", "episodes": 1}, snapshot_episodes=(0,))
+    res = next(iter(Engine(WorldSpec(load_layout(PAPER_LAYOUT)), n_slots=1).run([spec])))
+    env = DynamicPathPlanningEnv(PAPER_LAYOUT)
+    _, info = env.reset(seed=0)
+    choose, noise = run_streams(seed)
+    env.np_random = noise  # the heading noise: the engine's noise stream
+    a_cfg = spec.agent
+    Q = np.full((400, 8), a_cfg.q_init)
+    s, steps, unif = info["state"], 0, choose.random(RNG_BLOCK)
+    while True:
+        if steps % RNG_BLOCK == 0 and steps:
+            unif = choose.random(RNG_BLOCK)
+        a = boltzmann_sample(Q[s], a_cfg.tau, unif[steps % RNG_BLOCK])
+        _, r, term, trunc, info = env.step(a)
+        s2 = info["state"]
+        Q[s, a] = q_learned(Q[s, a], float(r), Q[s2].max(), term, a_cfg.alpha, a_cfg.gamma)
+        s, steps = s2, steps + 1
+        if term or trunc:
+            break
+    assert term and steps == res.steps[0] > 100
+    assert np.array_equal(Q, res.snapshot_q[0])

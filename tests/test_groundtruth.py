@@ -77,3 +77,25 @@ def test_goal_change_affects_states_above_the_wall() -> None:
 
 def test_corridor_layout_in_conftest_is_valid() -> None:
     assert CORRIDOR["grid"]["nx"] == 12
+
+
+def test_affected_by_change_for_each_kind() -> None:
+    from dynrl_cli.world.groundtruth import affected_by_change
+
+    lay = load_layout(PAPER_LAYOUT)
+    wall = affected_states(lay, 25.0, 25.0, 0.0, 1.0)
+    assert wall.sum() > 0
+    for kind in ("extend", "abrupt", "retract"):  # the wall at its initial and final length
+        assert np.array_equal(affected_by_change(lay, kind), wall)
+    goal = affected_by_change(lay, "goal")
+    assert np.array_equal(goal, affected_states(lay, 25.0, 25.0, 0.0, 0.0, lay.goal_after))
+    assert goal.sum() > 0 and not np.array_equal(goal, wall)
+    assert not affected_by_change(lay, "none").any()
+    no_goal_after = lay.model_copy(update={"goal_after": None})
+    assert not affected_by_change(no_goal_after, "goal").any()
+    m = affected_by_change(lay, "extend")
+    assert m is affected_by_change(lay, "extend")  # cached, and so read-only
+    with pytest.raises(ValueError):
+        m[0] = True
+    with pytest.raises(ValueError, match="change kind"):
+        affected_by_change(lay, "shrink")

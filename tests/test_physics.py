@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 from conftest import PAPER_LAYOUT
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from dynrl_cli.experiment import kernel as K
 from dynrl_cli.experiment.engine import Engine, WorldSpec
 from dynrl_cli.world.geometry import min_distance_to_walls, segment_segment_distance
 from dynrl_cli.world.layout import load_layout
+from dynrl_cli.world.motion import free_move, geometry_array, move_is_free
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
 
 LAYOUT = load_layout(PAPER_LAYOUT)
@@ -21,7 +21,7 @@ SLOP = 0.01
 TOL = SLOP + 1e-7
 SUB = DEFAULT_SUBSTEPS
 FIXED = LAYOUT.fixed_segments()
-_G = Engine(WorldSpec(LAYOUT), n_slots=1).g
+_G = geometry_array(LAYOUT, 25.0, R, SUB)
 
 
 def _segs(progress: float) -> np.ndarray:
@@ -68,18 +68,45 @@ def test_agent_never_crosses_or_sinks_into_a_wall(episodes: list, n_slots: int) 
 def test_free_moves_match_pymunk_bit_for_bit(x: float, y: float, a: int, noise: float,
                                              prog: float) -> None:
     segs = _segs(prog)
-    if min_distance_to_walls(x, y, segs) < R:
-        return
+    assume(min_distance_to_walls(x, y, segs) >= R)
     theta = a * math.pi / 4 + noise
     dx, dy = 25.0 * math.cos(theta), 25.0 * math.sin(theta)
-    if not K.move_is_free(_G, FIXED, segs[-1], x, y, dx, dy):
-        return
+    assume(move_is_free(_G, FIXED, segs[-1], x, y, dx, dy))
     phys = BatchPhysics(LAYOUT, 1, R, SUB, SLOP)
     phys.set_changing_wall(0, segs[-1])
     phys.reset_slot(0, (x, y))
     got = phys.move(np.array([[x, y]]), np.array([[dx, dy]]))[0]
     # the engine's and the env's free-move integration is exactly Pymunk's
-    assert (got[0], got[1]) == K.free_move(x, y, dx, dy, SUB)
+    assert (got[0], got[1]) == free_move(x, y, dx, dy, SUB)
+
+
+def test_the_geometry_array_is_the_engines() -> None:
+    assert np.array_equal(_G, Engine(WorldSpec(LAYOUT), n_slots=1).g)
+
+
+def test_compiled_wall_move_equals_pymunks_api() -> None:
+    # the engine moves a changing wall from compiled code (the two Chipmunk calls of
+    # unsafe_set_endpoints and reindex_shape); it must leave Pymunk as the API does
+    from dynrl_cli.world import physics
+
+    if not physics._NATIVE_WALLS:  # pragma: no cover - other platforms move walls from Python
+        assert BatchPhysics(LAYOUT, 2).wall_shapes.shape == (0,)
+        return
+    seg = LAYOUT.changing_segment(0.6)
+    api, native = BatchPhysics(LAYOUT, 3, R, SUB, SLOP), BatchPhysics(LAYOUT, 3, R, SUB, SLOP)
+    api.set_changing_wall(1, seg)
+    h, *_ = native.native()
+    physics.native_set_wall(h, int(native.wall_shapes[1]), *seg)
+    for b in range(3):
+        wa, wn = api._walls[b], native._walls[b]
+        assert (tuple(wa.a), tuple(wa.b), wa.bb) == (tuple(wn.a), tuple(wn.b), wn.bb)
+    assert tuple(native._walls[1].b) == (seg[2], seg[3]) != tuple(native._walls[0].b)
+    # and an agent of slot 1 pushed at the moved wall stops on it alike
+    pos = np.tile([440.0, 215.0], (3, 1))
+    d = np.tile([0.0, 25.0], (3, 1))
+    got_api, got_native = api.move(pos, d), native.move(pos, d)
+    assert np.array_equal(got_api, got_native)
+    assert got_native[1, 1] < 225.0 + TOL < got_native[0, 1]  # slot 0's wall did not move
 
 
 def test_blocked_move_slides_along_the_wall() -> None:
