@@ -170,9 +170,8 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
     """
     from dynrl_cli import __version__
     from dynrl_cli.config import config_warnings
-    from dynrl_cli.experiment import lock, runner, store
-    from dynrl_cli.experiment.parallel import rebuild_manifest, write_run
-    from dynrl_cli.experiment.sweep import remove_stale_temp_files
+    from dynrl_cli.experiment import runner, store
+    from dynrl_cli.experiment.parallel import write_run
     from dynrl_cli.progress import EpisodeProgress
     from dynrl_cli.world.layout import layout_warnings
 
@@ -182,27 +181,19 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
         echo(f"warning: {w}")
     out_p = Path(out) if out is not None else Path("results") / f"{cfg.name}-{prep.hash}"
     saved = {"dynrl_version": __version__, "config_hash": prep.hash, "config": prep.resolved()}
-    store.check_results_dir(out_p, saved, force)  # before anything is created
+    store.check_results_dir(out_p, saved, force)  # before the runs are built, nothing created
     runs = prep.runs()
     n_saved = 0
     t0 = time.perf_counter()
     steps = 0
     try:
-        out_p.mkdir(parents=True, exist_ok=True)
-        with lock.results_lock(out_p):
-            store.check_results_dir(out_p, saved, force)  # again, now that no one else writes
-            old = store.config_or_damaged(out_p)
-            if force and (old is None or not store.same_config(old, saved)):
-                store.clear_results(out_p)
-            remove_stale_temp_files(out_p)
-            store.write_yaml(saved, out_p / store.CONFIG)
-            done, damaged = store.check_runs(out_p, {r.key: r.spec.episodes for r in runs})
-            for key, why in sorted(damaged.items()):
+        with store.open_results(out_p, saved, force, {r.key: r.spec.episodes for r in runs}) as opened:
+            for key, why in sorted(opened.damaged.items()):
                 echo(f"note: {store.run_path(out_p, key)} was damaged ({why}); it is recomputed")
-            n_saved = len(done)
-            todo = [r for r in runs if r.key not in done]
-            if done:
-                echo(f"{len(done)} of {len(runs)} runs already in {out_p}")
+            n_saved = len(opened.done)
+            todo = [r for r in runs if r.key not in opened.done]
+            if opened.done:
+                echo(f"{len(opened.done)} of {len(runs)} runs already in {out_p}")
 
             def on_result(r: runner.PreparedRun, res: Any) -> None:
                 nonlocal n_saved
@@ -215,7 +206,7 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
                     runner.execute(todo, on_result, on_progress=bar.update)
                 steps, t0 = bar.steps, bar.t0
             finally:
-                rebuild_manifest(out_p)  # DIR/manifest.jsonl, as a sweep writes it
+                store.rebuild_manifest(out_p)  # the folder's manifest, as a sweep writes it
     except KeyboardInterrupt as exc:
         raise RunInterrupted(f"{n_saved} of {len(runs)} runs are saved in {out_p}",
                              terminated=type(exc).__name__ == "Terminated") from None
@@ -404,6 +395,73 @@ def sweep(config: str | Path | Mapping[str, Any], *, out: str | Path,
     res = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
                        overrides=overrides, force=force, quiet=not progress)
     return load_results(res.out)
+
+
+# ---------------------------------------------------------------------------------------
+# dynrl findings: several results folders read as one table
+
+
+class ResultsInputError(ValueError):
+    """Results folders that cannot be read for a table; the message is for the user."""
+
+
+#: The columns :func:`findings_table` reads (and the variants' column, when present).
+FINDINGS_COLUMNS = frozenset({"method", "change_kind", "change_start", "change_duration", "seed",
+                              "episode", "steps", "detections"})
+
+
+def findings_table(dirs: Sequence[str | Path], by: str | None = None) -> tuple[pd.DataFrame, str | None]:
+    """The columns the findings use, of every run of ``dirs``, as one table; and the
+    column naming the variants (``by``, or ``variant`` when the table has it).
+
+    Every run file's footer is read first, so a damaged file is named before any data
+    is read.
+
+    Raises:
+        ResultsInputError: a folder missing or without runs, a damaged run file, a
+            missing column, or ``by`` not a column.
+    """
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    from dynrl_cli.analysis.results import load_results as load_view
+    from dynrl_cli.experiment import store
+
+    frames = []
+    names: set[str] = set()
+    for d in map(Path, dirs):
+        if not d.is_dir():
+            raise ResultsInputError(f"results folder not found: {d}")
+        files = store.run_files(d)
+        if not files:
+            raise ResultsInputError(f"no results under {d / store.RUNS}")
+        for f in files:  # footers only: name a damaged file before reading any data
+            try:
+                pq.read_metadata(f)
+            except Exception as exc:  # pyarrow raises several kinds for a damaged file
+                first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+                raise ResultsInputError(
+                    f"cannot read the results in {d}: {f} is damaged ({first}); delete it and run "
+                    "the same command again to recompute it") from None
+        try:
+            have = set(pq.read_schema(files[0]).names)
+            names |= have
+            # only the columns the findings use (and the variants' column), not the whole table
+            cols = [c for c in sorted(FINDINGS_COLUMNS | {by or "variant"}) if c in have]
+            frames.append(load_view(d, columns=cols))
+        except FileNotFoundError as exc:
+            raise ResultsInputError(str(exc)) from None
+        except (OSError, ValueError) as exc:  # a damaged run file
+            first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+            raise ResultsInputError(f"cannot read the results in {d}: {first}") from None
+    df = pd.concat(frames, ignore_index=True)
+    missing = FINDINGS_COLUMNS - set(df.columns)
+    if missing:
+        raise ResultsInputError(f"results lack the columns {sorted(missing)}")
+    col = by or ("variant" if "variant" in df.columns else None)
+    if col is not None and col not in df.columns:
+        raise ResultsInputError(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
+    return df, col
 
 
 # ---------------------------------------------------------------------------------------

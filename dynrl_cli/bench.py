@@ -10,8 +10,8 @@ the same episodes (and at least the same mean steps within sampling error).
 from __future__ import annotations
 
 import math
-import resource
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,8 +19,9 @@ import numpy as np
 import pymunk
 
 from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, RunSpec, WorldSpec, run_streams
+from dynrl_cli.experiment.runner import peak_rss_mb
 from dynrl_cli.world.layout import Layout
-from dynrl_cli.world.physics import SETTLE_STEPS, SOLVER_ITERATIONS
+from dynrl_cli.world.physics import MAX_SLOTS, SETTLE_STEPS, SOLVER_ITERATIONS
 from dynrl_cli.world.schedule import progress
 
 
@@ -202,8 +203,12 @@ def bench_specs(runs: int, episodes: int) -> list[RunSpec]:
                     change_start=start, change_duration=max(1, episodes // 4)) for s in range(runs)]
 
 
-def peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+def paper_world() -> WorldSpec:
+    """The benchmark's world: the paper room shipped with the package."""
+    from dynrl_cli.config import DEFAULT_LAYOUT
+    from dynrl_cli.world.layout import load_layout
+
+    return WorldSpec(load_layout(DEFAULT_LAYOUT))
 
 
 def run_bench(world: WorldSpec, runs: int, episodes: int, reference_runs: int | None = None
@@ -218,7 +223,7 @@ def run_bench(world: WorldSpec, runs: int, episodes: int, reference_runs: int | 
     list(Engine(world, n_slots=1).run(bench_specs(1, 2)))
     warm = time.perf_counter() - t0
     specs = bench_specs(runs, episodes)
-    eng = Engine(world, n_slots=min(31, runs))
+    eng = Engine(world, n_slots=min(MAX_SLOTS, runs))
     t0 = time.perf_counter()
     eres = {r.spec.key: r.steps for r in eng.run(specs)}
     t_eng = time.perf_counter() - t0
@@ -243,12 +248,26 @@ def run_bench(world: WorldSpec, runs: int, episodes: int, reference_runs: int | 
     )
 
 
+def median_pair(world: WorldSpec, runs: int, episodes: int, reference_runs: int | None, repeat: int,
+                on_pair: Callable[[int, BenchResult], None] | None = None
+                ) -> tuple[BenchResult, list[float]]:
+    """``repeat`` side-by-side pairs of :func:`run_bench`: the median pair (by ratio) and
+    every pair's ratio, in order; ``on_pair(i, pair)`` is told each pair as it ends."""
+    pairs = []
+    for i in range(repeat):
+        pairs.append(run_bench(world, runs, episodes, reference_runs))
+        if on_pair is not None:
+            on_pair(i, pairs[-1])
+    ratios = [p.ratio for p in pairs]
+    return sorted(pairs, key=lambda p: p.ratio)[(repeat - 1) // 2], ratios
+
+
 def scaling(world: WorldSpec, sizes: list[int], episodes: int) -> list[dict[str, float]]:
     """Engine wall time and cost per step for sweeps of ``sizes`` runs (one process)."""
     rows = []
     for n in sizes:
         specs = bench_specs(n, episodes)
-        eng = Engine(world, n_slots=min(31, n))
+        eng = Engine(world, n_slots=min(MAX_SLOTS, n))
         t0 = time.perf_counter()
         steps = sum(int(r.steps.sum()) for r in eng.run(specs))
         dt = time.perf_counter() - t0

@@ -9,7 +9,6 @@ machine shows as wall time well above CPU time.
 
 from __future__ import annotations
 
-import json
 import os
 import resource
 import subprocess
@@ -20,12 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import typer
 import yaml
 
+from dynrl_cli.config import DEFAULT_LAYOUT
 from dynrl_cli.experiment.engine import RunSpec, WorldSpec
-
-LAYOUT = Path(__file__).resolve().parent / "layouts" / "paper.yaml"
 
 
 @dataclass
@@ -54,7 +51,7 @@ def _config(folder: Path, seeds: int, episodes: int, start: int, duration: int) 
     cfg = {"name": "bench", "episodes": episodes, "seeds": list(range(seeds)),
            "agent": {"method": "PD"},
            "change": {"kind": "extend", "start_episode": start, "duration_episodes": duration},
-           "world": {"layout": str(LAYOUT)}}
+           "world": {"layout": str(DEFAULT_LAYOUT)}}
     path = folder / "bench.yaml"
     path.write_text(yaml.safe_dump(cfg))
     return path
@@ -82,7 +79,7 @@ def whole_process(seeds: int = 31, episodes: int = 150, start: int = 50, duratio
         run = timed(["run", "--config", str(cfg), "--out", str(d / "out"), "-q"])
         table = read_results(d / "out", columns=["seed", "steps"])
         engine_steps = int(sum(table.column("steps").to_pylist()))
-    world = WorldSpec(load_layout(LAYOUT))
+    world = WorldSpec(load_layout(DEFAULT_LAYOUT))
     n_ref = min(seeds, reference_runs or seeds)
     specs = [RunSpec(key=f"ref-{s}", seed=s, episodes=episodes, method="PD",
                      change_start=start, change_duration=duration) for s in range(n_ref)]
@@ -118,23 +115,11 @@ def cold_start() -> dict[str, Any]:
         ("dynrl --help", helps))}
 
 
-def report_process(whole: bool, cold: bool, reference_runs: int | None, json_out: bool) -> None:
+def measure_process(whole: bool, cold: bool, reference_runs: int | None) -> dict[str, Any]:
+    """``cold_start`` and ``whole_process``, each when asked, under those names."""
     out: dict[str, Any] = {}
     if cold:
         out["cold_start"] = cold_start()
     if whole:
         out["whole_process"] = whole_process(reference_runs=reference_runs)
-    if json_out:
-        typer.echo(json.dumps(out, indent=2))
-        return
-    for name, t in out.get("cold_start", {}).items():
-        typer.echo(f"{name:<28} {t['wall_s']:7.2f} s wall  {t['cpu_s']:7.2f} s CPU")
-    w = out.get("whole_process")
-    if w:
-        typer.echo(f"whole process: dynrl run, {w['seeds']} seeds x {w['episodes']} episodes, change "
-                   f"at {w['change_start']} over {w['change_duration']}: {w['engine_steps']:,} "
-                   f"steps in {w['run_wall_s']:.2f} s wall ({w['run_cpu_s']:.2f} s CPU)")
-        typer.echo(f"reference loop: {w['reference_steps']:,} steps of {w['reference_runs']} runs "
-                   f"in {w['reference_s']:.2f} s, so {w['reference_s_for_engine_steps']:.1f} s "
-                   f"for the engine's steps")
-        typer.echo(f"ratio {w['ratio']:.1f} x (reference loop time / whole dynrl run wall time)")
+    return out

@@ -19,6 +19,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from dynrl_cli.yamlio import YamlError, parse_yaml, read_yaml_file, show
 
+#: The paper's room, shipped with the package: the layout when none is named
+#: (``from dynrl_cli.config import DEFAULT_LAYOUT``).
+DEFAULT_LAYOUT = Path(__file__).resolve().parent / "layouts" / "paper.yaml"
 #: Largest seed (numpy takes any size, but the results table stores seeds as int64).
 MAX_SEED = 2**63 - 1
 #: Largest episode number or step count a config may name.
@@ -342,6 +345,19 @@ def get_dotted(data: dict[str, Any], key: str) -> Any:
     for p in key.split("."):
         node = node[p]
     return node
+
+
+def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings to dotted keys: ``{agent: {tau: x}}`` -> ``{"agent.tau": x}``
+    (an empty mapping stays a value)."""
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
 
 
 def validate_run_config(data: dict[str, Any], where: str) -> RunConfig:

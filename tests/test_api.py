@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 import dynrl_cli
 from dynrl_cli.cli import app
 from dynrl_cli.config import ConfigError
-from dynrl_cli.experiment import parallel, store
+from dynrl_cli.experiment import store
 
 SETS = {"episodes": 5, "seeds": [0, 1], "max_steps": 1500, "change.start_episode": 2,
         "change.duration_episodes": 2}
@@ -63,7 +63,7 @@ def test_a_run_folder_describes_itself(tmp_path: Path) -> None:
         meta = pq.read_schema(f).metadata
         assert json.loads(meta[store.CONFIG_METADATA_KEY.encode()]) == json.loads(json.dumps(saved))
         assert store.read_run_config(f)["episodes"] == 5
-    rows = parallel.read_manifest(out)
+    rows = store.read_manifest(out)
     assert sorted(r["key"] for r in rows) == sorted(p.stem for p in files)
     assert all(r["steps"] > 0 and r["seed"] in (0, 1) for r in rows)
 

@@ -329,7 +329,7 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
         lambda c: (_locked(c), ["another dynrl command is writing to", "wait for it to finish or use another --out"]),
     "`cannot write PATH: Permission denied (check the folder's permissions, or use another --out)` / `cannot create PATH: ...`":
         lambda c: (c.cli("run", "-c", c.cfg, "-o", c.cfg / "sub", "-q") +
-                   parallel_free(lambda: __import__("dynrl_cli.cli_errors").cli_errors.os_error(
+                   parallel_free(lambda: __import__("dynrl_cli.experiment.store").experiment.store.os_error(
                        PermissionError(13, "Permission denied", "F"))),
                    ["error: cannot create ", "cannot write F: Permission denied (check the folder's permissions, "
                     "or use another --out)"]),

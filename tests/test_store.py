@@ -97,7 +97,7 @@ def test_sweep_recomputes_a_run_that_disagrees_with_its_manifest_row(tmp_path: P
     assert res.exit_code == 0, res.output
     assert res.output.count("was damaged") == 2 and "its manifest row says" in res.output
     assert store.read_results(out).equals(table)
-    assert len(parallel.read_manifest(out)) == 4
+    assert len(store.read_manifest(out)) == 4
 
 
 def test_a_damaged_config_yaml_in_the_results_folder(done_run: tuple[Path, Path, pa.Table],

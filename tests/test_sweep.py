@@ -200,7 +200,7 @@ def test_config_and_manifest(ref: tuple[Path, Path, pa.Table]) -> None:
     assert saved["sweep"]["contents"] == yaml.safe_load(sw.read_text())
     assert saved["base"]["episodes"] == 6 and saved["base"]["seeds"] == [0, 1, 2]
     assert saved["grid"] == GRID and "dynrl_version" in saved
-    rows = parallel.read_manifest(out)
+    rows = store.read_manifest(out)
     keys = set(table.column("run_key").to_pylist())
     assert {r["key"] for r in rows} == keys and len(rows) == len(keys)
     by_key = {r["key"]: r for r in rows}
@@ -215,9 +215,9 @@ def test_config_and_manifest(ref: tuple[Path, Path, pa.Table]) -> None:
 def test_manifest_lists_only_complete_runs_and_reader_skips_a_torn_line(tmp_path: Path) -> None:
     (tmp_path / "runs").mkdir()
     (tmp_path / "runs" / "abc-s0.json").write_text(json.dumps({"key": "abc-s0"}))  # no parquet
-    assert parallel.rebuild_manifest(tmp_path) == 0
-    (tmp_path / parallel.MANIFEST).write_text('{"key": "a-s0"}\n{"key": "a-s1"}\n{"key": "a-')
-    assert [r["key"] for r in parallel.read_manifest(tmp_path)] == ["a-s0", "a-s1"]
+    assert store.rebuild_manifest(tmp_path) == 0
+    (tmp_path / store.MANIFEST).write_text('{"key": "a-s0"}\n{"key": "a-s1"}\n{"key": "a-')
+    assert [r["key"] for r in store.read_manifest(tmp_path)] == ["a-s0", "a-s1"]
 
 
 def test_resume_skips_completed_runs(ref: tuple[Path, Path, pa.Table], tmp_path: Path) -> None:
@@ -243,7 +243,7 @@ def test_changed_config_is_refused_unless_force(ref: tuple[Path, Path, pa.Table]
     sweep_ok("--config", sw, "--out", copy, "--set", "episodes=4", "--force", "--workers", "1")
     new = store.read_results(copy)
     assert new.num_rows == 12 * 4 and set(new.column("episode").to_pylist()) == {0, 1, 2, 3}
-    assert len(parallel.read_manifest(copy)) == 12
+    assert len(store.read_manifest(copy)) == 12
     saved = store.read_config(copy)
     assert saved is not None and saved["base"]["episodes"] == 4
 
@@ -316,7 +316,7 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path: Path) -> None:
     assert resumed.equals(store.read_results(whole))
     assert resumed.num_rows == 8 * 2 + 8 * 60
     assert not [p for p in out.rglob(".*.tmp")]
-    assert sorted(r["key"] for r in parallel.read_manifest(out)) == sorted(store.completed_keys(out))
+    assert sorted(r["key"] for r in store.read_manifest(out)) == sorted(store.completed_keys(out))
 
 
 # ---------------------------------------------------------------------------------------
@@ -337,7 +337,7 @@ def test_dask_cluster_gives_the_same_table(ref: tuple[Path, Path, pa.Table], tmp
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         sweep_ok("--config", sw, "--out", out, "--scheduler", cluster.scheduler_address)
     assert store.read_results(out).equals(table)
-    assert len(parallel.read_manifest(out)) == 12
+    assert len(store.read_manifest(out)) == 12
 
 
 def test_dask_missing_is_a_clear_error(ref: tuple[Path, Path, pa.Table], tmp_path: Path,
@@ -426,7 +426,7 @@ def test_identical_runs_are_computed_once(tmp_path: Path, monkeypatch: pytest.Mo
                "--set", "seeds=[0,1]", "--set", "agent.method=QL", "--set", "detector.theta_m=0.02")
     assert r.exit_code == 0, r.output
     assert store.read_results(single).select(DATA_COLUMNS).equals(high)
-    rows = parallel.read_manifest(out)
+    rows = store.read_manifest(out)
     assert len(rows) == 8
     copies = [r for r in rows if "computed_as" in r]
     assert len(copies) == 2  # each names the run that computed it, one of the QL runs

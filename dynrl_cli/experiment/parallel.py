@@ -6,16 +6,15 @@ moment it finishes (:func:`write_run`), so a killed sweep loses at most the runs
 flight. A run's results depend only on its spec, so any split into tasks, and any
 number of workers, gives the same table.
 
-Besides its Parquet file, every finished run leaves ``manifest.d/<key>.json``, its manifest
-row, written atomically *before* the Parquet (the completion mark). The manifest
-``manifest.jsonl`` is rebuilt from those files and replaced atomically, so a reader
+Besides its Parquet file, every finished run leaves its manifest row, written atomically
+*before* the Parquet (the completion mark). The manifest is rebuilt from those rows and
+replaced atomically (:func:`~dynrl_cli.experiment.store.rebuild_manifest`), so a reader
 never sees a half-written manifest and it never lists a run whose table is missing.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import multiprocessing as mp
 import os
@@ -36,9 +35,6 @@ from typing import Any
 from dynrl_cli.experiment import runner, store, warmup
 from dynrl_cli.experiment.engine import RunResult
 from dynrl_cli.world.physics import MAX_SLOTS
-
-MANIFEST = "manifest.jsonl"
-MANIFEST_ROWS = store.MANIFEST_ROWS  # one JSON row per finished run; not under runs/, which holds only Parquet
 
 Progress = Callable[[int, int, int], None]
 Task = list[runner.PreparedRun]
@@ -86,44 +82,9 @@ def write_run(out: Path, run: runner.PreparedRun, res: RunResult) -> dict[str, A
     row = runner.manifest_row(run, res)
     row["host"] = socket.gethostname()
     row["values"] = dict(run.columns)
-    store.write_text(json.dumps(row) + "\n", out / MANIFEST_ROWS / f"{run.key}.json")
+    store.write_manifest_row(out, run.key, row)
     runner.write_result(out, res, run.config_hash, run.columns, run.metadata())
     return row
-
-
-def rebuild_manifest(out: Path) -> int:
-    """Rewrite ``out/manifest.jsonl`` from the per-run rows of the completed runs.
-
-    Returns the number of rows.
-    """
-    done = store.completed_keys(out)
-    rows = []
-    for f in sorted((out / MANIFEST_ROWS).glob("*.json")):
-        if f.name.startswith(".") or f.stem not in done:
-            continue
-        try:
-            rows.append(json.loads(f.read_text()))
-        except (OSError, ValueError):  # pragma: no cover - written atomically
-            continue
-    rows.sort(key=lambda r: (str(r.get("finished_at", "")), str(r.get("key", ""))))
-    store.write_text("".join(json.dumps(r) + "\n" for r in rows), out / MANIFEST)
-    return len(rows)
-
-
-def read_manifest(out: str | Path) -> list[dict[str, Any]]:
-    """The manifest's rows; a line that is not complete JSON (truncated) is skipped."""
-    p = Path(out) / MANIFEST
-    if not p.is_file():
-        return []
-    rows = []
-    for line in p.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except ValueError:
-            continue
-        if isinstance(row, dict):
-            rows.append(row)
-    return rows
 
 
 # ---------------------------------------------------------------------------------------
@@ -209,7 +170,7 @@ def run_task(out: str, runs: Task, queue_name: str | None = None) -> list[dict[s
             be on a filesystem that every worker shares).
     """
     path = Path(out)
-    if not (path / store.CONFIG).is_file():
+    if not store.config_path(path).is_file():
         raise SweepError(f"results folder {out} is not visible on worker host {socket.gethostname()}; "
                          "it must be on a filesystem shared by all workers")
     if queue_name is not None:
@@ -292,9 +253,7 @@ def _task_result(f: Future[list[dict[str, Any]]]) -> list[dict[str, Any]]:
     except SweepError:
         raise
     except OSError as exc:  # a full disk or a folder that became unwritable, in a worker
-        from dynrl_cli.cli_errors import os_error
-
-        raise SweepError(os_error(exc)) from exc
+        raise SweepError(store.os_error(exc)) from exc
     except Exception as exc:
         raise SweepError(f"a run task failed: {type(exc).__name__}: {exc}; finished runs are saved "
                          "(use --workers 1 to see the full traceback)") from exc

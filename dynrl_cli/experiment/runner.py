@@ -156,7 +156,7 @@ def write_result(out: Path, res: RunResult, config_hash: str,
 
     ``metadata`` goes into the Parquet file's key-value metadata (the resolved config,
     see :meth:`PreparedRun.metadata`)."""
-    store.write_npz(out / store.SNAPSHOTS / f"{res.spec.key}.npz",
+    store.write_npz(store.snapshot_path(out, res.spec.key),
                     episodes=np.array(res.snapshot_episodes, dtype=np.int64),
                     q=res.snapshot_q, detections=res.snapshot_detections,
                     events=res.events, events_dropped=np.array(res.events_dropped))
@@ -244,10 +244,15 @@ def iter_results(runs: Sequence[PreparedRun], n_slots: int = MAX_SLOTS) -> Itera
     yield from out
 
 
-def manifest_row(run: PreparedRun, res: RunResult) -> dict[str, Any]:
+def peak_rss_mb() -> float:
+    """The peak resident memory of this process so far, in MB (Linux reports KB)."""
     import resource
 
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def manifest_row(run: PreparedRun, res: RunResult) -> dict[str, Any]:
+    peak_mb = peak_rss_mb()
     return {"key": run.key, "config_hash": run.config_hash, "seed": run.spec.seed,
             "wall_time_s": round(res.wall_time_s, 3), "steps": int(res.steps.sum()),
             "process_peak_rss_mb": round(peak_mb, 1),

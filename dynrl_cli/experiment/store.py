@@ -1,11 +1,18 @@
 """Results on disk: atomic Parquet files, one per run, read back as one table.
 
-Layout of a results directory::
+This is the only module that knows the layout of a results directory::
 
     DIR/config.yaml            the resolved config and the package version
     DIR/runs/<key>.parquet     one row per episode of run <key>
     DIR/snapshots/<key>.npz    Q-tables and per-state detection counts at chosen episodes,
                                and every detection of the run as (episode, state)
+    DIR/manifest.d/<key>.json  the manifest row of run <key>, written before its Parquet
+    DIR/manifest.jsonl         the manifest: the rows of the finished runs, rebuilt whole
+    DIR/.lock                  the folder's lock (:mod:`dynrl_cli.experiment.lock`)
+
+``dynrl run`` and ``dynrl sweep`` open a folder the same way, with
+:func:`open_results`: refuse other results, take the lock, clear for ``--force``,
+write ``config.yaml``, sort the finished runs from the damaged ones.
 
 Every file is written to a hidden temporary name in the same folder and then renamed,
 so a reader never sees half a file. Files get the permissions the umask allows, as any
@@ -17,11 +24,13 @@ with the expected number of episodes and agrees with its manifest row
 from __future__ import annotations
 
 import contextlib
+import errno
 import functools
 import json
 import os
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,10 +39,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
 
+from dynrl_cli.experiment import lock
+
 RUNS = "runs"
 SNAPSHOTS = "snapshots"
 CONFIG = "config.yaml"
-MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run of a sweep
+MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run; not under runs/, which holds only Parquet
+MANIFEST = "manifest.jsonl"
 #: Key of a run's Parquet metadata that holds its resolved config, as JSON
 #: (read it with :func:`read_run_config`).
 CONFIG_METADATA_KEY = "dynrl.config"
@@ -121,6 +133,27 @@ def run_path(out: Path, key: str) -> Path:
     return out / RUNS / f"{key}.parquet"
 
 
+def snapshot_path(out: Path, key: str) -> Path:
+    """The ``.npz`` of run ``key``'s snapshots."""
+    return out / SNAPSHOTS / f"{key}.npz"
+
+
+def manifest_row_path(out: Path, key: str) -> Path:
+    """The manifest row of run ``key`` (its completion mark, written before its Parquet)."""
+    return out / MANIFEST_ROWS / f"{key}.json"
+
+
+def config_path(out: Path) -> Path:
+    """The folder's ``config.yaml``."""
+    return out / CONFIG
+
+
+def run_files(out: str | Path, pattern: str = "*") -> list[Path]:
+    """The run files of a results folder, sorted (temporary files excluded)."""
+    d = Path(out) / RUNS
+    return sorted(p for p in d.glob(f"{pattern}.parquet") if not p.name.startswith("."))
+
+
 def completed_keys(out: Path) -> set[str]:
     """Keys of the runs whose result files are on disk (temporary files do not count);
     see :func:`check_runs` for whether they are whole."""
@@ -148,7 +181,7 @@ def run_problem(out: Path, key: str, episodes: int) -> str | None:
         return "lacks the steps column"
     if t.num_rows and t.column("run_key")[0].as_py() != key:
         return "holds another run"
-    row_file = out / MANIFEST_ROWS / f"{key}.json"
+    row_file = manifest_row_path(out, key)
     if row_file.is_file():
         try:
             row = json.loads(row_file.read_text())
@@ -176,7 +209,7 @@ def check_runs(out: Path, expected: Mapping[str, int]) -> tuple[set[str], dict[s
             done.add(key)
             continue
         bad[key] = why
-        for f in (run_path(out, key), out / MANIFEST_ROWS / f"{key}.json"):
+        for f in (run_path(out, key), manifest_row_path(out, key)):
             with contextlib.suppress(FileNotFoundError):
                 f.unlink()
     return done, bad
@@ -194,7 +227,7 @@ def read_results(out: str | Path, columns: list[str] | None = None, pattern: str
         pattern: glob of the run keys to read, e.g. ``"<config hash>-s*"`` for one point.
     """
     d = Path(out) / RUNS
-    files = sorted(p for p in d.glob(f"{pattern}.parquet") if not p.name.startswith("."))
+    files = run_files(out, pattern)
     if not files:
         raise FileNotFoundError(f"no results under {d}")
     tables = []
@@ -241,7 +274,7 @@ def read_config(out: str | Path) -> dict[str, Any] | None:
     """
     from dynrl_cli.yamlio import YamlError, read_yaml_file
 
-    p = Path(out) / CONFIG
+    p = config_path(Path(out))
     if not p.is_file():
         return None
     try:
@@ -253,8 +286,6 @@ def read_config(out: str | Path) -> dict[str, Any] | None:
         raise DamagedConfigError(f"{p} is damaged (not a mapping): use another --out, or --force "
                               "to replace its results")
     return data
-
-
 
 
 def _comparable(d: Any, parent: str = "") -> Any:
@@ -313,3 +344,117 @@ def clear_results(out: Path) -> None:
 
     for sub in (RUNS, SNAPSHOTS, MANIFEST_ROWS):
         shutil.rmtree(out / sub, ignore_errors=True)
+    with contextlib.suppress(FileNotFoundError):
+        (out / MANIFEST).unlink()
+
+
+def remove_stale_temp_files(out: Path) -> int:
+    """Delete temporary files a killed writer left behind (never read as results)."""
+    n = 0
+    for d in (out, out / RUNS, out / SNAPSHOTS, out / MANIFEST_ROWS):
+        if d.is_dir():
+            for f in d.glob(".*.tmp"):
+                with contextlib.suppress(FileNotFoundError):
+                    f.unlink()
+                    n += 1
+    return n
+
+
+# ---------------------------------------------------------------------------------------
+# The manifest
+
+
+def write_manifest_row(out: Path, key: str, row: dict[str, Any]) -> None:
+    """Write run ``key``'s manifest row (atomically; before the run's Parquet)."""
+    write_text(json.dumps(row) + "\n", manifest_row_path(out, key))
+
+
+def rebuild_manifest(out: Path) -> int:
+    """Rewrite ``out/manifest.jsonl`` from the per-run rows of the completed runs.
+
+    Returns the number of rows.
+    """
+    done = completed_keys(out)
+    rows = []
+    for f in sorted((out / MANIFEST_ROWS).glob("*.json")):
+        if f.name.startswith(".") or f.stem not in done:
+            continue
+        try:
+            rows.append(json.loads(f.read_text()))
+        except (OSError, ValueError):  # pragma: no cover - written atomically
+            continue
+    rows.sort(key=lambda r: (str(r.get("finished_at", "")), str(r.get("key", ""))))
+    write_text("".join(json.dumps(r) + "\n" for r in rows), out / MANIFEST)
+    return len(rows)
+
+
+def read_manifest(out: str | Path) -> list[dict[str, Any]]:
+    """The manifest's rows; a line that is not complete JSON (truncated) is skipped."""
+    p = Path(out) / MANIFEST
+    if not p.is_file():
+        return []
+    rows = []
+    for line in p.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
+
+
+# ---------------------------------------------------------------------------------------
+# Opening a folder for writing: the one opener of dynrl run and dynrl sweep
+
+
+@dataclass(frozen=True)
+class OpenedResults:
+    """A results folder held by :func:`open_results`: its path, the runs already
+    finished there, and why each damaged result file was deleted."""
+
+    out: Path
+    done: set[str]
+    damaged: dict[str, str]
+
+
+@contextlib.contextmanager
+def open_results(out: Path, saved: dict[str, Any], force: bool, expected: Mapping[str, int]
+                 ) -> Iterator[OpenedResults]:
+    """Open ``out`` to write the results whose ``config.yaml`` is ``saved``, holding its
+    lock for the block.
+
+    In order: refuse a folder of other results (before anything is created), create
+    the folder, take its lock, check again (another writer may have been first),
+    clear it for ``--force`` when it holds another config, delete temporary files a
+    killed writer left, write ``config.yaml``, and sort the runs ``expected``
+    (key -> episodes) into finished and damaged (:func:`check_runs`).
+
+    Raises:
+        ResultsDirError: when ``out`` holds results of another config and not ``force``.
+        LockedError: when another process writes ``out``.
+        OSError: when the folder cannot be created or written.
+    """
+    check_results_dir(out, saved, force)
+    out.mkdir(parents=True, exist_ok=True)
+    with lock.results_lock(out):
+        check_results_dir(out, saved, force)
+        old = config_or_damaged(out)
+        if force and (old is None or not same_config(old, saved)):
+            clear_results(out)
+        remove_stale_temp_files(out)
+        write_yaml(saved, config_path(out))
+        done, damaged = check_runs(out, expected)
+        yield OpenedResults(out, done, damaged)
+
+
+def os_error(exc: OSError, doing: str = "write") -> str:
+    """One line for a failed file operation: which file, and what the OS said."""
+    name = exc.filename if exc.filename is not None else "a file"
+    if exc.errno == errno.ENOSPC:
+        return (f"no space left on the device while writing {name}; finished runs are saved: "
+                "free some space and run the same command to resume")
+    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return f"cannot {doing} {name}: {exc.strerror} (check the folder's permissions, or use another --out)"
+    return f"cannot {doing} {name}: {exc.strerror or exc}"
+

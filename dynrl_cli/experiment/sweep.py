@@ -20,14 +20,13 @@ extra column named by its dotted path, and a manifest of the finished runs.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import hashlib
 import itertools
 import json
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +39,7 @@ from dynrl_cli.config import (
     RunConfig,
     _Model,
     apply_overrides,
+    flatten,
     format_validation_error,
     get_dotted,
     name_problem,
@@ -47,7 +47,7 @@ from dynrl_cli.config import (
     set_dotted,
     validate_run_config,
 )
-from dynrl_cli.experiment import lock, parallel, runner, store
+from dynrl_cli.experiment import lock, runner, store
 from dynrl_cli.experiment.parallel import SweepError
 from dynrl_cli.yamlio import show
 
@@ -58,8 +58,6 @@ _NOT_SWEEPABLE = {
     "seeds": "seeds are not a grid key; list them under seeds: (every grid point runs every seed)",
     "name": "name is a label, not a parameter; it cannot be swept",
 }
-
-LOCK = lock.LOCK
 
 
 class SweepFile(_Model):
@@ -145,18 +143,6 @@ class Sweep:
 # Loading and validation
 
 
-def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested mappings to dotted keys: ``{agent: {tau: x}}`` -> ``{"agent.tau": x}``."""
-    out: dict[str, Any] = {}
-    for k, v in data.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict) and v:
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
-
-
 def key_problem(key: str) -> str | None:
     """Why ``key`` is not a settable leaf of :class:`RunConfig`, or None when it is."""
     model: type[BaseModel] = RunConfig
@@ -203,10 +189,10 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
         spec = SweepFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, str(p))) from None
-    grid = _flatten(spec.grid)
-    fixed = _flatten(spec.fixed)
+    grid = flatten(spec.grid)
+    fixed = flatten(spec.fixed)
     _check_grid(p, grid)
-    variants = {name: _flatten(v) for name, v in spec.variants.items()}
+    variants = {name: flatten(v) for name, v in spec.variants.items()}
     for vname, vset in variants.items():
         for key in vset:
             _check_override(p, f"variants.{vname}.{key}", key, grid)
@@ -298,29 +284,6 @@ def _check_grid(p: Path, grid: dict[str, Any]) -> None:
 # Running
 
 
-@contextlib.contextmanager
-def dir_lock(out: Path) -> Iterator[None]:
-    """Hold the lock of the results folder ``out`` (:func:`lock.results_lock`), so no two
-    commands ever write it at once; SweepError when another holds it."""
-    try:
-        with lock.results_lock(out):
-            yield
-    except lock.LockedError as exc:
-        raise SweepError(str(exc)) from None
-
-
-def remove_stale_temp_files(out: Path) -> int:
-    """Delete temporary files a killed writer left behind (never read as results)."""
-    n = 0
-    for d in (out, out / store.RUNS, out / store.SNAPSHOTS, out / store.MANIFEST_ROWS):
-        if d.is_dir():
-            for f in d.glob(".*.tmp"):
-                with contextlib.suppress(FileNotFoundError):
-                    f.unlink()
-                    n += 1
-    return n
-
-
 def check_dir(out: Path, sw: Sweep, force: bool) -> None:
     """Refuse an ``out`` that holds results of another config (unless ``force``); writes nothing.
 
@@ -354,42 +317,33 @@ def run_sweep(sw: Sweep, out: Path, backend: Backend, force: bool = False,
         SweepError: when another sweep holds ``out``, or the backend fails.
     """
     out = out.resolve()
-    saved = sw.saved()
-    store.check_results_dir(out, saved, force)
-    out.mkdir(parents=True, exist_ok=True)
-    with dir_lock(out):
-        store.check_results_dir(out, saved, force)  # again: another writer may have been first
-        old = store.config_or_damaged(out)
-        if force and (old is None or not store.same_config(old, saved)):
-            store.clear_results(out)
-            with contextlib.suppress(FileNotFoundError):
-                (out / parallel.MANIFEST).unlink()
-        remove_stale_temp_files(out)
-        store.write_yaml(saved, out / store.CONFIG)
-        runs = sw.runs()
-        done, damaged = store.check_runs(out, {r.key: r.spec.episodes for r in runs})
-        for key, why in sorted(damaged.items()):
-            if on_note is not None:
-                on_note(f"{store.run_path(out, key)} was damaged ({why}); it is recomputed")
-        todo = [r for r in runs if r.key not in done]
-        if on_todo is not None:
-            on_todo(todo)
-        parallel.rebuild_manifest(out)
-        last = time.monotonic()
+    runs = sw.runs()
+    try:
+        with store.open_results(out, sw.saved(), force, {r.key: r.spec.episodes for r in runs}) as opened:
+            for key, why in sorted(opened.damaged.items()):
+                if on_note is not None:
+                    on_note(f"{store.run_path(out, key)} was damaged ({why}); it is recomputed")
+            todo = [r for r in runs if r.key not in opened.done]
+            if on_todo is not None:
+                on_todo(todo)
+            store.rebuild_manifest(out)
+            last = time.monotonic()
 
-        def progress(steps: int, episodes: int, runs: int) -> None:
-            nonlocal last
-            if on_progress is not None:
-                on_progress(steps, episodes, runs)
-            if runs and time.monotonic() - last > 2.0:
-                parallel.rebuild_manifest(out)
-                last = time.monotonic()
+            def progress(steps: int, episodes: int, runs: int) -> None:
+                nonlocal last
+                if on_progress is not None:
+                    on_progress(steps, episodes, runs)
+                if runs and time.monotonic() - last > 2.0:
+                    store.rebuild_manifest(out)
+                    last = time.monotonic()
 
-        try:
-            if todo:
-                backend(out, todo, progress)
-        finally:
-            parallel.rebuild_manifest(out)
+            try:
+                if todo:
+                    backend(out, todo, progress)
+            finally:
+                store.rebuild_manifest(out)
+    except lock.LockedError as exc:
+        raise SweepError(str(exc)) from None
     return todo
 
 

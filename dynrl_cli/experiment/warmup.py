@@ -21,7 +21,6 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 Say = Callable[[str], None]
@@ -52,10 +51,11 @@ def warm_up(geometry: bool = False) -> float:
     ground-truth functions (layout checks, the oracle). Returns the seconds it took."""
     global _WARM
     t0 = time.perf_counter()
+    from dynrl_cli.config import DEFAULT_LAYOUT
     from dynrl_cli.experiment.engine import Engine, RunSpec, WorldSpec
     from dynrl_cli.world.layout import load_layout
 
-    layout = load_layout(Path(__file__).resolve().parent.parent / "layouts" / "paper.yaml")
+    layout = load_layout(DEFAULT_LAYOUT)
     if geometry:
         from dynrl_cli.world.groundtruth import affected_states
         from dynrl_cli.world.layout import validate_layout

@@ -13,21 +13,17 @@ import os
 from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, Any
 
 import typer
+
+from dynrl_cli.cli.common import fail, os_error
 
 
 class Format(StrEnum):
     png = "png"
     pdf = "pdf"
     svg = "svg"
-
-
-def _fail(msg: str) -> NoReturn:
-    from dynrl_cli.cli_errors import fail
-
-    fail(msg)
 
 
 def _cell(v: Any) -> str:
@@ -114,20 +110,18 @@ def plot(
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
         res = report.load_results(results, control or [])
     except report.ResultsError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     figdir = out or results / "figures"
     try:
         figdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        _fail(f"cannot create {figdir}: {exc.strerror or exc}")
+        fail(f"cannot create {figdir}: {exc.strerror or exc}")
     if not os.access(figdir, os.W_OK | os.X_OK):
-        _fail(f"cannot write in {figdir}: permission denied (give another --out)")
+        fail(f"cannot write in {figdir}: permission denied (give another --out)")
     try:
         _draw(res, figdir, fmt, log_y, mp, cp)
     except OSError as exc:
-        from dynrl_cli.cli_errors import os_error
-
-        _fail(os_error(exc))
+        fail(os_error(exc))
 
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any) -> None:

@@ -34,47 +34,15 @@ def findings(
         dynrl findings results/study results/study-control --out docs/findings.csv
     """
     import pandas as pd
-    import pyarrow.parquet as pq
 
     from dynrl_cli.analysis.findings import findings_matrix, pd_minus_ql
-    from dynrl_cli.analysis.results import load_results, run_files
-    from dynrl_cli.cli import fail
+    from dynrl_cli.api import ResultsInputError, findings_table
+    from dynrl_cli.cli.common import fail
 
-    need = {"method", "change_kind", "change_start", "change_duration", "seed", "episode",
-            "steps", "detections"}
-    frames = []
-    names: set[str] = set()
-    for d in dirs:
-        if not d.is_dir():
-            fail(f"results folder not found: {d}")
-        files = run_files(d)
-        if not files:
-            fail(f"no results under {d / 'runs'}")
-        for f in files:  # footers only: name a damaged file before reading any data
-            try:
-                pq.read_metadata(f)
-            except Exception as exc:  # pyarrow raises several kinds for a damaged file
-                first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
-                fail(f"cannot read the results in {d}: {f} is damaged ({first}); delete it and run "
-                     "the same command again to recompute it")
-        try:
-            have = set(pq.read_schema(files[0]).names)
-            names |= have
-            # only the columns the findings use (and the variants' column), not the whole table
-            cols = [c for c in sorted(need | {by or "variant"}) if c in have]
-            frames.append(load_results(d, columns=cols))
-        except FileNotFoundError as exc:
-            fail(str(exc))
-        except (OSError, ValueError) as exc:  # a damaged run file
-            first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-            fail(f"cannot read the results in {d}: {first}")
-    df = pd.concat(frames, ignore_index=True)
-    missing = need - set(df.columns)
-    if missing:
-        fail(f"results lack the columns {sorted(missing)}")
-    col = by or ("variant" if "variant" in df.columns else None)
-    if col is not None and col not in df.columns:
-        fail(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
+    try:
+        df, col = findings_table(dirs, by)
+    except ResultsInputError as exc:
+        fail(str(exc))
     m = findings_matrix(df, by=col, window=window, alpha=alpha, holm_adjust=holm)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)

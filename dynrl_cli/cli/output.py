@@ -1,6 +1,6 @@
 """What ``dynrl run`` and ``dynrl sweep`` print: rich tables, or JSON with ``--json``.
 
-Kept apart from :mod:`dynrl_cli.cli` so the commands stay thin wiring. Tables go to
+Kept apart from the command modules so they stay thin wiring. Tables go to
 stdout; warnings (``warning: ...``) to stderr.
 """
 
@@ -43,10 +43,6 @@ def _print_table(table: Table) -> None:
     from rich.console import Console
 
     Console(soft_wrap=False, width=max(120, Console().width)).print(table)
-
-
-def warn(msg: str) -> None:
-    typer.echo(f"warning: {msg}", err=True)
 
 
 def run_summary(outcome: RunOutcome, json_out: bool) -> None:

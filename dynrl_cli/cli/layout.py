@@ -1,74 +1,22 @@
-"""``dynrl config show`` and ``dynrl layout``: look at a config or a room before running it.
+"""``dynrl layout``: look at a room before running it.
 
-Registered on the app in :mod:`dynrl_cli.cli`. Thin wiring over :mod:`dynrl_cli.config`,
-:mod:`dynrl_cli.world.layout` and :mod:`dynrl_cli.world.geometry`; user errors print one
-message per problem to stderr and exit with status 1.
+Registered on the app in :mod:`dynrl_cli.cli`. Thin wiring over :mod:`dynrl_cli.world.layout`
+and :mod:`dynrl_cli.world.geometry`; user errors print one message per problem to stderr
+and exit with status 1.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated
 
 import typer
-import yaml
+
+from dynrl_cli.cli.common import fail, warn
 
 if TYPE_CHECKING:
     from dynrl_cli.world.layout import GoalArea, Layout
-
-config_app = typer.Typer(
-    name="config",
-    help="Inspect run configs.\n\n"
-         "Example: dynrl config show configs/pd.yaml --set agent.tau=0.2",
-    no_args_is_help=True,
-)
-
-
-def fail(msg: str) -> NoReturn:
-    """Print ``msg`` (one line per problem, each prefixed ``error:``) to stderr; exit 1."""
-    from dynrl_cli.cli_errors import fail as _fail
-
-    _fail(msg)
-
-
-class _Dumper(yaml.SafeDumper):
-    """Block-style sections, flow-style lists (``seeds: [0, 1, 2]``)."""
-
-
-_Dumper.add_representer(
-    list, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
-
-
-@config_app.command("show")
-def show(
-    file: Annotated[Path, typer.Argument(metavar="FILE", help="Run config YAML file.", show_default=False)],
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", "-s", metavar="KEY=VALUE",
-        help="Override a config key (dotted path; value parsed as YAML), e.g. --set seeds=[0,1].")] = None,
-) -> None:
-    """Print the resolved config as YAML: the file, every --set, the defaults.
-
-    The output is a complete run config (every key, defaults filled in)
-    that `dynrl run --config` accepts; the layout path stays as written,
-    relative to the config file's folder. Nothing is run.
-
-    Example:
-
-        dynrl config show configs/pd.yaml --set episodes=300
-    """
-    from dynrl_cli.api import load_config
-    from dynrl_cli.cli_errors import warn
-    from dynrl_cli.config import ConfigError, config_warnings
-
-    try:
-        cfg, _ = load_config(file, set_ or [])
-    except ConfigError as exc:
-        fail(str(exc))
-    for w in config_warnings(cfg):
-        warn(w)
-    typer.echo(yaml.dump(cfg.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False), nl=False)
-
 
 def layout(
     file: Annotated[Path, typer.Argument(metavar="FILE", help="Layout YAML file.", show_default=False)],
@@ -126,7 +74,6 @@ def layout(
         validate_layout(lay, radius, where=str(file))
     except LayoutError as exc:
         fail(str(exc) + _run_config_hint(file))
-    from dynrl_cli.cli_errors import warn
     from dynrl_cli.world.layout import layout_warnings
 
     for warning in layout_warnings(lay, str(file)):

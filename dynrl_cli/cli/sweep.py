@@ -2,26 +2,22 @@
 
 Registered on the app in :mod:`dynrl_cli.cli`. Thin wiring: the work is in
 :func:`dynrl_cli.api.sweep_to_dir` (the Python API's sweep), the printing in
-:mod:`dynrl_cli.cli_output`.
+:mod:`dynrl_cli.cli.output`.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated
 
 import typer
 
-SetOpt = Annotated[list[str] | None, typer.Option(
+from dynrl_cli.cli.common import ForceOpt, JsonOpt, QuietOpt, echo_err, library_call
+
+BaseSetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", metavar="KEY=VALUE",
     help="Override a key of the base config (dotted path; value parsed as YAML), "
          "e.g. --set episodes=300 or --set seeds=[0,1]. Keys in the grid cannot be set.")]
-
-
-def fail(msg: str) -> NoReturn:
-    from dynrl_cli.cli_errors import fail as _fail
-
-    _fail(msg)
 
 
 def sweep(
@@ -36,11 +32,10 @@ def sweep(
         "--scheduler", metavar="ADDRESS",
         help="Run on a Dask cluster, e.g. tcp://10.0.0.5:8786 (needs the 'dask' extra, and a "
              "results folder all workers can see).")] = None,
-    set_: SetOpt = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
-    force: Annotated[bool, typer.Option(
-        "--force", help="Replace results of a different config in --out.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    set_: BaseSetOpt = None,
+    quiet: QuietOpt = False,
+    force: ForceOpt = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Run a sweep: every point of a grid of config values, times every seed.
 
@@ -58,24 +53,10 @@ def sweep(
 
         dynrl sweep --config configs/paper.yaml --workers 8 --set episodes=1000
     """
-    from dynrl_cli import cli_errors
-    from dynrl_cli.api import RunInterrupted, sweep_to_dir
-    from dynrl_cli.cli_output import sweep_summary
-    from dynrl_cli.config import ConfigError
-    from dynrl_cli.experiment import lock, parallel, store
-    from dynrl_cli.world.layout import LayoutError
+    from dynrl_cli.api import sweep_to_dir
+    from dynrl_cli.cli.output import sweep_summary
 
-    try:
-        with cli_errors.sigterm_as_interrupt():
-            outcome = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
-                                   overrides=set_ or [], force=force, quiet=quiet,
-                                   echo=lambda m: typer.echo(m, err=True))
-    except (ConfigError, LayoutError, store.ResultsDirError, store.ResultsReadError,
-            parallel.SweepError, lock.LockedError) as exc:
-        fail(str(exc))
-    except OSError as exc:
-        fail(cli_errors.os_error(exc, "write" if out is not None and out.is_dir() else "create"))
-    except RunInterrupted as exc:
-        cli_errors.interrupted(cli_errors.Terminated() if exc.terminated else exc, exc.saved)
+    outcome = library_call(lambda: sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
+                                                overrides=set_ or [], force=force, quiet=quiet,
+                                                echo=echo_err), out)
     sweep_summary(outcome, json_out)
-

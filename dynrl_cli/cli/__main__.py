@@ -1,0 +1,5 @@
+"""``python -m dynrl_cli.cli``: the ``dynrl`` command."""
+
+from dynrl_cli.cli import main
+
+main()

@@ -1,0 +1,124 @@
+"""What every command shares: the one error exit, interruptions, the common options.
+
+How the commands fail: one ``error:`` line per problem, exit status 1, no traceback
+(:func:`fail`, the only one of the package). SIGTERM (sent by ``timeout``, a batch
+scheduler, ``kill``) is treated like Ctrl-C, so ``run`` and ``sweep`` stop their
+workers, keep what is finished and print how to resume (:func:`library_call`).
+
+Nothing below the CLI imports this module; it imports only typer at load time, so
+``dynrl --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Annotated, Any, NoReturn, TypeVar
+
+import typer
+
+#: Exit status after Ctrl-C, and after SIGTERM (128 + the signal number).
+EXIT_INTERRUPT = 130
+EXIT_TERMINATED = 143
+
+T = TypeVar("T")
+
+# ---------------------------------------------------------------------------------------
+# Options more than one command takes
+
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+ForceOpt = Annotated[bool, typer.Option("--force", help="Replace results of a different config in --out.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+#: ``--set`` of ``run`` and ``config show``.
+SetOpt = Annotated[list[str] | None, typer.Option(
+    "--set", "-s", metavar="KEY=VALUE",
+    help="Override a config key (dotted path; value parsed as YAML), e.g. --set seeds=[0,1].")]
+
+
+# ---------------------------------------------------------------------------------------
+# Messages and the error exit
+
+
+def fail(msg: str) -> NoReturn:
+    """Print ``msg`` to stderr, each of its lines prefixed ``error:``; exit with status 1."""
+    for line in msg.splitlines() or [""]:
+        typer.echo(f"error: {line}", err=True)
+    raise typer.Exit(1)
+
+
+def warn(msg: str) -> None:
+    """Print a warning (legal but probably not meant) to stderr; nothing stops."""
+    typer.echo(f"warning: {msg}", err=True)
+
+
+def note(msg: str) -> None:
+    typer.echo(f"note: {msg}", err=True)
+
+
+def echo_err(msg: str) -> None:
+    """A line on stderr (the notes and warnings the library passes up)."""
+    typer.echo(msg, err=True)
+
+
+def os_error(exc: OSError, doing: str = "write") -> str:
+    """One line for a failed file operation: which file, and what the OS said
+    (:func:`dynrl_cli.experiment.store.os_error`)."""
+    from dynrl_cli.experiment.store import os_error as message
+
+    return message(exc, doing)
+
+
+# ---------------------------------------------------------------------------------------
+# Interruptions
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread where Ctrl-C would raise KeyboardInterrupt."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def interrupted(exc: BaseException, saved: str) -> NoReturn:
+    """After Ctrl-C or SIGTERM: say what is saved and how to resume; exit 130 or 143."""
+    what = "terminated" if isinstance(exc, Terminated) else "interrupted"
+    typer.echo(f"{what}; {saved}, run the same command to resume", err=True)
+    raise typer.Exit(EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPT)
+
+
+def library_call(call: Callable[[], T], out: Path | None) -> T:
+    """Run ``call`` (``api.run_to_dir`` or ``api.sweep_to_dir``) the way ``run`` and
+    ``sweep`` do: SIGTERM as Ctrl-C, each user error as :func:`fail`'s message, an
+    interruption as what is saved and how to resume."""
+    from dynrl_cli.api import RunInterrupted
+    from dynrl_cli.config import ConfigError
+    from dynrl_cli.experiment import lock, parallel, store
+    from dynrl_cli.world.layout import LayoutError
+
+    try:
+        with sigterm_as_interrupt():
+            return call()
+    except (ConfigError, LayoutError, store.ResultsDirError, store.ResultsReadError,
+            parallel.SweepError, lock.LockedError) as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(os_error(exc, "write" if out is not None and out.is_dir() else "create"))
+    except RunInterrupted as exc:
+        interrupted(Terminated() if exc.terminated else exc, exc.saved)
