@@ -63,12 +63,19 @@ def test_step_cap_truncates() -> None:
     assert res.truncated.all()
 
 
-def test_same_seed_same_first_episode_for_ql_and_pd() -> None:
-    # QL and PD share seeds; until PD's first detection they behave identically
-    r = _run([_spec(4, "QL", episodes=2), _spec(4, "PD", episodes=2)], 2)
-    ql, pd = r[_spec(4, "QL", episodes=2).key], r[_spec(4, "PD", episodes=2).key]
-    if pd.detections[0] == 0:
-        assert ql.steps[0] == pd.steps[0]
+def test_same_seed_same_episodes_for_ql_and_pd_until_the_first_detection() -> None:
+    # QL and PD share seeds; until PD's first detection they behave identically. The
+    # detector needs its long MACD window before it can fire, so with this seed the first
+    # episodes hold no detection: the comparison below is never empty.
+    ql_s, pd_s = _spec(4, "QL", episodes=4), _spec(4, "PD", episodes=4)
+    r = _run([ql_s, pd_s], 2)
+    ql, pd = r[ql_s.key], r[pd_s.key]
+    fired = np.flatnonzero(pd.detections > 0)
+    first = int(fired[0]) if len(fired) else len(pd.detections)
+    assert first >= 2, pd.detections.tolist()
+    assert ql.steps[:first].tolist() == pd.steps[:first].tolist()
+    assert np.array_equal(ql.entropy[:first], pd.entropy[:first])
+    assert ql.detections.sum() == 0  # QL has no detector
 
 
 def test_corridor_known_answer(corridor_layout: Path) -> None:

@@ -57,3 +57,45 @@ def test_run_holds_the_lock_while_it_writes(tiny_config: Path, tmp_path: Path,
     assert seen == [True, True]
     assert not lock.is_locked(out)  # released at the end
     assert len(store.completed_keys(out)) == 2
+
+
+def test_sweep_holds_the_lock_while_it_writes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    sw = write_sweep(tmp_path / "sw", grid={"agent.method": ["QL", "PD"]}, seeds=[0])
+    out = tmp_path / "out"
+    seen: list[bool] = []
+    real = runner.write_result
+
+    def write(o: Path, *a: Any, **k: Any) -> None:
+        seen.append(lock.is_locked(o))
+        real(o, *a, **k)
+
+    monkeypatch.setattr(runner, "write_result", write)
+    res = invoke("sweep", "-c", sw, "-o", out, "-q", "-w", "1")
+    assert res.exit_code == 0, res.output
+    assert seen == [True, True]
+    assert not lock.is_locked(out)
+    assert len(store.completed_keys(out)) == 2
+
+
+def test_the_opener_holds_the_lock_and_sorts_damaged_runs(tmp_path: Path) -> None:
+    """store.open_results, the one opener of run and sweep: locked inside, config written,
+    a damaged run file deleted and reported; another config refused before anything."""
+    out = tmp_path / "o"
+    saved = {"dynrl_version": "x", "config_hash": "h", "config": {"a": 1}}
+    with store.open_results(out, saved, False, {"k-s0": 3}) as opened:
+        assert lock.is_locked(out)
+        assert store.read_config(out) == saved
+        assert opened.done == set() and opened.damaged == {}
+        store.run_path(out, "k-s0").parent.mkdir(parents=True, exist_ok=True)
+        store.run_path(out, "k-s0").write_bytes(b"")
+    assert not lock.is_locked(out)
+    with store.open_results(out, saved, False, {"k-s0": 3}) as opened:
+        assert opened.damaged == {"k-s0": "empty file"}
+        assert not store.run_path(out, "k-s0").exists()
+    other = {**saved, "config": {"a": 2}}
+    with pytest.raises(store.ResultsDirError), store.open_results(out, other, False, {}):
+        pass
+    assert store.read_config(out) == saved  # nothing written
+    with store.open_results(out, other, True, {}):  # --force: the other config replaces it
+        pass
+    assert store.read_config(out) == other

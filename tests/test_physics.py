@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 from conftest import PAPER_LAYOUT
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from dynrl_cli.experiment import kernel as K
@@ -67,13 +67,13 @@ def test_agent_never_crosses_or_sinks_into_a_wall(episodes: list, n_slots: int) 
        st.floats(0.0, 1.0))
 def test_free_moves_match_pymunk_bit_for_bit(x: float, y: float, a: int, noise: float,
                                              prog: float) -> None:
+    # only starts clear of every wall, and moves the free-move test lets through: assume()
+    # (not return) makes Hypothesis find such examples, and fail (Unsatisfiable) if it can't
     segs = _segs(prog)
-    if min_distance_to_walls(x, y, segs) < R:
-        return
+    assume(min_distance_to_walls(x, y, segs) >= R)
     theta = a * math.pi / 4 + noise
     dx, dy = 25.0 * math.cos(theta), 25.0 * math.sin(theta)
-    if not K.move_is_free(_G, FIXED, segs[-1], x, y, dx, dy):
-        return
+    assume(K.move_is_free(_G, FIXED, segs[-1], x, y, dx, dy))
     phys = BatchPhysics(LAYOUT, 1, R, SUB, SLOP)
     phys.set_changing_wall(0, segs[-1])
     phys.reset_slot(0, (x, y))

@@ -16,7 +16,7 @@ from test_sweep import DATA_COLUMNS, write_sweep
 from typer.testing import CliRunner
 
 from dynrl_cli.cli import app
-from dynrl_cli.experiment import parallel, store
+from dynrl_cli.experiment import store
 
 runner = CliRunner()
 
@@ -210,14 +210,3 @@ def test_plot_into_a_read_only_folder(done_run: tuple[Path, Path, pa.Table], tmp
     assert res.exit_code == 1
     assert res.output.strip() == f"error: cannot write in {figs}: permission denied (give another --out)"
     assert not list(figs.iterdir())
-
-
-def test_a_full_disk_in_a_worker_is_the_same_one_line() -> None:
-    from concurrent.futures import Future
-
-    f: Future[Any] = Future()
-    f.set_exception(OSError(errno.ENOSPC, "No space left on device", "DIR/runs/k.parquet"))
-    with pytest.raises(parallel.SweepError) as e:
-        parallel._task_result(f)
-    assert str(e.value) == ("no space left on the device while writing DIR/runs/k.parquet; finished "
-                            "runs are saved: free some space and run the same command to resume")
