@@ -23,6 +23,7 @@ Run ``python tests/test_imports.py`` to print the graph's layers and any violati
 from __future__ import annotations
 
 import ast
+import functools
 import sys
 from pathlib import Path
 
@@ -96,6 +97,7 @@ def imports_of(path: Path, modules: set[str]) -> list[tuple[str, int, bool]]:
     return out
 
 
+@functools.cache
 def graph() -> tuple[dict[str, set[str]], list[str]]:
     """The import graph (every import, lazy ones included) and the layering violations."""
     files = sorted(PKG.rglob("*.py"))

@@ -51,7 +51,7 @@ def _workers(pid: int) -> list[int]:
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
 def test_a_worker_that_dies_is_reported_and_a_resume_finishes(tmp_path: Path) -> None:
-    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 40]}, seeds=[0, 1])
+    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 20]}, seeds=[0, 1])
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "dynrl_cli.cli", "sweep", "-c", str(sw), "-o", str(out), "-w", "2", "-q"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

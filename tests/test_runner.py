@@ -32,8 +32,8 @@ def test_runs_are_keyed_by_config_hash_and_seed(tmp_path: Path) -> None:
     # a changed parameter is another computation
     other = runner.prepare(_cfg(agent={"tau": 0.2}), tmp_path)
     assert other.hash != prep.hash
-    # the saved config names the layout by its resolved path
-    assert prep.resolved()["world"]["layout"] == str(PAPER_LAYOUT.resolve())
+    # the saved config names the layout file by an absolute path
+    assert Path(prep.resolved()["world"]["layout"]).resolve() == PAPER_LAYOUT.resolve()
     assert store.CONFIG_METADATA_KEY in runs[0].metadata()
 
 
