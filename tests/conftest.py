@@ -1,9 +1,12 @@
-"""Shared fixtures: small rooms and tiny configs written to a temporary folder."""
+"""Shared fixtures: small rooms and tiny configs written to a temporary folder, and one
+tiny sweep run once per session (``ref``) that every test comparing against it shares."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import pyarrow as pa
 import pytest
 import yaml
 
@@ -41,3 +44,43 @@ def tiny_config(tmp_path: Path) -> Path:
     p = tmp_path / "tiny.yaml"
     p.write_text(yaml.safe_dump(cfg))
     return p
+
+
+#: The base config of the tiny sweeps (:func:`write_sweep`).
+BASE = {
+    "name": "tinybase", "episodes": 6, "seeds": [0, 1], "max_steps": 2000,
+    "agent": {"method": "PD"},
+    "change": {"start_episode": 3, "duration_episodes": 2},
+    "world": {"layout": str(PAPER_LAYOUT)},
+}
+GRID = {"agent.method": ["QL", "PD"], "change.start_episode": [1, 3]}
+
+
+def write_sweep(folder: Path, name: str = "tiny", base_cfg: dict[str, Any] | None = None,
+                **sweep: Any) -> Path:
+    """A base config and a sweep file over it in ``folder``; returns the sweep file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "base.yaml").write_text(yaml.safe_dump(base_cfg or BASE))
+    spec: dict[str, Any] = {"base": "base.yaml", "grid": GRID, "seeds": [0, 1, 2]}
+    spec.update(sweep)
+    p = folder / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return p
+
+
+@pytest.fixture(scope="session")
+def ref(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, pa.Table]:
+    """The tiny sweep (2 x 2 points x 3 seeds), run once in this process: (sweep file, out,
+    table). Read only: a test that writes makes its own folder."""
+    from typer.testing import CliRunner
+
+    from dynrl_cli.cli import app
+    from dynrl_cli.experiment import store
+
+    folder = tmp_path_factory.mktemp("ref")
+    sw = write_sweep(folder)
+    out = folder / "out"
+    res = CliRunner().invoke(app, ["sweep", "--quiet", "--config", str(sw), "--out", str(out),
+                                   "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    return sw, out, store.read_results(out)

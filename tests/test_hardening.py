@@ -292,11 +292,12 @@ def test_files_honour_the_umask(tmp_path: Path) -> None:
 
 
 def test_a_malformed_scheduler_address_is_one_error_line(tmp_path: Path) -> None:
-    sweep = REPO / "configs" / "sweeps"
-    files = sorted(sweep.glob("*.yaml"))
-    assert files
+    from test_sweep import write_sweep
+
+    # a one-run sweep: the address is checked after the sweep is loaded, whatever its size
+    sw = write_sweep(tmp_path / "sw", grid={"agent.method": ["PD"]}, seeds=[0])
     for addr in ("tcp://host:notaport", "tcp://:::", "tcp://h:99999", "nothing"):
-        res = runner.invoke(app, ["sweep", "-c", str(files[0]), "-o", str(tmp_path / "o"),
+        res = runner.invoke(app, ["sweep", "-c", str(sw), "-o", str(tmp_path / "o"),
                                   "--scheduler", addr])
         assert res.exit_code == 1, res.output
         assert res.output.strip().splitlines()[-1].startswith(

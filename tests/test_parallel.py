@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_sweep import sweep_ok, write_sweep
+from conftest import write_sweep
 
 from dynrl_cli.api import sweep_to_dir
 from dynrl_cli.experiment import parallel, store
@@ -50,8 +50,9 @@ def _workers(pid: int) -> list[int]:
 
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
-def test_a_worker_that_dies_is_reported_and_a_resume_finishes(tmp_path: Path) -> None:
-    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 20]}, seeds=[0, 1])
+def test_a_worker_that_dies_is_reported_and_a_resume_finishes(ref: tuple[Path, Path, Any],
+                                                              tmp_path: Path) -> None:
+    sw, _, whole = ref  # the shared tiny sweep (12 runs) and its table, run in one process
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "dynrl_cli.cli", "sweep", "-c", str(sw), "-o", str(out), "-w", "2", "-q"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -73,40 +74,37 @@ def test_a_worker_that_dies_is_reported_and_a_resume_finishes(tmp_path: Path) ->
     assert proc.returncode == 1, err
     assert err.strip().splitlines()[-1] == DIED, err
     assert "Traceback" not in err
-    assert len(store.completed_keys(out)) < 8  # the sweep stopped short
+    assert len(store.completed_keys(out)) < 12  # the sweep stopped short
 
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    whole = tmp_path / "whole"
-    sweep_ok("--config", sw, "--out", whole, "--workers", "1")
-    assert store.read_results(out).equals(store.read_results(whole))
-    assert len(store.read_manifest(out)) == 8
+    assert store.read_results(out).equals(whole)
+    assert len(store.read_manifest(out)) == 12
 
 
 @pytest.mark.slow
-def test_a_task_that_raises_is_reported_and_a_resume_finishes(tmp_path: Path) -> None:
-    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"]}, seeds=[0, 1])
-    out = tmp_path / "out"
-    # one run's snapshot file cannot be written (a folder stands where it goes): its task
-    # raises in the worker, on another process than the sweep's
+def test_a_task_that_raises_is_reported_and_a_resume_finishes(ref: tuple[Path, Path, Any],
+                                                              tmp_path: Path) -> None:
     from dynrl_cli.api import load_sweep
 
+    sw, _, whole = ref
+    out = tmp_path / "out"
+    # one run's snapshot file cannot be written (a folder stands where it goes): its task
+    # raises in a worker process, not in the sweep's
     victim = load_sweep(sw).runs()[-1].key
-    (store.snapshot_path(out, victim)).mkdir(parents=True)
+    store.snapshot_path(out, victim).mkdir(parents=True)
     with pytest.raises(parallel.SweepError) as e:
         sweep_to_dir(sw, out=out, workers=2)
     assert str(e.value) == (f"cannot write {store.snapshot_path(out.resolve(), victim)}: "
                             "Is a directory"), str(e.value)
     assert victim not in store.completed_keys(out)
-    # what the other task finished is kept; the manifest lists exactly the finished runs
+    # what finished is kept; the manifest lists exactly the finished runs
     assert sorted(r["key"] for r in store.read_manifest(out)) == sorted(store.completed_keys(out))
 
     store.snapshot_path(out, victim).rmdir()
     again = sweep_to_dir(sw, out=out, workers=2)
-    assert again.runs_total == 4
-    whole = tmp_path / "whole"
-    sweep_ok("--config", sw, "--out", whole, "--workers", "1")
-    assert store.read_results(out).equals(store.read_results(whole))
+    assert again.runs_total == 12
+    assert store.read_results(out).equals(whole)
 
 
 def test_a_failed_task_is_one_line_naming_the_exception() -> None:

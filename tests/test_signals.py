@@ -62,7 +62,7 @@ def _gone(sid: int, timeout: float = 15) -> bool:
 
 
 def _slow_sweep(tmp_path: Path) -> Path:
-    return write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [150, 160]},
+    return write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [40, 50]},
                        seeds=[0, 1])
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import pyarrow as pa
 import pytest
 import yaml
+from conftest import GRID, write_sweep
 from typer.testing import CliRunner
 
 from dynrl_cli.cli import app
@@ -29,27 +30,6 @@ PAPER_LAYOUT = REPO / "configs" / "layouts" / "paper.yaml"
 DYNRL = Path(sys.executable).parent / "dynrl"
 DATA_COLUMNS = [f.name for f in store.BASE_SCHEMA]
 
-BASE = {
-    "name": "tinybase", "episodes": 6, "seeds": [0, 1], "max_steps": 2000,
-    "agent": {"method": "PD"},
-    "change": {"start_episode": 3, "duration_episodes": 2},
-    "world": {"layout": str(PAPER_LAYOUT)},
-}
-GRID = {"agent.method": ["QL", "PD"], "change.start_episode": [1, 3]}
-
-
-def write_sweep(folder: Path, name: str = "tiny", base_cfg: dict[str, Any] | None = None,
-                **sweep: Any) -> Path:
-    """A base config and a sweep file over it in ``folder``; returns the sweep file."""
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "base.yaml").write_text(yaml.safe_dump(base_cfg or BASE))
-    spec: dict[str, Any] = {"base": "base.yaml", "grid": GRID, "seeds": [0, 1, 2]}
-    spec.update(sweep)
-    p = folder / f"{name}.yaml"
-    p.write_text(yaml.safe_dump(spec, sort_keys=False))
-    return p
-
-
 def invoke(*args: str | Path) -> Any:
     return CliRunner().invoke(app, [str(a) for a in args])
 
@@ -58,16 +38,6 @@ def sweep_ok(*args: str | Path) -> Any:
     res = invoke("sweep", "--quiet", *args)
     assert res.exit_code == 0, res.output
     return res
-
-
-@pytest.fixture(scope="module")
-def ref(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, pa.Table]:
-    """The tiny sweep (2 x 2 points x 3 seeds), run in this process: (sweep file, out, table)."""
-    folder = tmp_path_factory.mktemp("ref")
-    sw = write_sweep(folder)
-    out = folder / "out"
-    sweep_ok("--config", sw, "--out", out, "--workers", "1")
-    return sw, out, store.read_results(out)
 
 
 # ---------------------------------------------------------------------------------------
@@ -284,7 +254,7 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path: Path) -> None:
     if not DYNRL.is_file():
         pytest.skip("dynrl console script not installed in this environment")
     # Short and long runs in every task: the short ones are written long before the end.
-    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 60]},
+    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 30]},
                      seeds=[0, 1, 2, 3])
     n = 16
     out = tmp_path / "killed"
@@ -314,7 +284,7 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path: Path) -> None:
     whole = tmp_path / "whole"
     sweep_ok("--config", sw, "--out", whole, "--workers", "1")
     assert resumed.equals(store.read_results(whole))
-    assert resumed.num_rows == 8 * 2 + 8 * 60
+    assert resumed.num_rows == 8 * 2 + 8 * 30
     assert not [p for p in out.rglob(".*.tmp")]
     assert sorted(r["key"] for r in store.read_manifest(out)) == sorted(store.completed_keys(out))
 
