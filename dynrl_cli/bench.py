@@ -10,8 +10,8 @@ the same episodes (and at least the same mean steps within sampling error).
 from __future__ import annotations
 
 import math
-import resource
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +19,7 @@ import numpy as np
 import pymunk
 
 from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, WorldSpec, run_streams
+from dynrl_cli.experiment.runner import peak_rss_mb
 from dynrl_cli.experiment.spec import RunSpec, make_spec
 from dynrl_cli.world.layout import GOAL_REWARD, Layout
 from dynrl_cli.world.physics import MAX_SLOTS, SETTLE_STEPS, SOLVER_ITERATIONS
@@ -207,8 +208,12 @@ def bench_specs(runs: int, episodes: int) -> list[RunSpec]:
             for s in range(runs)]
 
 
-def peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+def paper_world() -> WorldSpec:
+    """The benchmark's world: the paper room shipped with the package."""
+    from dynrl_cli.config import DEFAULT_LAYOUT
+    from dynrl_cli.world.layout import load_layout
+
+    return WorldSpec(load_layout(DEFAULT_LAYOUT))
 
 
 def run_bench(world: WorldSpec, runs: int, episodes: int, reference_runs: int | None = None
@@ -246,6 +251,20 @@ def run_bench(world: WorldSpec, runs: int, episodes: int, reference_runs: int | 
         identical_runs=sum(int(np.array_equal(eres[s.key], rres[s.key])) for s in ref_specs),
         peak_rss_mb=rss, warmup_s=warm,
     )
+
+
+def median_pair(world: WorldSpec, runs: int, episodes: int, reference_runs: int | None, repeat: int,
+                on_pair: Callable[[int, BenchResult], None] | None = None
+                ) -> tuple[BenchResult, list[float]]:
+    """``repeat`` side-by-side pairs of :func:`run_bench`: the median pair (by ratio) and
+    every pair's ratio, in order; ``on_pair(i, pair)`` is told each pair as it ends."""
+    pairs = []
+    for i in range(repeat):
+        pairs.append(run_bench(world, runs, episodes, reference_runs))
+        if on_pair is not None:
+            on_pair(i, pairs[-1])
+    ratios = [p.ratio for p in pairs]
+    return sorted(pairs, key=lambda p: p.ratio)[(repeat - 1) // 2], ratios
 
 
 def scaling(world: WorldSpec, sizes: list[int], episodes: int) -> list[dict[str, float]]:

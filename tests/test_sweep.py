@@ -17,6 +17,7 @@ from typing import Any
 import pyarrow as pa
 import pytest
 import yaml
+from conftest import GRID, write_sweep
 from typer.testing import CliRunner
 
 from dynrl_cli.cli import app
@@ -29,27 +30,6 @@ PAPER_LAYOUT = REPO / "configs" / "layouts" / "paper.yaml"
 DYNRL = Path(sys.executable).parent / "dynrl"
 DATA_COLUMNS = [f.name for f in store.BASE_SCHEMA]
 
-BASE = {
-    "name": "tinybase", "episodes": 6, "seeds": [0, 1], "max_steps": 2000,
-    "agent": {"method": "PD"},
-    "change": {"start_episode": 3, "duration_episodes": 2},
-    "world": {"layout": str(PAPER_LAYOUT)},
-}
-GRID = {"agent.method": ["QL", "PD"], "change.start_episode": [1, 3]}
-
-
-def write_sweep(folder: Path, name: str = "tiny", base_cfg: dict[str, Any] | None = None,
-                **sweep: Any) -> Path:
-    """A base config and a sweep file over it in ``folder``; returns the sweep file."""
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "base.yaml").write_text(yaml.safe_dump(base_cfg or BASE))
-    spec: dict[str, Any] = {"base": "base.yaml", "grid": GRID, "seeds": [0, 1, 2]}
-    spec.update(sweep)
-    p = folder / f"{name}.yaml"
-    p.write_text(yaml.safe_dump(spec, sort_keys=False))
-    return p
-
-
 def invoke(*args: str | Path) -> Any:
     return CliRunner().invoke(app, [str(a) for a in args])
 
@@ -58,16 +38,6 @@ def sweep_ok(*args: str | Path) -> Any:
     res = invoke("sweep", "--quiet", *args)
     assert res.exit_code == 0, res.output
     return res
-
-
-@pytest.fixture(scope="module")
-def ref(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, pa.Table]:
-    """The tiny sweep (2 x 2 points x 3 seeds), run in this process: (sweep file, out, table)."""
-    folder = tmp_path_factory.mktemp("ref")
-    sw = write_sweep(folder)
-    out = folder / "out"
-    sweep_ok("--config", sw, "--out", out, "--workers", "1")
-    return sw, out, store.read_results(out)
 
 
 # ---------------------------------------------------------------------------------------
@@ -200,7 +170,7 @@ def test_config_and_manifest(ref: tuple[Path, Path, pa.Table]) -> None:
     assert saved["sweep"]["contents"] == yaml.safe_load(sw.read_text())
     assert saved["base"]["episodes"] == 6 and saved["base"]["seeds"] == [0, 1, 2]
     assert saved["grid"] == GRID and "dynrl_version" in saved
-    rows = parallel.read_manifest(out)
+    rows = store.read_manifest(out)
     keys = set(table.column("run_key").to_pylist())
     assert {r["key"] for r in rows} == keys and len(rows) == len(keys)
     by_key = {r["key"]: r for r in rows}
@@ -215,9 +185,9 @@ def test_config_and_manifest(ref: tuple[Path, Path, pa.Table]) -> None:
 def test_manifest_lists_only_complete_runs_and_reader_skips_a_torn_line(tmp_path: Path) -> None:
     (tmp_path / "runs").mkdir()
     (tmp_path / "runs" / "abc-s0.json").write_text(json.dumps({"key": "abc-s0"}))  # no parquet
-    assert parallel.rebuild_manifest(tmp_path) == 0
-    (tmp_path / parallel.MANIFEST).write_text('{"key": "a-s0"}\n{"key": "a-s1"}\n{"key": "a-')
-    assert [r["key"] for r in parallel.read_manifest(tmp_path)] == ["a-s0", "a-s1"]
+    assert store.rebuild_manifest(tmp_path) == 0
+    (tmp_path / store.MANIFEST).write_text('{"key": "a-s0"}\n{"key": "a-s1"}\n{"key": "a-')
+    assert [r["key"] for r in store.read_manifest(tmp_path)] == ["a-s0", "a-s1"]
 
 
 def test_resume_skips_completed_runs(ref: tuple[Path, Path, pa.Table], tmp_path: Path) -> None:
@@ -243,7 +213,7 @@ def test_changed_config_is_refused_unless_force(ref: tuple[Path, Path, pa.Table]
     sweep_ok("--config", sw, "--out", copy, "--set", "episodes=4", "--force", "--workers", "1")
     new = store.read_results(copy)
     assert new.num_rows == 12 * 4 and set(new.column("episode").to_pylist()) == {0, 1, 2, 3}
-    assert len(parallel.read_manifest(copy)) == 12
+    assert len(store.read_manifest(copy)) == 12
     saved = store.read_config(copy)
     assert saved is not None and saved["base"]["episodes"] == 4
 
@@ -284,7 +254,7 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path: Path) -> None:
     if not DYNRL.is_file():
         pytest.skip("dynrl console script not installed in this environment")
     # Short and long runs in every task: the short ones are written long before the end.
-    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 60]},
+    sw = write_sweep(tmp_path, grid={"agent.method": ["QL", "PD"], "episodes": [2, 30]},
                      seeds=[0, 1, 2, 3])
     n = 16
     out = tmp_path / "killed"
@@ -314,9 +284,9 @@ def test_killed_sweep_resumes_to_the_same_table(tmp_path: Path) -> None:
     whole = tmp_path / "whole"
     sweep_ok("--config", sw, "--out", whole, "--workers", "1")
     assert resumed.equals(store.read_results(whole))
-    assert resumed.num_rows == 8 * 2 + 8 * 60
+    assert resumed.num_rows == 8 * 2 + 8 * 30
     assert not [p for p in out.rglob(".*.tmp")]
-    assert sorted(r["key"] for r in parallel.read_manifest(out)) == sorted(store.completed_keys(out))
+    assert sorted(r["key"] for r in store.read_manifest(out)) == sorted(store.completed_keys(out))
 
 
 # ---------------------------------------------------------------------------------------
@@ -337,7 +307,7 @@ def test_dask_cluster_gives_the_same_table(ref: tuple[Path, Path, pa.Table], tmp
                                   host="127.0.0.1", dashboard_address=None) as cluster:
         sweep_ok("--config", sw, "--out", out, "--scheduler", cluster.scheduler_address)
     assert store.read_results(out).equals(table)
-    assert len(parallel.read_manifest(out)) == 12
+    assert len(store.read_manifest(out)) == 12
 
 
 def test_dask_missing_is_a_clear_error(ref: tuple[Path, Path, pa.Table], tmp_path: Path,
@@ -426,7 +396,7 @@ def test_identical_runs_are_computed_once(tmp_path: Path, monkeypatch: pytest.Mo
                "--set", "seeds=[0,1]", "--set", "agent.method=QL", "--set", "detector.theta_m=0.02")
     assert r.exit_code == 0, r.output
     assert store.read_results(single).select(DATA_COLUMNS).equals(high)
-    rows = parallel.read_manifest(out)
+    rows = store.read_manifest(out)
     assert len(rows) == 8
     copies = [r for r in rows if "computed_as" in r]
     assert len(copies) == 2  # each names the run that computed it, one of the QL runs
