@@ -3,12 +3,20 @@ tiny sweep run once per session (``ref``) that every test comparing against it s
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 import pytest
 import yaml
+from hypothesis import settings
+
+# Property tests draw the same examples on every run (CI stays reproducible); set
+# HYPOTHESIS_PROFILE=explore to draw new ones, as when hunting for counterexamples.
+settings.register_profile("default", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_LAYOUT = REPO / "configs" / "layouts" / "paper.yaml"

@@ -54,7 +54,9 @@ def _push(lay: Layout, start: tuple[float, float], headings: list[float]
         p, q = pos[0], new[0]
         assert min_distance_to_walls(q[0], q[1], segs) >= R - TOL, (p, q)
         assert not any(segment_segment_distance(p[0], p[1], q[0], q[1], *s) == 0.0 for s in segs)
-        assert math.hypot(*(q - p)) <= 25.0 + 1e-9
+        # a move is at most its 25 mm, plus the push-out of an overlap (at most the slop)
+        # that the previous move was allowed to leave
+        assert math.hypot(*(q - p)) <= 25.0 + SLOP, (p, q)
         out.append((p.copy(), q.copy()))
         pos = new
     return out
