@@ -57,13 +57,14 @@ def override_strings(overrides: Overrides) -> list[str]:
 # Error messages: "did you mean" and --set named as such
 
 
-def _model_at(loc: Sequence[str]) -> Any:
-    """The config model class at a dotted location of RunConfig (None if not a section)."""
+def _model_at(loc: Sequence[str], root: Any = None) -> Any:
+    """The config model class at a dotted location of ``root`` (RunConfig by default;
+    None if not a section)."""
     from pydantic import BaseModel
 
     from dynrl_cli.config import RunConfig
 
-    model: Any = RunConfig
+    model: Any = RunConfig if root is None else root
     for part in loc:
         f = model.model_fields.get(part)
         ann = getattr(f, "annotation", None)
@@ -73,15 +74,22 @@ def _model_at(loc: Sequence[str]) -> Any:
     return model
 
 
-def suggest_keys(message: str) -> str:
+def suggest_keys(message: str, root: Any = None) -> str:
     """Add "did you mean ...?" to each ``unknown key`` line of a config error, from the
-    keys the schema has at that place."""
+    keys the schema (``root``, RunConfig by default) has at that place. In a sweep file
+    (``root`` its schema), a top-level key that is a run setting is told to go under
+    ``set:``."""
+    from dynrl_cli.config import RunConfig
+
     out = []
     for line in message.split("\n"):
         m = re.match(r"^(?P<head>.*?\s)?(?P<loc>[A-Za-z0-9_.]+): unknown key$", line)
         if m:
             parts = m["loc"].split(".")
-            model = _model_at(parts[:-1])
+            if root is not None and len(parts) == 1 and parts[0] in RunConfig.model_fields:
+                out.append(line + f" (a run setting: put it under set:, as set: {{{parts[0]}: ...}})")
+                continue
+            model = _model_at(parts[:-1], root)
             if model is not None:
                 close = difflib.get_close_matches(parts[-1], list(model.model_fields), n=1, cutoff=0.6)
                 if close:
@@ -286,7 +294,8 @@ def load_sweep(config: str | Path | Mapping[str, Any], overrides: Overrides = No
         try:
             return sweep_mod.load_sweep(p, sets)
         except ConfigError as exc:
-            raise ConfigError(suggest_keys(_name_sets(str(exc), sets))) from None
+            raise ConfigError(suggest_keys(_name_sets(str(exc), sets),
+                                           root=sweep_mod.SweepFile)) from None
 
 
 def _name_sets(message: str, sets: list[str]) -> str:

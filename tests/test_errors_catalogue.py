@@ -349,6 +349,9 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
                                                      ["sb.yaml: base: file not found: "]),
     "`FILE: grid.KEY: unknown key (SECTION has: ...)`": lambda c: (c.sweep({"grid": {"agent.colour": [1]}}),
                                                                    ["grid.agent.colour: unknown key (agent has: "]),
+    "`FILE: KEY: unknown key (a run setting: put it under set:, ...)`":
+        lambda c: (c.sweep({"episodes": 5, "grid": {"agent.tau": [0.1]}}),
+                   ["episodes: unknown key (a run setting: put it under set:, as set: {episodes: ...})"]),
     "`FILE: grid.KEY: is a section; name one of its keys (...)`": lambda c: (c.sweep({"grid": {"agent": [1]}}),
                                                                              ["grid.agent: is a section; name one of its keys"]),
     "`FILE: grid.KEY: needs a list of values, e.g. [a, b]` / `needs at least one value`":
