@@ -152,7 +152,8 @@ def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any) ->
     from dynrl_cli.analysis.common import one_blas_thread
 
     one_blas_thread()  # small products only: BLAS threads would just spin
-    t = plot_all(res, mp, cp, log_y, save, notes)
+    gc.freeze()  # the libraries' objects: never garbage, so the collections above skip them
+    t = plot_all(res, mp, cp, log_y, save, notes, child=True)
     groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,
                                                     t.classification)
     for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("paired.csv", prows),

@@ -23,12 +23,11 @@ from typing import Any
 
 import numpy as np
 
+from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
 from dynrl_cli.analysis.classify import BASES, Classification, ClassifyParams, classify
 from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
-
-_REACHABLE: dict[str, np.ndarray] = {}
 
 
 @dataclass
@@ -53,12 +52,14 @@ class Typed:
 
 def reachable_states(res: Results, g: Group) -> np.ndarray:
     """(S,) bool: states the agent can stand in and reach the goal from, before the change."""
-    from dynrl_cli.world.groundtruth import optimal_actions
+    lay, r, step = res.layout_of(g.layout_path), res.radius, res.step_mm
 
-    key = str(g.layout_path or "")
-    if key not in _REACHABLE:
-        _REACHABLE[key] = optimal_actions(res.layout_of(g.layout_path), 0.0, res.radius, res.step_mm) >= 0
-    return _REACHABLE[key]
+    def compute() -> np.ndarray:
+        from dynrl_cli.world.groundtruth import optimal_actions
+
+        return np.asarray(optimal_actions(lay, 0.0, r, step) >= 0)
+
+    return facts.ask("reachable", (lay.model_dump_json(), r, step), compute)
 
 
 def _tau(res: Results) -> float:

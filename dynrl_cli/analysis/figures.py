@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.paired import PairedCurve, paired_curves
@@ -51,10 +52,15 @@ __all__ = ["CHANGING_WALL", "REF_LINE", "STYLES", "WALL", "Curve", "new_axes", "
 
 # --- the figures of dynrl plot ---------------------------------------------------------
 
-def _progress(g: Group, episode: int) -> float:
-    from dynrl_cli.world.schedule import progress
+def progress_at(g: Group, episode: int) -> float:
+    """The changing wall's progress in ``episode`` of ``g``'s runs (memoised:
+    :mod:`dynrl_cli.analysis.facts`)."""
+    def compute() -> float:
+        from dynrl_cli.world.schedule import progress
 
-    return progress(g.kind, episode, g.start, g.duration, g.hold)
+        return float(progress(g.kind, episode, g.start, g.duration, g.hold))
+
+    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute)
 
 
 def _snapshot_choice(g: Group, episodes: np.ndarray) -> list[int]:
@@ -243,7 +249,7 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     aff = res.affected(g.kind, g.layout_path) if g.changes else None
     for ax, k, cnt in zip(axes, pick, counts, strict=True):
         e = int(eps[k])
-        plot_policy(res.layout_of(g.layout_path), snaps[0]["q"][k], cnt, ax, progress=_progress(g, e + 1), vmax=top,
+        plot_policy(res.layout_of(g.layout_path), snaps[0]["q"][k], cnt, ax, progress=progress_at(g, e + 1), vmax=top,
                     marked=aff, goal_moved=g.kind == "goal" and e + 1 >= g.start,
                     title=f"after episode {e}: greedy actions (seed {g.seeds[0]})\n"
                           f"detections in episodes {prev + 1}-{e}, mean of {len(same)} runs")

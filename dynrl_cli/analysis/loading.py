@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from dynrl_cli.analysis import facts
 from dynrl_cli.analysis.common import ALIASES, DEFAULT_LAYOUT, MAYBE_REDUNDANT, REQUIRED, ResultsError, _fmt
 from dynrl_cli.world.layout import Layout
 
@@ -52,6 +53,8 @@ class Results:
     """The number of episodes (rows) of each run, by run key."""
     run_folder: dict[str, Path] = field(default_factory=dict)
     """The results folder of each run (its snapshots are there), by run key."""
+    controls: list[Path] = field(default_factory=list)
+    """The other folders read with :attr:`path` (``--control``)."""
     _affected: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _layouts: dict[str, Layout] = field(default_factory=dict, repr=False)
     _paths: dict[str, tuple[float, float, float]] = field(default_factory=dict, repr=False)
@@ -114,15 +117,12 @@ class Results:
         """
         key = f"{layout_path or ''}|{kind}"
         if key not in self._affected:
-            from dynrl_cli.world.groundtruth import affected_states
-
             lay, r, step = self.layout_of(layout_path), self.radius, self.step_mm
             if kind == "none" or (kind == "goal" and lay.goal_after is None):
                 m = np.zeros(lay.n_states, dtype=bool)
-            elif kind == "goal":
-                m = affected_states(lay, r, step, 0.0, 0.0, lay.goal_after)
             else:
-                m = affected_states(lay, r, step, 0.0, 1.0)
+                m = facts.ask("affected", (lay.model_dump_json(), kind, r, step),
+                              lambda: _affected_states(lay, kind, r, step))
             self._affected[key] = m
         return self._affected[key]
 
@@ -157,6 +157,14 @@ class Results:
             ev = np.asarray(z["events"], dtype=np.int64).reshape(-1, 2)
             dropped = int(np.asarray(z["events_dropped"])) if "events_dropped" in z.files else 0
         return ev, dropped
+
+
+def _affected_states(lay: Layout, kind: str, r: float, step: float) -> np.ndarray:
+    from dynrl_cli.world.groundtruth import affected_states
+
+    if kind == "goal":
+        return np.asarray(affected_states(lay, r, step, 0.0, 0.0, lay.goal_after))
+    return np.asarray(affected_states(lay, r, step, 0.0, 1.0))
 
 
 def _find_world(config: dict[str, Any]) -> dict[str, Any] | None:
@@ -229,7 +237,8 @@ def load_results(out: str | Path, controls: Sequence[str | Path] = ()) -> Result
     return Results(d, cols, config, layout, lp, world or {}, extras, notes, run_det, run_hold, run_layout,
                    first.astype(np.int32), keys, {k: r["file"] for k, r in zip(keys, index, strict=True)},
                    {k: int(r["episodes"]) for k, r in zip(keys, index, strict=True)},
-                   {k: Path(r["folder"]) for k, r in zip(keys, index, strict=True)})
+                   {k: Path(r["folder"]) for k, r in zip(keys, index, strict=True)},
+                   [Path(c) for c in controls])
 
 
 def _column(values: list[Any]) -> np.ndarray:

@@ -13,7 +13,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from dynrl_cli.analysis import figures, paired, tables
+from dynrl_cli.analysis import facts, figures, paired, tables
 from dynrl_cli.analysis.classification import classification_rows, classify_groups
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.common import MetricParams
@@ -54,10 +54,18 @@ def _borrowed(part: Sequence[Group], groups: Sequence[Group]) -> list[Group]:
 
 
 def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
-             save: Callable[[str, Figure], None], notes: list[str]) -> PlotTables:
+             save: Callable[[str, Figure], None], notes: list[str], *, child: bool = False) -> PlotTables:
     """Compute every table and figure of ``dynrl plot``; each figure goes to ``save`` as
-    soon as it is drawn."""
+    soon as it is drawn.
+
+    Args:
+        child: ask the geometry, ground truth and rollouts in a child process first
+            (:func:`dynrl_cli.analysis.facts.start`), so this process loads neither numba
+            nor Pymunk; the numbers are the same either way.
+    """
+    fut = facts.start(res.path, res.controls, mp, cp) if child else None
     groups = build_groups(res, notes)
+    facts.collect(fut)
     out = PlotTables(groups=groups, varying=varying_conditions(groups))
     paper = figures.paper_only(groups)
     raw_notes: list[str] = []

@@ -13,28 +13,26 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from dynrl_cli.analysis import facts
 from dynrl_cli.world.layout import Layout
 
 #: Two shortest paths (mm) this close count as the same.
 SAME_MM = 1e-6
 
-_CACHE: dict[tuple[str, float, float], float] = {}
-
-
 def path_length(layout: Layout, progress: float, radius: float, goal_after: bool = False) -> float:
     """Shortest path (mm) of the agent centre with the changing wall at ``progress``
-    (to ``goal_after`` if asked), cached per layout."""
-    from dynrl_cli.world.geometry import shortest_path_length
+    (to ``goal_after`` if asked), memoised (:mod:`dynrl_cli.analysis.facts`)."""
+    if goal_after and layout.goal_after is None:
+        return math.nan
 
-    key = (layout.model_dump_json(), round(float(progress), 12), float(radius) + (1e9 if goal_after else 0.0))
-    if key not in _CACHE:
-        lay = layout
-        if goal_after:
-            if layout.goal_after is None:
-                return math.nan
-            lay = layout.model_copy(update={"goal": layout.goal_after})
-        _CACHE[key] = shortest_path_length(lay, progress, radius)
-    return _CACHE[key]
+    def compute() -> float:
+        from dynrl_cli.world.geometry import shortest_path_length
+
+        lay = layout.model_copy(update={"goal": layout.goal_after}) if goal_after else layout
+        return float(shortest_path_length(lay, progress, radius))
+
+    return facts.ask("path", (layout.model_dump_json(), round(float(progress), 12), float(radius), goal_after),
+                     compute)
 
 
 @dataclass(frozen=True)
@@ -76,8 +74,16 @@ def change_reference(layout: Layout, kind: str, start: int, duration: int, hold:
     """The optimal steps before/after a change and its closure episode, by bisection over
     the episodes of the change (the path length is monotone in the wall's progress).
 
-    For ``none`` before = after and closure = ``episodes`` (nothing closes).
+    For ``none`` before = after and closure = ``episodes`` (nothing closes). Memoised
+    (:mod:`dynrl_cli.analysis.facts`).
     """
+    return facts.ask("reference", (layout.model_dump_json(), kind, int(start), int(duration), int(hold),
+                                   float(radius), float(step), int(episodes)),
+                     lambda: _change_reference(layout, kind, start, duration, hold, radius, step, episodes))
+
+
+def _change_reference(layout: Layout, kind: str, start: int, duration: int, hold: int,
+                      radius: float, step: float, episodes: int) -> ChangeReference:
     from dynrl_cli.world import closure as world_closure
     from dynrl_cli.world.schedule import progress
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from dynrl_cli.analysis import facts
 from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
 
@@ -138,6 +139,11 @@ def fig1_data(res: Results, groups: Sequence[Group], max_steps: int, seed: int =
     in that group's own room."""
     src = fig1_source(groups)
     lp = src.layout_path or res.layout_path
+    return facts.ask("fig1", (src.run_keys[0], str(lp), int(max_steps), int(seed)),
+                     lambda: _fig1_data(res, src, lp, max_steps, seed))
+
+
+def _fig1_data(res: Results, src: Group, lp: Path, max_steps: int, seed: int) -> LayoutFigure:
     snap = res.snapshot(src.run_keys[0])
     lb, la = res.optimal_lengths(src.kind if src.changes else "none", src.layout_path)
     panels = []
