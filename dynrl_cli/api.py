@@ -417,17 +417,34 @@ def column_name(name: str) -> str:
     return name.replace(".", "_")
 
 
-def load_results(path: str | Path) -> pd.DataFrame:
-    """Every run of a results folder (``dynrl run`` or ``dynrl sweep``) as one pandas
-    table, one row per episode, sorted by run and episode.
+def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None, detectors: Any = None,
+                 kinds: Any = None, starts: Any = None, seeds: Any = None,
+                 episodes: tuple[int, int] | range | None = None,
+                 columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """The runs of a results folder (``dynrl run`` or ``dynrl sweep``; or several folders,
+    read as one table) as one pandas table, one row per episode, sorted by run and episode;
+    or the part of it the filters keep.
 
     The columns are those of ``DIR/runs/*.parquet`` (see the Results page); a swept
     key's column is named with underscores for dots (:func:`column_name`).
 
+    Args:
+        methods, detectors, kinds, starts: keep the runs whose ``method``, ``detector``,
+            ``change_kind`` or ``change_start`` is one of these (a value or a list).
+        seeds: the seeds to keep: a list, a ``range``, or ``(first, last)`` inclusive.
+        episodes: ``(lo, hi)`` or a ``range``: keep the episodes lo <= e < hi.
+        columns: the columns to read (their names on disk, dotted for a swept key).
+
+    Only the run files that match are opened (chosen from their Parquet footers, which
+    hold each run's method, change and seed), and only the rows and columns asked are
+    read, so a notebook can look at part of a folder far larger than memory.
+
     Raises:
         FileNotFoundError: when the folder holds no finished run.
+        ResultsReadError: a run file that does not read back (named, with the fix).
     """
-    from dynrl_cli.experiment import store
+    from dynrl_cli.analysis.results import load_results as filtered
 
-    df = store.read_results(path).to_pandas()
+    df = filtered(path, methods=methods, detectors=detectors, kinds=kinds, starts=starts, seeds=seeds,
+                  episodes=episodes, columns=columns)
     return df.rename(columns={c: column_name(c) for c in df.columns if "." in c})

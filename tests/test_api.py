@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
@@ -143,3 +144,35 @@ def test_import_stays_light() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
     assert callable(dynrl_cli.run) and callable(dynrl_cli.sweep) and callable(dynrl_cli.load_results)
+
+
+def test_load_results_reads_a_filtered_part_of_run_and_sweep_folders(tmp_path: Path) -> None:
+    """dynrl_cli.load_results: the whole table as the run files hold it, or the part the
+    filters keep, read from the footers and the matching files only; dotted names renamed."""
+    from dynrl_cli.analysis.synthetic import SETTING_KEY, write_synthetic
+
+    sw, extra = tmp_path / "sweep", tmp_path / "control"
+    write_synthetic(sw, seeds=3, starts=(50, 150), settings=2, episodes=200, duration=20, snapshots=False)
+    write_synthetic(extra, seeds=2, starts=(), episodes=200, nochange=True, snapshots=False, seed=1)
+    whole = (pd.read_parquet(sw / "runs").sort_values(["run_key", "episode"]).reset_index(drop=True)
+             .rename(columns=lambda c: c.replace(".", "_")))
+    df = dynrl_cli.load_results(sw)
+    pd.testing.assert_frame_equal(df, whole[df.columns], check_dtype=False, check_categorical=False)
+    assert SETTING_KEY.replace(".", "_") in df.columns and SETTING_KEY not in df.columns
+    part = dynrl_cli.load_results(sw, methods="PD", starts=[150], seeds=(1, 2), episodes=range(100, 120),
+                                  columns=["run_key", "seed", "episode", "steps", SETTING_KEY])
+    assert list(part.columns) == ["run_key", "seed", "episode", "steps", SETTING_KEY.replace(".", "_")]
+    assert len(part) == 2 * 2 * 20 and sorted(part.seed.unique()) == [1, 2]  # 2 seeds x 2 settings x 20 ep.
+    assert part.episode.between(100, 119).all()
+    want = whole[(whole.method == "PD") & (whole.change_start == 150) & whole.seed.between(1, 2)
+                 & whole.episode.between(100, 119)]
+    np.testing.assert_array_equal(part.steps.to_numpy(), want.steps.to_numpy())
+    both = dynrl_cli.load_results([sw, extra], kinds="none")
+    assert set(both.change_kind) == {"none"} and len(both) == 2 * 2 * 200  # only the control folder's
+    assert dynrl_cli.load_results(sw, seeds=[7]).empty
+    bad = sorted((sw / "runs").glob("*.parquet"))[0]
+    bad.write_bytes(b"not parquet")
+    with pytest.raises(store.ResultsReadError, match="is damaged.*delete it"):
+        dynrl_cli.load_results(sw)
+    with pytest.raises(FileNotFoundError, match="no results"):
+        dynrl_cli.load_results(tmp_path / "nothing")

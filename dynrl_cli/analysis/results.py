@@ -153,7 +153,8 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
                  kinds: Any = None, starts: Any = None, seeds: Any = None,
                  episodes: tuple[int, int] | range | None = None,
                  columns: Sequence[str] | None = None) -> Any:
-    """A filtered view of one or more results folders as a pandas DataFrame.
+    """A filtered view of one or more results folders as a pandas DataFrame, one row per
+    episode, sorted by run key and episode.
 
     Args:
         path: a results folder (or several, read as one table).
@@ -161,35 +162,80 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
             ``change_kind``, ``change_start`` is one of these (a value or a list).
         seeds: a ``range`` (or (first, last) inclusive, or a list) of seeds to keep.
         episodes: ``(lo, hi)`` or a ``range``: keep episodes lo <= e < hi.
-        columns: the columns to return (default: all).
+        columns: the columns to return (default: all; a name no file has is left out).
 
     Only the matching run files are opened (chosen from their footers), and only the
     matching rows and asked columns are read.
+
+    Raises:
+        FileNotFoundError: a folder without run files.
+        dynrl_cli.experiment.store.ResultsReadError: a run file that does not read back
+            (the message names it and the fix).
     """
     import pandas as pd
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     folders = [path] if isinstance(path, str | Path) else list(path)
-    idx = run_index(folders)
-    keep = np.ones(len(idx), dtype=bool)
+    rows = _index_checked(folders)
+    keep = np.ones(len(rows), dtype=bool)
     for col, want in (("method", methods), ("detector", detectors), ("change_kind", kinds),
                       ("change_start", starts)):
         w = _as_list(want)
-        if w is not None and col in idx:
-            keep &= idx[col].isin(w).to_numpy()
+        if w is not None:
+            keep &= np.array([r.get(col) in w for r in rows], dtype=bool)
     if seeds is not None:
+        sd = np.array([r.get("seed", -1) for r in rows])
         if isinstance(seeds, tuple) and len(seeds) == 2:
-            keep &= ((idx["seed"] >= seeds[0]) & (idx["seed"] <= seeds[1])).to_numpy()
+            keep &= (sd >= seeds[0]) & (sd <= seeds[1])
         else:
-            keep &= idx["seed"].isin(list(seeds)).to_numpy()
-    files = idx.loc[keep, "file"].tolist()
+            keep &= np.isin(sd, list(seeds))
+    files = list(dict.fromkeys(r["file"] for r, k in zip(rows, keep, strict=True) if k))
     if not files:
         return pd.DataFrame(columns=list(columns) if columns else None)
     flt = None
     if episodes is not None:
         lo, hi = (episodes.start, episodes.stop) if isinstance(episodes, range) else episodes
         flt = [("episode", ">=", int(lo)), ("episode", "<", int(hi))]
-    cols = list(columns) if columns else None
-    tables = [pq.read_table(f, columns=cols, filters=flt) for f in files]
-    return pa.concat_tables(tables, promote_options="default").to_pandas()
+    tables = []
+    for f in files:
+        try:
+            cols = None
+            if columns:
+                have = set(pq.read_schema(f).names)
+                cols = [c for c in columns if c in have]
+            tables.append(pq.read_table(f, columns=cols, filters=flt))
+        except (pa.ArrowException, OSError) as exc:
+            raise _damaged(f, exc) from None
+    table = pa.concat_tables(tables, promote_options="default")
+    if "run_key" in table.column_names and "episode" in table.column_names:
+        table = table.sort_by([("run_key", "ascending"), ("episode", "ascending")])
+    return table.to_pandas()
+
+
+def _damaged(f: str | Path, exc: BaseException) -> OSError:
+    from dynrl_cli.experiment.store import ResultsReadError
+
+    first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+    return ResultsReadError(f"{f} is damaged ({first}); delete it and run the same command again to "
+                            "recompute it")
+
+
+def _index_checked(folders: Sequence[str | Path]) -> list[dict[str, Any]]:
+    """:func:`index_rows`, naming a run file whose footer does not read back."""
+    import pyarrow as pa
+
+    try:
+        return index_rows(folders)
+    except (pa.ArrowException, OSError) as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        import pyarrow.parquet as pq
+
+        for folder in folders:
+            for f in run_files(folder):
+                try:
+                    pq.read_metadata(f)
+                except Exception as e:  # pyarrow raises several kinds for a damaged file
+                    raise _damaged(f, e) from None
+        raise
