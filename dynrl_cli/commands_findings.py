@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
@@ -36,13 +36,13 @@ def findings(
     import pandas as pd
     import pyarrow.parquet as pq
 
-    from dynrl_cli.analysis.findings import findings_matrix, pd_minus_ql
-    from dynrl_cli.analysis.results import load_results, run_files
+    from dynrl_cli.analysis.findings import matrix_rows, pd_minus_ql_rows
+    from dynrl_cli.analysis.findings_runs import read_runs
+    from dynrl_cli.analysis.results import run_files
     from dynrl_cli.cli import fail
 
     need = {"method", "change_kind", "change_start", "change_duration", "seed", "episode",
             "steps", "detections"}
-    frames = []
     names: set[str] = set()
     for d in dirs:
         if not d.is_dir():
@@ -57,25 +57,19 @@ def findings(
                 first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
                 fail(f"cannot read the results in {d}: {f} is damaged ({first}); delete it and run "
                      "the same command again to recompute it")
-        try:
-            have = set(pq.read_schema(files[0]).names)
-            names |= have
-            # only the columns the findings use (and the variants' column), not the whole table
-            cols = [c for c in sorted(need | {by or "variant"}) if c in have]
-            frames.append(load_results(d, columns=cols))
-        except FileNotFoundError as exc:
-            fail(str(exc))
-        except (OSError, ValueError) as exc:  # a damaged run file
-            first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-            fail(f"cannot read the results in {d}: {first}")
-    df = pd.concat(frames, ignore_index=True)
-    missing = need - set(df.columns)
+        names |= set(pq.read_schema(files[0]).names)
+    missing = need - names
     if missing:
         fail(f"results lack the columns {sorted(missing)}")
-    col = by or ("variant" if "variant" in df.columns else None)
-    if col is not None and col not in df.columns:
+    col = by or ("variant" if "variant" in names else None)
+    if col is not None and col not in names:
         fail(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
-    m = findings_matrix(df, by=col, window=window, alpha=alpha, holm_adjust=holm)
+    try:  # variant by variant, each run reduced to its window sums (no table in memory)
+        variants = list(read_runs(dirs, window, col))
+    except (OSError, ValueError, KeyError) as exc:  # a damaged run file
+        first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        fail(f"cannot read the results in {', '.join(str(d) for d in dirs)}: {first}")
+    m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         m.to_csv(out, index=False)
@@ -85,10 +79,9 @@ def findings(
     typer.echo(f"\n{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
                f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
                                                     "; --holm adjusts for their number"))
-    parts: list[tuple[Any, Any]] = list(df.groupby(col)) if col else [("all", df)]
     typer.echo(f"\nPD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
                "95% t interval:")
-    for name, d in parts:
-        for r in pd_minus_ql(d, window).itertuples():
-            typer.echo(f"  {name}: start {r.change_start}: {r.pd_minus_ql:+.2f} [{r.lo:+.2f}, {r.hi:+.2f}] "
-                       f"({r.pairs} seeds, p {r.p:.3g})")
+    for name, runs in variants:
+        for r in pd_minus_ql_rows(runs, window):
+            typer.echo(f"  {name}: start {r['change_start']}: {r['pd_minus_ql']:+.2f} [{r['lo']:+.2f}, "
+                       f"{r['hi']:+.2f}] ({r['pairs']} seeds, p {r['p']:.3g})")

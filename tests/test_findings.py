@@ -139,3 +139,29 @@ def test_the_matrix_counts_its_comparisons_and_can_adjust() -> None:
     assert "paired t" in m.criterion.iloc[0]
     h = findings_matrix(df, holm_adjust=True)
     assert "Holm" in h.criterion.iloc[0] and h.holds.tolist() == [5]
+
+
+def test_read_variant_by_variant_from_folders_equals_the_whole_table(tmp_path: Path) -> None:
+    """The folders are read run by run (each reduced to its window sums): the matrix and
+    the PD - QL rows are those of the whole table in memory."""
+    from dynrl_cli.analysis.findings import findings_matrix, matrix_rows, pd_minus_ql, pd_minus_ql_rows
+    from dynrl_cli.analysis.findings_runs import read_runs
+
+    a = _table(GOOD, {50: 1, 500: 2, 1500: 4}, 0, True).assign(variant="a")
+    b = _noisy(-2.0).assign(variant="b")
+    df = pd.concat([a, b], ignore_index=True)
+    keys = ["variant", "method", "change_kind", "change_start", "seed"]
+    for i, (_, part) in enumerate(df.groupby(keys)):
+        folder = tmp_path / ("ctl" if part.change_kind.iloc[0] == "none" else "sweep") / "runs"
+        folder.mkdir(parents=True, exist_ok=True)
+        part.assign(run_key=f"r{i:03d}").to_parquet(folder / f"r{i:03d}.parquet", index=False)
+    dirs = [tmp_path / "sweep", tmp_path / "ctl"]
+    streamed = findings_matrix(dirs, by="variant", holm_adjust=True)
+    whole = findings_matrix(df, by="variant", holm_adjust=True)
+    pd.testing.assert_frame_equal(streamed, whole)
+    assert streamed.variant.tolist() == ["a", "b"] and streamed.holds.tolist()[0] == 5
+    variants = dict(read_runs(dirs, 1000, "variant"))
+    assert sum(len(r.sums) for r in variants["a"]) < 10 * len(variants["a"])  # a few sums per run, no curve
+    pd.testing.assert_frame_equal(pd.DataFrame(pd_minus_ql_rows(variants["b"])),
+                                  pd_minus_ql(df[df.variant == "b"]))
+    assert matrix_rows(read_runs(dirs, 1000, "variant"))[1]["variant"] == "b"

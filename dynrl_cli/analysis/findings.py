@@ -24,16 +24,22 @@ or ``not``. The definitions (also in ``docs/fidelity.md``):
   the starts) is below half its rate in the change window.
 - F5 *without a change, PD's detections grow again late*: in PD's no-change control,
   the detection rate in [3000, 5000) exceeds that in [1500, 3000).
+
+Everything is computed from per-run window sums (:mod:`dynrl_cli.analysis.findings_runs`):
+``dynrl findings`` reads a folder variant by variant and never holds its table; a pandas
+table (the functions' earlier input) is reduced to the same sums first.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
+from dynrl_cli.analysis.findings_runs import LATE, Run, read_runs, runs_from_frame
 from dynrl_cli.analysis.stats import Paired, holm, paired_t, verdict, welch_t
 
 FINDINGS = ("F1 later change, larger influence", "F2 PD less influenced than QL",
@@ -42,6 +48,9 @@ FINDINGS = ("F1 later change, larger influence", "F2 PD less influenced than QL"
 
 
 ALPHA = 0.05
+
+#: Per-seed values, in the order their seeds were met.
+PerSeed = dict[int, float]
 
 
 @dataclass
@@ -65,14 +74,16 @@ class Verdict:
         return f"{self.verdict}: {self.number}"
 
 
-def compare(lo: np.ndarray | pd.Series, hi: np.ndarray | pd.Series, paired: bool = True) -> Paired:
-    """``hi - lo`` tested: paired by seed (Series indexed by seed: on the common seeds;
-    arrays: row by row) when ``paired``, else Welch's t-test."""
-    if isinstance(lo, pd.Series) and isinstance(hi, pd.Series):
-        common = lo.index.intersection(hi.index)
+def compare(lo: np.ndarray | PerSeed | Any, hi: np.ndarray | PerSeed | Any, paired: bool = True) -> Paired:
+    """``hi - lo`` tested: paired by seed (per-seed values: on the common seeds; arrays:
+    row by row) when ``paired``, else Welch's t-test."""
+    if hasattr(lo, "to_dict") and hasattr(hi, "to_dict"):  # pandas Series indexed by seed
+        lo, hi = lo.to_dict(), hi.to_dict()
+    if isinstance(lo, dict) and isinstance(hi, dict):
+        common = [k for k in lo if k in hi]
         if paired and len(common) >= 2:
-            return paired_t(hi.loc[common].to_numpy(float) - lo.loc[common].to_numpy(float))
-        return welch_t(lo.to_numpy(float), hi.to_numpy(float))
+            return paired_t(np.array([hi[k] for k in common], float) - np.array([lo[k] for k in common], float))
+        return welch_t(np.array(list(lo.values()), float), np.array(list(hi.values()), float))
     a, b = np.asarray(lo, float), np.asarray(hi, float)
     if paired and a.shape == b.shape and a.size >= 2:
         return paired_t(b - a)
@@ -92,35 +103,73 @@ def _verdict(signs: list[int]) -> str:
     return "not"
 
 
-def influence_per_seed(df: pd.DataFrame, method: str, start: int, window: int = 1000
-                       ) -> pd.Series:
-    """Excess steps per episode of ``method`` after a change at ``start``, one per seed."""
-    ch = df[(df.method == method) & (df.change_kind != "none") & (df.change_start == start)]
-    win = ch[(ch.episode >= start) & (ch.episode < start + window)]
-    if win.empty:
-        return pd.Series(dtype=float)
-    ctl = df[(df.method == method) & (df.change_kind == "none")]
-    if not ctl.empty:
-        c = ctl[(ctl.episode >= start) & (ctl.episode < start + window)]
-        merged = win.merge(c[["seed", "episode", "steps"]], on=["seed", "episode"],
-                           suffixes=("", "_ctl"))
-        if not merged.empty:
-            return (merged.steps - merged.steps_ctl).groupby(merged.seed).mean()
-    pre = ch[(ch.episode >= max(0, start - 100)) & (ch.episode < start)]
-    base = pre.groupby("seed").steps.mean()
-    return win.groupby("seed").steps.mean() - base.reindex(win.seed.unique()).fillna(0.0)
+def _runs(data: Any, window: int) -> list[Run]:
+    """The runs of a pandas table (reduced for ``window``), or ``data`` itself."""
+    if isinstance(data, list):
+        return data
+    return next(runs_from_frame(data, window))[1]
 
 
-def influence(df: pd.DataFrame, method: str, start: int, window: int = 1000) -> float:
+def _add(acc: dict[int, list[float]], seed: int, total: float, n: int) -> None:
+    a = acc.setdefault(seed, [0.0, 0])
+    a[0] += total
+    a[1] += n
+
+
+def _seeds_in_order(acc: dict[int, list[float]]) -> list[int]:
+    return sorted(k for k, (_, n) in acc.items() if n > 0)
+
+
+def influence_runs(runs: Sequence[Run], method: str, start: int, window: int = 1000) -> PerSeed:
+    """Excess steps per episode of ``method`` after a change at ``start``, one per seed
+    (sorted): over the same seed's no-change run where the table has one, else over the
+    run's mean of the 100 episodes before the change."""
+    ch = [r for r in runs if r.method == method and r.changes and r.start == start]
+    win: dict[int, list[float]] = {}
+    for r in ch:
+        _add(win, r.seed, *r.sum("steps", start, start + window))
+    if not _seeds_in_order(win):
+        return {}
+    ctl = [r for r in runs if r.method == method and not r.changes]
+    if ctl:
+        acc: dict[int, list[float]] = {}
+        for a in ch:
+            for b in ctl:
+                if a.seed == b.seed:
+                    hi = min(start + window, a.episodes, b.episodes)
+                    sa, na = a.sum("steps", start, hi)
+                    sb, _ = b.sum("steps", start, hi)
+                    _add(acc, a.seed, sa - sb, na)
+        if _seeds_in_order(acc):
+            return {k: acc[k][0] / acc[k][1] for k in _seeds_in_order(acc)}
+    pre: dict[int, list[float]] = {}
+    for r in ch:
+        _add(pre, r.seed, *r.sum("steps", max(0, start - 100), start))
+    return {k: win[k][0] / win[k][1] - (pre[k][0] / pre[k][1] if k in pre and pre[k][1] else 0.0)
+            for k in _seeds_in_order(win)}
+
+
+def influence_per_seed(df: Any, method: str, start: int, window: int = 1000) -> PerSeed:
+    """:func:`influence_runs` of a pandas table."""
+    return influence_runs(_runs(df, window), method, start, window)
+
+
+def _mean(v: PerSeed) -> float:
+    return float(np.mean(list(v.values()))) if v else float("nan")
+
+
+def influence(df: Any, method: str, start: int, window: int = 1000) -> float:
     """Mean over seeds of :func:`influence_per_seed`."""
-    v = influence_per_seed(df, method, start, window)
-    return float(v.mean()) if len(v) else float("nan")
+    return _mean(influence_per_seed(df, method, start, window))
 
 
-def _rate_per_seed(d: pd.DataFrame) -> pd.Series:
-    """Detections per 1000 episodes of the rows of ``d``, per seed."""
-    g = d.groupby("seed")
-    return g.detections.sum() / g.size().clip(lower=1) * 1000
+def _rates(runs: Iterable[Run], window: Any) -> PerSeed:
+    """Detections per 1000 episodes per seed over the rows of the window ``window(run)``."""
+    acc: dict[int, list[float]] = {}
+    for r in runs:
+        lo, hi = window(r)
+        _add(acc, r.seed, *r.sum("detections", lo, hi))
+    return {k: acc[k][0] / max(acc[k][1], 1) * 1000 for k in _seeds_in_order(acc)}
 
 
 def _fmt_paired(x: Paired) -> str:
@@ -131,24 +180,26 @@ def _judge(comps: list[Comparison], alpha: float, padj: dict[int, float] | None)
     return _verdict([c.sign(alpha, None if padj is None else padj.get(id(c))) for c in comps])
 
 
-def evaluate(df: pd.DataFrame, window: int = 1000, *, alpha: float = ALPHA,
+def evaluate(data: Any, window: int = 1000, *, alpha: float = ALPHA,
              padj: dict[int, float] | None = None) -> dict[str, Verdict]:
-    """The five verdicts for one variant's table (columns: method, change_kind,
-    change_start, change_duration, seed, episode, steps, detections).
+    """The five verdicts for one variant: its runs (:mod:`.findings_runs`), or its pandas
+    table (columns: method, change_kind, change_start, change_duration, seed, episode,
+    steps, detections).
 
     Args:
         padj: adjusted p-values by ``id`` of a comparison (see :func:`findings_matrix`);
             the comparisons' own p-values when None.
     """
-    changed = df[df.change_kind != "none"]
-    starts = sorted(int(s) for s in changed.change_start.unique())
-    dur = int(changed.change_duration.iloc[0]) if not changed.empty else 175
+    runs = _runs(data, window)
+    changed = [r for r in runs if r.changes]
+    starts = sorted({r.start for r in changed})
+    dur = changed[0].duration if changed else 175
     out: dict[str, Verdict] = {}
     fmt = ", ".join
-    methods = set(changed.method)
+    methods = {r.method for r in changed}
     if len(starts) >= 2 and {"QL", "PD"} <= methods:
-        inf = {m: [influence_per_seed(df, m, s, window) for s in starts] for m in ("QL", "PD")}
-        means = {m: [float(v.mean()) for v in inf[m]] for m in inf}
+        inf = {m: [influence_runs(runs, m, s, window) for s in starts] for m in ("QL", "PD")}
+        means = {m: [_mean(v) for v in inf[m]] for m in inf}
         c1 = [Comparison(compare(a, b), f"{m} influence {s0} -> {s1}")
               for m in ("QL", "PD") for a, b, s0, s1 in zip(inf[m], inf[m][1:], starts, starts[1:], strict=False)]
         out[FINDINGS[0]] = Verdict("", "QL " + fmt(f"{v:.0f}" for v in means["QL"])
@@ -156,34 +207,35 @@ def evaluate(df: pd.DataFrame, window: int = 1000, *, alpha: float = ALPHA,
         # PD less influenced: QL - PD > 0, paired by seed
         c2 = [Comparison(compare(p, q), f"QL - PD influence at {s}")
               for q, p, s in zip(inf["QL"], inf["PD"], starts, strict=True)]
-        diffs = fmt(f"{s}: {_fmt_paired(paired_t((p - q).dropna().to_numpy()))}"
+        diffs = fmt(f"{s}: {_fmt_paired(paired_t(np.array([p[k] - q[k] for k in sorted(set(p) & set(q))])))}"
                     for q, p, s in zip(inf["QL"], inf["PD"], starts, strict=True))
         out[FINDINGS[1]] = Verdict("", f"PD-QL per seed {diffs}", c2)
     else:
         out[FINDINGS[0]] = out[FINDINGS[1]] = Verdict("n/a", "needs QL and PD at >= 2 starts")
-    pd_ch = changed[changed.method == "PD"]
-    if len(starts) >= 2 and not pd_ch.empty:
-        det = []
+    pd_ch = [r for r in changed if r.method == "PD"]
+    if len(starts) >= 2 and pd_ch:
+        det: list[PerSeed] = []
         for s in starts:
-            g = pd_ch[pd_ch.change_start == s]
-            w = g[(g.episode >= s) & (g.episode < s + dur + 200)]
-            det.append(w.groupby("seed").detections.sum().reindex(g.seed.unique(), fill_value=0))
+            mine = [r for r in pd_ch if r.start == s]
+            d: PerSeed = {}
+            for r in mine:
+                d[r.seed] = d.get(r.seed, 0.0) + r.sum("detections", s, s + dur + 200)[0]
+            det.append(d)
         c3 = [Comparison(compare(a, b), f"PD detections {s0} -> {s1}")
               for a, b, s0, s1 in zip(det, det[1:], starts, starts[1:], strict=False)]
-        out[FINDINGS[2]] = Verdict("", "per run " + fmt(f"{float(d.mean()):.1f}" for d in det), c3)
-        r_before = _rate_per_seed(pd_ch[pd_ch.episode < pd_ch.change_start])
-        r_win = _rate_per_seed(pd_ch[(pd_ch.episode >= pd_ch.change_start)
-                                     & (pd_ch.episode < pd_ch.change_start + dur + 200)])
-        c4 = [Comparison(compare(r_before, 0.5 * r_win), "PD rate before < half the window's")]
-        out[FINDINGS[3]] = Verdict("", f"{float(r_before.mean()):.2f} vs "
-                                   f"{float(r_win.mean()):.2f} per 1000 episodes", c4)
+        out[FINDINGS[2]] = Verdict("", "per run " + fmt(f"{_mean(d):.1f}" for d in det), c3)
+        r_before = _rates(pd_ch, lambda r: (0, r.start))
+        r_win = _rates(pd_ch, lambda r: (r.start, r.start + dur + 200))
+        c4 = [Comparison(compare(r_before, {k: 0.5 * v for k, v in r_win.items()}),
+                         "PD rate before < half the window's")]
+        out[FINDINGS[3]] = Verdict("", f"{_mean(r_before):.2f} vs {_mean(r_win):.2f} per 1000 episodes", c4)
     else:
         out[FINDINGS[2]] = out[FINDINGS[3]] = Verdict("n/a", "needs PD at >= 2 starts")
-    ctl = df[(df.method == "PD") & (df.change_kind == "none")]
-    if not ctl.empty and int(ctl.episode.max()) >= 4999:
-        a = _rate_per_seed(ctl[(ctl.episode >= 1500) & (ctl.episode < 3000)])
-        b = _rate_per_seed(ctl[(ctl.episode >= 3000) & (ctl.episode < 5000)])
-        out[FINDINGS[4]] = Verdict("", f"{float(a.mean()):.2f} -> {float(b.mean()):.2f} per 1000 episodes",
+    ctl = [r for r in runs if r.method == "PD" and not r.changes]
+    if ctl and max(r.last for r in ctl) >= 4999:
+        a = _rates(ctl, lambda r: LATE[0])
+        b = _rates(ctl, lambda r: LATE[1])
+        out[FINDINGS[4]] = Verdict("", f"{_mean(a):.2f} -> {_mean(b):.2f} per 1000 episodes",
                                    [Comparison(compare(a, b), "PD no-change rate [1500,3000) -> [3000,5000)")])
     else:
         out[FINDINGS[4]] = Verdict("n/a", "needs PD without change over 5000 episodes")
@@ -193,34 +245,37 @@ def evaluate(df: pd.DataFrame, window: int = 1000, *, alpha: float = ALPHA,
     return out
 
 
-def pd_minus_ql(df: pd.DataFrame, window: int = 1000, level: float = 0.95) -> pd.DataFrame:
+def pd_minus_ql_rows(runs: Sequence[Run], window: int = 1000, level: float = 0.95) -> list[dict[str, Any]]:
     """Per change start: PD's influence minus QL's, paired by seed (mean, t interval, p)."""
-    changed = df[df.change_kind != "none"]
     rows = []
-    for s in sorted(int(x) for x in changed.change_start.unique()):
-        q, p = influence_per_seed(df, "QL", s, window), influence_per_seed(df, "PD", s, window)
-        common = q.index.intersection(p.index)
-        if not len(common):
+    for s in sorted({r.start for r in runs if r.changes}):
+        q, p = influence_runs(runs, "QL", s, window), influence_runs(runs, "PD", s, window)
+        common = [k for k in q if k in p]
+        if not common:
             continue
-        x = paired_t(p.loc[common].to_numpy(float) - q.loc[common].to_numpy(float), level)
+        x = paired_t(np.array([p[k] for k in common], float) - np.array([q[k] for k in common], float), level)
         rows.append({"change_start": s, "pairs": x.pairs, "pd_minus_ql": x.diff, "lo": x.lo, "hi": x.hi,
                      "p": x.p})
-    return pd.DataFrame(rows)
+    return rows
 
 
-def findings_matrix(df: pd.DataFrame, by: str | None = None, window: int = 1000, *,
-                    alpha: float = ALPHA, holm_adjust: bool = False) -> pd.DataFrame:
-    """Rows = variants (values of column ``by``, or one row), columns = the findings, the
-    number of comparisons behind each row (``comparisons``) and the number in the whole
-    matrix (``comparisons_total``, the family of the Holm adjustment when ``holm_adjust``)."""
-    groups: list[tuple[Any, pd.DataFrame]] = list(df.groupby(by)) if by else [("all", df)]
-    first = [(name, d, evaluate(d, window, alpha=alpha)) for name, d in groups]
-    comps = [c for _, _, v in first for f in v.values() for c in f.comparisons]
+def pd_minus_ql(df: Any, window: int = 1000, level: float = 0.95) -> Any:
+    """:func:`pd_minus_ql_rows` of a pandas table, as a DataFrame."""
+    import pandas as pd
+
+    return pd.DataFrame(pd_minus_ql_rows(_runs(df, window), window, level))
+
+
+def matrix_rows(variants: Iterable[tuple[Any, list[Run]]], window: int = 1000, *, alpha: float = ALPHA,
+                holm_adjust: bool = False) -> list[dict[str, Any]]:
+    """The rows of :func:`findings_matrix` from (variant, runs) pairs."""
+    first = [(name, evaluate(runs, window, alpha=alpha)) for name, runs in variants]
+    comps = [c for _, v in first for f in v.values() for c in f.comparisons]
     padj = None
     if holm_adjust and comps:
         padj = {id(c): float(a) for c, a in zip(comps, holm([c.test.p for c in comps]), strict=True)}
     rows = []
-    for name, _d, verdicts in first:
+    for name, verdicts in first:
         if padj is not None:
             for v in verdicts.values():
                 if v.verdict != "n/a":
@@ -230,4 +285,19 @@ def findings_matrix(df: pd.DataFrame, by: str | None = None, window: int = 1000,
                      "comparisons": sum(len(v.comparisons) for v in verdicts.values()),
                      "comparisons_total": len(comps),
                      "criterion": f"paired t, p < {alpha:g}" + (", Holm over the matrix" if padj else "")})
-    return pd.DataFrame(rows)
+    return rows
+
+
+def findings_matrix(df: Any, by: str | None = None, window: int = 1000, *,
+                    alpha: float = ALPHA, holm_adjust: bool = False) -> Any:
+    """Rows = variants (values of column ``by``, or one row), columns = the findings, the
+    number of comparisons behind each row (``comparisons``) and the number in the whole
+    matrix (``comparisons_total``, the family of the Holm adjustment when ``holm_adjust``).
+    ``df``: a pandas table, or results folders (read variant by variant, :func:`read_runs`)."""
+    import pandas as pd
+
+    if isinstance(df, list | tuple) and all(isinstance(x, str | Path) for x in df):
+        variants: Iterable[tuple[Any, list[Run]]] = read_runs(df, window, by)
+    else:
+        variants = runs_from_frame(df, window, by)
+    return pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm_adjust))

@@ -1,0 +1,173 @@
+"""The runs of ``dynrl findings``, each reduced to the few window sums the findings use.
+
+The findings (:mod:`dynrl_cli.analysis.findings`) need, per run, sums of its steps and
+detections over a handful of episode windows (the influence window after each change
+start and the pre-change window, the detection windows, the no-change rate windows).
+:func:`read_runs` reads a folder variant by variant: the run index (Parquet footers) says
+which windows each run needs, then each run's ``steps``, ``detections`` and ``episode``
+columns are read, summed over its windows and dropped. Memory follows the number of runs
+times a few numbers, not the table. :func:`runs_from_frame` gives the same from a pandas
+table (the library's earlier entry point).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The columns that make a run (with its ``run_key`` where the table has one).
+IDENTITY = ("method", "change_kind", "change_start", "change_duration", "seed")
+#: PD's no-change detection rate windows (finding F5).
+LATE = ((1500, 3000), (3000, 5000))
+
+
+@dataclass
+class Run:
+    """One run: what it is and the sums over the windows it was asked for."""
+
+    method: str
+    kind: str
+    start: int
+    duration: int
+    seed: int
+    episodes: int
+    """Rows of the run (its episodes 0 .. episodes - 1)."""
+    last: int = -1
+    """Its largest episode number."""
+    sums: dict[tuple[str, int, int], tuple[float, int]] = field(default_factory=dict)
+    """(column, lo, hi) -> (sum over lo <= episode < hi, rows counted)."""
+    where: tuple[str, dict[str, Any] | None] = ("", None)
+    """Its file and, for a file of several runs, the identity values that select its rows."""
+
+    @property
+    def changes(self) -> bool:
+        return self.kind != "none"
+
+    def sum(self, col: str, lo: int, hi: int) -> tuple[float, int]:
+        return self.sums.get((col, int(lo), int(hi)), (0.0, 0))
+
+
+def needs(runs: Sequence[Run], window: int) -> list[set[tuple[str, int, int]]]:
+    """The windows each run of one variant is summed over (see the module docstring)."""
+    changed = [r for r in runs if r.changes]
+    dur = changed[0].duration if changed else 175
+    out: list[set[tuple[str, int, int]]] = [set() for _ in runs]
+    ctl = {m: [i for i, r in enumerate(runs) if not r.changes and r.method == m] for m in {r.method for r in runs}}
+    for i, r in enumerate(runs):
+        if r.changes:
+            s = r.start
+            out[i] |= {("steps", s, s + window), ("steps", max(0, s - 100), s)}
+            for j in ctl.get(r.method, []):
+                if runs[j].seed == r.seed:
+                    hi = min(s + window, r.episodes, runs[j].episodes)
+                    out[i].add(("steps", s, hi))
+                    out[j].add(("steps", s, hi))
+            if r.method == "PD":
+                out[i] |= {("detections", s, s + dur + 200), ("detections", 0, s)}
+        elif r.method == "PD":
+            out[i] |= {("detections", lo, hi) for lo, hi in LATE}
+    return out
+
+
+def reduce(run: Run, episode: np.ndarray, cols: dict[str, np.ndarray], want: Iterable[tuple[str, int, int]]) -> None:
+    """Fill ``run.sums`` for ``want`` from its rows."""
+    ep = np.asarray(episode)
+    run.last = int(ep.max()) if ep.size else -1
+    for col, lo, hi in want:
+        m = (ep >= lo) & (ep < hi)
+        run.sums[(col, lo, hi)] = (float(np.asarray(cols[col])[m].sum()), int(m.sum()))
+
+
+def _value(v: Any) -> Any:
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def _missing(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
+
+
+def runs_from_frame(df: Any, window: int, by: str | None = None) -> Iterator[tuple[Any, list[Run]]]:
+    """(variant, its runs) of a pandas table with the columns of :data:`IDENTITY`,
+    ``episode``, ``steps`` and ``detections``, variants in sorted order."""
+    keys = [c for c in ("run_key", *IDENTITY) if c in df.columns]
+    variants = [("all", df)] if by is None else list(df.groupby(by))
+    for name, d in variants:
+        runs, parts = [], []
+        for key, part in d.groupby(keys, sort=False):
+            k = dict(zip(keys, key if isinstance(key, tuple) else (key,), strict=True))
+            runs.append(Run(str(k["method"]), str(k["change_kind"]), int(k["change_start"]),
+                            int(k["change_duration"]), int(k["seed"]), len(part)))
+            parts.append(part)
+        for r, part, want in zip(runs, parts, needs(runs, window), strict=True):
+            reduce(r, part.episode.to_numpy(), {"steps": part.steps.to_numpy(np.float64),
+                                                 "detections": part.detections.to_numpy(np.float64)}, want)
+        yield _value(name), runs
+
+
+def _metas(folder: Path, by: str | None) -> list[tuple[Any, Run]]:
+    """(variant, run without sums) of every run of a folder, from the footers (a file of
+    several runs is read for its identity columns)."""
+    import pyarrow.parquet as pq
+
+    from dynrl_cli.analysis.results import _footer, run_files
+
+    out: list[tuple[Any, Run]] = []
+    for f in run_files(folder):
+        got = _footer(f)
+        if got is not None:
+            row = got[0]
+            if any(c not in row for c in IDENTITY):
+                raise KeyError(sorted(c for c in IDENTITY if c not in row)[0])
+            v = "all" if by is None else row.get(by)
+            out.append((v, Run(str(row["method"]), str(row["change_kind"]), int(row["change_start"]),
+                               int(row["change_duration"]), int(row["seed"]), int(row["episodes"]),
+                               where=(str(f), None))))
+            continue
+        names = set(pq.read_schema(f).names)
+        ident = [c for c in ("run_key", *IDENTITY) if c in names] + ([by] if by and by in names else [])
+        t = pq.read_table(f, columns=ident).to_pylist()
+        seen: dict[tuple[Any, ...], int] = {}
+        for row in t:
+            k = tuple(row[c] for c in ident)
+            seen[k] = seen.get(k, 0) + 1
+        for k, n in seen.items():
+            row = dict(zip(ident, k, strict=True))
+            v = "all" if by is None else row.get(by)
+            out.append((v, Run(str(row["method"]), str(row["change_kind"]), int(row["change_start"]),
+                               int(row["change_duration"]), int(row["seed"]), n, where=(str(f), row))))
+    return out
+
+
+def read_runs(folders: Sequence[str | Path], window: int, by: str | None = None
+              ) -> Iterator[tuple[Any, list[Run]]]:
+    """(variant, its runs with their sums) of the folders read as one table, one variant
+    at a time, in sorted order of the variants (runs without a value of ``by`` left out).
+
+    Raises:
+        KeyError: a run file without one of the :data:`IDENTITY` columns (named).
+    """
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from dynrl_cli.analysis.results import _numpy
+
+    metas = [m for d in folders for m in _metas(Path(d), by)]
+    by_variant: dict[Any, list[Run]] = {}
+    for v, r in metas:
+        if not _missing(v):
+            by_variant.setdefault(_value(v), []).append(r)
+    for v in sorted(by_variant, key=lambda x: (str(type(x)), x)):
+        runs = by_variant[v]
+        for r, want in zip(runs, needs(runs, window), strict=True):
+            f, sel = r.where
+            t = pq.read_table(f, columns=["episode", "steps", "detections", *(sel or {})])
+            for c, val in (sel or {}).items():
+                t = t.filter(pc.equal(t.column(c), val))
+            reduce(r, _numpy(t.column("episode")), {c: _numpy(t.column(c)).astype(np.float64)
+                                                    for c in ("steps", "detections")}, want)
+        yield v, runs
