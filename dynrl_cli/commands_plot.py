@@ -88,6 +88,7 @@ def plot(
         "--param", "-p", metavar="GROUP.NAME=VALUE",
         help="Override a metric or classification parameter (see docs/metrics.md), "
              "e.g. metric.tol=0.2 or classify.rise_k=8.")] = None,
+    dpi: Annotated[int, typer.Option("--dpi", min=10, max=1200, help="Resolution of the figures.")] = 150,
 ) -> None:
     """Draw the paper's figures, the adaptation metrics and the classification.
 
@@ -123,31 +124,27 @@ def plot(
     if not os.access(figdir, os.W_OK | os.X_OK):
         _fail(f"cannot write in {figdir}: permission denied (give another --out)")
     try:
-        _draw(res, figdir, fmt, log_y, mp, cp)
+        _draw(res, figdir, fmt, log_y, mp, cp, dpi)
     except OSError as exc:
         from dynrl_cli.cli_errors import os_error
 
         _fail(os_error(exc))
 
 
-def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150) -> None:
     from matplotlib.figure import Figure
 
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.paired import format_paired
-    from dynrl_cli.analysis.pipeline import plot_all
+    from dynrl_cli.analysis.pipeline import plot_all, save_figure
 
     notes = list(res.notes)
     written = []
 
     def save(name: str, fig: Figure) -> None:
         path = figdir / f"{name}.{fmt.value}"
-        FigureCanvasAgg(fig)
-        fig.savefig(path, dpi=150)
+        save_figure(fig, path, dpi)
         written.append(path.name)
-        fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
-        gc.collect()
 
     from dynrl_cli.analysis.common import one_blas_thread
 

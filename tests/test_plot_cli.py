@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import re
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -12,49 +11,28 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from conftest import PLOT_DURATION, PLOT_EPISODES, PLOT_START, TEST_DPI
 from typer.testing import CliRunner, Result
 
+from dynrl_cli.analysis import report
 from dynrl_cli.cli import app
 
 REPO = Path(__file__).resolve().parents[1]
 runner = CliRunner()
-START, DURATION, EPISODES = 10, 10, 30
-
-
-def _run(out: Path, *sets: str) -> None:
-    args = ["run", "-c", str(REPO / "configs" / "pd.yaml"), "-o", str(out), "-q",
-            "--set", f"episodes={EPISODES}", "--set", f"change.start_episode={START}",
-            "--set", f"change.duration_episodes={DURATION}", "--set", "seeds=[0,1]",
-            "--set", "max_steps=600"]
-    for s in sets:
-        args += ["--set", s]
-    res = runner.invoke(app, args)
-    assert res.exit_code == 0, res.output
+START, DURATION, EPISODES = PLOT_START, PLOT_DURATION, PLOT_EPISODES
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """QL and PD with a change at episode 10, and PD without change, in one folder (as a sweep)."""
-    base = tmp_path_factory.mktemp("plot")
-    parts = [base / "pd", base / "ql", base / "none"]
-    _run(parts[0])
-    _run(parts[1], "agent.method=QL")
-    _run(parts[2], "change.kind=none")
-    merged = base / "all"
-    for sub in ("runs", "snapshots"):
-        (merged / sub).mkdir(parents=True)
-        for p in parts:
-            for f in (p / sub).iterdir():
-                shutil.copy(f, merged / sub / f.name)
-    shutil.copy(parts[0] / "config.yaml", merged / "config.yaml")
-    return merged
+def results(plot_results: Path) -> Path:
+    return plot_results
 
 
 @pytest.fixture(scope="module")
-def plotted(results: Path) -> tuple[Path, str]:
-    res = runner.invoke(app, ["plot", str(results)])
+def plotted(results: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    out = tmp_path_factory.mktemp("figures")
+    res = runner.invoke(app, ["plot", str(results), "--out", str(out), "--dpi", TEST_DPI])
     assert res.exit_code == 0, res.output
-    return results / "figures", res.stdout
+    return out, res.stdout
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
@@ -71,8 +49,16 @@ def test_plot_writes_every_figure_and_table(plotted: tuple[Path, str]) -> None:
                 "classification.csv"}
     assert expected <= names
     for n in expected - {"summary.csv", "paired.csv", "classification.csv"}:
-        data = (figdir / n).read_bytes()
-        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, n
+        assert png_size(figdir / n)[0] > 0, n
+    # --dpi: fig. 2 is 7.5 x 4.5 inches
+    assert png_size(figdir / "fig2_steps_ql.png") == (7.5 * int(TEST_DPI), 4.5 * int(TEST_DPI))
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """(width, height) in pixels of a PNG file (its IHDR chunk)."""
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
 
 
 def test_summary_matches_the_runs(results: Path, plotted: tuple[Path, str]) -> None:
@@ -122,7 +108,8 @@ def test_classification_has_a_type_per_group(plotted: tuple[Path, str]) -> None:
 def test_options_format_out_smooth(results: Path, tmp_path: Path) -> None:
     figdir = tmp_path / "svg"
     res = runner.invoke(app, ["plot", str(results), "--out", str(figdir), "--format", "svg", "--smooth", "3",
-                              "--log-y", "--param", "metric.n_boot=200", "--param", "classify.smooth=4"])
+                              "--dpi", TEST_DPI, "--log-y", "--param", "metric.n_boot=200",
+                              "--param", "classify.smooth=4"])
     assert res.exit_code == 0, res.output
     assert (figdir / "fig3_steps_pd.svg").read_text().lstrip().startswith("<?xml")
     rows = read_csv(figdir / "summary.csv")
@@ -225,7 +212,7 @@ def _cols(results: Path) -> dict[str, np.ndarray]:
 
 
 def test_warns_about_intervals_from_fewer_than_5_runs(results: Path, tmp_path: Path) -> None:
-    res = runner.invoke(app, ["plot", str(results), "--out", str(tmp_path / "f")])
+    res = runner.invoke(app, ["plot", str(results), "--out", str(tmp_path / "f"), "--dpi", TEST_DPI])
     assert res.exit_code == 0, res.output
     assert "warning:" in res.stderr and "fewer than 5 runs (down to 2)" in res.stderr
 
@@ -344,3 +331,41 @@ def test_fig1_shows_greedy_and_behaviour_rollouts_and_the_margin(results: Path) 
         assert f"differ by {panel.margin:.4f}" in ax.get_title()
         drawn = [ln for ln in ax.get_lines() if ln.get_label().startswith("behaviour")][0]
         np.testing.assert_allclose(drawn.get_xydata(), panel.rollouts[1].xy)
+
+
+def test_the_catalogue_returns_figures_that_show_their_data(results: Path) -> None:
+    """The paper's figures from data, without saving: titles, curves, labels, legends."""
+    from dynrl_cli.analysis import metrics as M
+    from dynrl_cli.analysis.classification import classify_groups
+    from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.analysis.figures import build_figures
+
+    res, groups = _library(results)
+    mp, cp = report.MetricParams(n_boot=20, band_boot=10), ClassifyParams()
+    figs = dict(build_figures(res, groups, classify_groups(groups, cp, res), mp, cp, False))
+    assert list(figs)[:6] == ["fig1_layout", "fig2_steps_ql", "fig3_steps_pd", "fig4_detections_pd",
+                              "fig5_paired_pd_ql", "entropy_pd"]
+    assert {"policy_pd_start10", "policy_ql_start10", "policy_pd_nochange", "entropy_ql"} <= set(figs)
+    by = {(g.method, g.kind): g for g in groups}
+    for name, method, labels in (("fig2_steps_ql", "QL", [f"change at {START}"]),
+                                 ("fig3_steps_pd", "PD", [f"change at {START}", "no change"])):
+        (ax,) = figs[name].axes
+        assert ax.get_title().startswith(f"{method}: steps to the goal")
+        assert ax.get_ylabel() == "steps per episode" and ax.get_xlabel() == "episode"
+        assert ax.get_legend_handles_labels()[1] == [*labels, "optimal before", "optimal after"]
+        mean = ax.get_lines()[0].get_ydata()  # the first curve: the smoothed mean of its runs
+        np.testing.assert_allclose(mean, M.smooth(by[(method, "extend")].steps, mp.smooth).mean(0))
+        assert len(ax.collections) >= len(labels)  # a band per curve
+    top, bottom = figs["fig4_detections_pd"].axes
+    assert top.get_title().startswith("PD: detections of a change") and top.get_yscale() == "symlog"
+    left, right = figs["fig5_paired_pd_ql"].axes
+    assert left.get_title() == "PD - QL, paired by seed"
+    assert [t.get_text() for t in right.get_xticklabels()] == [f"start {START}"]
+    top, bottom = figs["entropy_pd"].axes
+    assert "entropy and classification" in top.get_title()
+    assert any(lab.startswith("no change: phase reference") for lab in top.get_legend_handles_labels()[1])
+    pol = figs["policy_pd_start10"]
+    panels = [ax for ax in pol.axes if ax.get_title().startswith("after episode")]
+    assert len(panels) >= 2 and all("greedy actions (seed 0)" in ax.get_title() for ax in panels)
+    fig1 = figs["fig1_layout"]
+    assert "room 'paper'" in fig1.get_suptitle() and len(fig1.axes) == 2

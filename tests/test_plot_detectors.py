@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
-from conftest import PAPER_LAYOUT
+from conftest import PAPER_LAYOUT, TEST_DPI
 from typer.testing import CliRunner
 
 from dynrl_cli.analysis import report
@@ -47,7 +47,7 @@ def sweep_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def plotted(sweep_dir: Path) -> tuple[Path, str]:
-    res = runner.invoke(app, ["plot", str(sweep_dir), *FAST])
+    res = runner.invoke(app, ["plot", str(sweep_dir), *FAST, "--dpi", TEST_DPI])
     assert res.exit_code == 0, res.output
     return sweep_dir / "figures", res.stdout
 
@@ -81,8 +81,7 @@ def test_plot_writes_the_per_detector_figures(plotted: tuple[Path, str]) -> None
     assert "detections_none_extend.png" not in names  # QL detects nothing
     for n in expected:
         if n.endswith(".png"):
-            data = (figdir / n).read_bytes()
-            assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, n
+            assert (figdir / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", n
 
 
 def test_scores_against_the_ground_truth(sweep_dir: Path, plotted: tuple[Path, str]) -> None:
@@ -183,6 +182,20 @@ def test_a_sweep_over_layouts_scores_each_against_its_own_room(tmp_path: Path) -
         lb, la = r.optimal_lengths("extend", g.layout_path)
         assert [pn.length_mm for pn in data.panels] == [lb, la]
     assert r.optimal_lengths("extend", groups["low"].layout_path) != r.optimal_lengths("extend", None)
+    # the catalogue's fig. 1 of the low-wall runs draws the low-wall room, not the default one
+    from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.analysis.figures import build_figures
+    from dynrl_cli.world.layout import load_layout
+
+    low = load_layout(tmp_path / "layouts" / "low_wall.yaml")
+    assert low.changing_segment(1.0).tolist() != r.layout.changing_segment(1.0).tolist()
+    mp = report.MetricParams(n_boot=20, band_boot=10)
+    name, fig = next(build_figures(r, [groups["low"]], [], mp, ClassifyParams(), False, paper=False))
+    assert name == "fig1_layout" and "room 'low_wall'" in fig.get_suptitle()
+    for ax, progress in zip(fig.axes, (0.0, 1.0), strict=True):
+        wall = [ln for ln in ax.get_lines() if ln.get_label().startswith("changing wall")][0]
+        c = low.changing_segment(progress)
+        np.testing.assert_allclose(wall.get_xydata(), [[c[0], c[1]], [c[2], c[3]]])
 
 
 def test_policy_map_draws_the_goal_area_in_effect() -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from matplotlib.figure import Figure
@@ -31,6 +32,25 @@ class PlotTables:
     classification: list[dict[str, Any]] = field(default_factory=list)
     groups: list[Group] = field(default_factory=list)
     varying: list[str] = field(default_factory=list)
+
+
+#: Runs from which ``plot_all(child=True)`` asks the world in a child process (below, the
+#: child's start-up costs more than the memory it saves).
+CHILD_MIN_RUNS = 50
+#: Resolution of the saved figures (dots per inch).
+DPI = 150
+
+
+def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
+    """Save ``fig`` (format from the suffix) and free its artists at once."""
+    import gc
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=dpi)
+    fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
+    gc.collect()  # cheap once the libraries' objects are frozen (gc.freeze, in the CLI)
 
 
 def parts(groups: Sequence[Group]) -> list[list[Group]]:
@@ -59,11 +79,13 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     soon as it is drawn.
 
     Args:
-        child: ask the geometry, ground truth and rollouts in a child process first
+        child: for a table of at least :data:`CHILD_MIN_RUNS` runs, ask the geometry,
+            ground truth and rollouts in a child process first
             (:func:`dynrl_cli.analysis.facts.start`), so this process loads neither numba
             nor Pymunk; the numbers are the same either way.
     """
-    fut = facts.start(res.path, res.controls, mp, cp) if child else None
+    big = len(res.run_names) >= CHILD_MIN_RUNS
+    fut = facts.start(res.path, res.controls, mp, cp) if child and big else None
     groups = build_groups(res, notes)
     facts.collect(fut)
     out = PlotTables(groups=groups, varying=varying_conditions(groups))
