@@ -124,3 +124,35 @@ def test_plot_reads_a_control_folder(tmp_path: Path) -> None:
     assert np.isfinite(ch.area_vs_control).all()
     bad = runner.invoke(app, ["plot", str(a), "--control", str(a)])
     assert bad.exit_code == 1 and "same run key" in bad.output
+
+
+def test_a_large_table_is_drawn_without_numba_or_pymunk_and_with_the_same_numbers(tmp_path: Path) -> None:
+    """From 50 runs the geometry and rollouts are asked in a child process: the drawing
+    process never loads numba or Pymunk, and the tables equal those computed in-process."""
+    import subprocess
+    import sys
+
+    from dynrl_cli.analysis import report
+    from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.analysis.pipeline import CHILD_MIN_RUNS, plot_all
+    from dynrl_cli.commands_plot import write_csv
+
+    d = tmp_path / "r"
+    n = write_synthetic(d, seeds=13, starts=(20,), episodes=80, duration=10, nochange=True)
+    assert n == 52 >= CHILD_MIN_RUNS
+    code = ("import sys\nfrom dynrl_cli.cli import main\n"
+            f"sys.argv = ['dynrl', 'plot', {str(d)!r}, '--out', {str(tmp_path / 'f')!r}, '--dpi', '20',"
+            " '-p', 'metric.n_boot=50', '-p', 'metric.band_boot=20']\n"
+            "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+            "print(sorted(m for m in ('numba', 'pymunk', 'pandas') if m in sys.modules))\n")
+    got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert got.returncode == 0, got.stderr
+    assert got.stdout.strip().splitlines()[-1] == "[]"
+    res = report.load_results(d)
+    mp, cp = report.parse_params(["metric.n_boot=50", "metric.band_boot=20"], report.MetricParams(),
+                                 ClassifyParams())
+    t = plot_all(res, mp, cp, False, lambda name, fig: None, [], child=False)
+    for name, rows in (("summary.csv", t.summary), ("paired.csv", t.paired), ("classification.csv",
+                                                                            t.classification)):
+        write_csv(rows, tmp_path / name)
+        assert (tmp_path / name).read_bytes() == (tmp_path / "f" / name).read_bytes(), name
