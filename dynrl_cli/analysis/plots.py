@@ -127,7 +127,11 @@ def plot_phases(phases: Phases, ax: Axes, *, end: float | None = None) -> Axes:
 
 def _room(layout: Layout, ax: Axes, grid: bool = True, goal_moved: bool = False) -> None:
     """Grid, fixed walls, start and goal area (the moved one, ``goal_after``, if
-    ``goal_moved``)."""
+    ``goal_moved``).
+
+    The room as vector artists for the figures; :func:`dynrl_cli.world.render.render_rgb`
+    rasterises the same walls, start and goal for ``env.render``. Both read the room from
+    the :class:`~dynrl_cli.world.layout.Layout` alone (walls, changing segment, goal)."""
     w, h = layout.room.width, layout.room.height
     if grid:  # one collection for all grid lines (an artist per line is slow to draw)
         cw, ch = layout.cell_size()
