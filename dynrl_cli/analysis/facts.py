@@ -66,8 +66,10 @@ def foresee(res: Any, groups: Sequence[Any], mp: Any, cp: Any) -> None:
         if snap is not None:
             for e in snap["episodes"]:
                 progress_at(g, int(e) + 1)
-    if groups:
-        fig1_data(res, groups, mp.greedy_steps, mp.seed)
+    if groups:  # fig. 1 is drawn with the first part (dynrl_cli.analysis.pipeline.plot_all)
+        from dynrl_cli.analysis.pipeline import parts
+
+        fig1_data(res, parts(groups)[0], mp.greedy_steps, mp.seed)
 
 
 def _child(out: str, controls: list[str], mp: Any, cp: Any) -> bytes:
