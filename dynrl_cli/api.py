@@ -414,14 +414,16 @@ class ResultsInputError(ValueError):
     """Results folders that cannot be read for a table; the message is for the user."""
 
 
-#: The columns :func:`findings_table` reads (and the variants' column, when present).
+#: The columns the findings read (and the variants' column, when present).
 FINDINGS_COLUMNS = frozenset({"method", "change_kind", "change_start", "change_duration", "seed",
                               "episode", "steps", "detections"})
 
 
-def findings_table(dirs: Sequence[str | Path], by: str | None = None) -> tuple[pd.DataFrame, str | None]:
-    """The columns the findings use, of every run of ``dirs``, as one table; and the
-    column naming the variants (``by``, or ``variant`` when the table has it).
+def findings_runs(dirs: Sequence[str | Path], by: str | None, window: int
+                  ) -> tuple[list[Any], str | None]:
+    """Every run of ``dirs`` reduced to the window sums the findings use, variant by
+    variant (no table in memory), and the column naming the variants (``by``, or
+    ``variant`` when the runs have it).
 
     Every run file's footer is read first, so a damaged file is named before any data
     is read.
@@ -430,13 +432,11 @@ def findings_table(dirs: Sequence[str | Path], by: str | None = None) -> tuple[p
         ResultsInputError: a folder missing or without runs, a damaged run file, a
             missing column, or ``by`` not a column.
     """
-    import pandas as pd
     import pyarrow.parquet as pq
 
-    from dynrl_cli.analysis.results import load_results as load_view
+    from dynrl_cli.analysis.findings_runs import read_runs
     from dynrl_cli.experiment import store
 
-    frames = []
     names: set[str] = set()
     for d in map(Path, dirs):
         if not d.is_dir():
@@ -452,25 +452,22 @@ def findings_table(dirs: Sequence[str | Path], by: str | None = None) -> tuple[p
                 raise ResultsInputError(
                     f"cannot read the results in {d}: {f} is damaged ({first}); delete it and run "
                     "the same command again to recompute it") from None
-        try:
-            have = set(pq.read_schema(files[0]).names)
-            names |= have
-            # only the columns the findings use (and the variants' column), not the whole table
-            cols = [c for c in sorted(FINDINGS_COLUMNS | {by or "variant"}) if c in have]
-            frames.append(load_view(d, columns=cols))
-        except FileNotFoundError as exc:
-            raise ResultsInputError(str(exc)) from None
-        except (OSError, ValueError) as exc:  # a damaged run file
-            first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-            raise ResultsInputError(f"cannot read the results in {d}: {first}") from None
-    df = pd.concat(frames, ignore_index=True)
-    missing = FINDINGS_COLUMNS - set(df.columns)
+        names |= set(pq.read_schema(files[0]).names)
+    missing = FINDINGS_COLUMNS - names
     if missing:
         raise ResultsInputError(f"results lack the columns {sorted(missing)}")
-    col = by or ("variant" if "variant" in df.columns else None)
-    if col is not None and col not in df.columns:
+    col = by or ("variant" if "variant" in names else None)
+    if col is not None and col not in names:
         raise ResultsInputError(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
-    return df, col
+    try:  # variant by variant, each run reduced to its window sums
+        variants = list(read_runs([Path(d) for d in dirs], window, col))
+    except FileNotFoundError as exc:
+        raise ResultsInputError(str(exc)) from None
+    except (OSError, ValueError, KeyError) as exc:  # a damaged run file
+        first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise ResultsInputError(
+            f"cannot read the results in {', '.join(str(d) for d in dirs)}: {first}") from None
+    return variants, col
 
 
 # ---------------------------------------------------------------------------------------
@@ -484,17 +481,34 @@ def column_name(name: str) -> str:
     return name.replace(".", "_")
 
 
-def load_results(path: str | Path) -> pd.DataFrame:
-    """Every run of a results folder (``dynrl run`` or ``dynrl sweep``) as one pandas
-    table, one row per episode, sorted by run and episode.
+def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None, detectors: Any = None,
+                 kinds: Any = None, starts: Any = None, seeds: Any = None,
+                 episodes: tuple[int, int] | range | None = None,
+                 columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """The runs of a results folder (``dynrl run`` or ``dynrl sweep``; or several folders,
+    read as one table) as one pandas table, one row per episode, sorted by run and episode;
+    or the part of it the filters keep.
 
     The columns are those of ``DIR/runs/*.parquet`` (see the Results page); a swept
     key's column is named with underscores for dots (:func:`column_name`).
 
+    Args:
+        methods, detectors, kinds, starts: keep the runs whose ``method``, ``detector``,
+            ``change_kind`` or ``change_start`` is one of these (a value or a list).
+        seeds: the seeds to keep: a list, a ``range``, or ``(first, last)`` inclusive.
+        episodes: ``(lo, hi)`` or a ``range``: keep the episodes lo <= e < hi.
+        columns: the columns to read (their names on disk, dotted for a swept key).
+
+    Only the run files that match are opened (chosen from their Parquet footers, which
+    hold each run's method, change and seed), and only the rows and columns asked are
+    read, so a notebook can look at part of a folder far larger than memory.
+
     Raises:
         FileNotFoundError: when the folder holds no finished run.
+        ResultsReadError: a run file that does not read back (named, with the fix).
     """
-    from dynrl_cli.experiment import store
+    from dynrl_cli.analysis.results import load_results as filtered
 
-    df = store.read_results(path).to_pandas()
+    df = filtered(path, methods=methods, detectors=detectors, kinds=kinds, starts=starts, seeds=seeds,
+                  episodes=episodes, columns=columns)
     return df.rename(columns={c: column_name(c) for c in df.columns if "." in c})

@@ -99,7 +99,7 @@ def curve_band(curves: np.ndarray, window: int, n_resamples: int = 1000, level: 
     Returns:
         (mean, lo, hi), each shape (T,).
     """
-    from dynrl_cli.analysis.metrics import smooth
+    from dynrl_cli.analysis.smoothing import smooth
 
     sm = smooth(np.asarray(curves, dtype=np.float64), window)
     mean = sm.mean(axis=0)

@@ -7,13 +7,16 @@ the next part is read, so memory follows the largest part, not the folder.
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from matplotlib.figure import Figure
 
-from dynrl_cli.analysis import figures, paired, tables
+from dynrl_cli.analysis import facts, figures, paired, tables
 from dynrl_cli.analysis.classification import classification_rows, classify_groups
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.common import MetricParams
@@ -31,6 +34,25 @@ class PlotTables:
     classification: list[dict[str, Any]] = field(default_factory=list)
     groups: list[Group] = field(default_factory=list)
     varying: list[str] = field(default_factory=list)
+
+
+#: Runs from which ``plot_all(child=True)`` asks the world in a child process (below, the
+#: child's start-up costs more than the memory it saves).
+CHILD_MIN_RUNS = 50
+#: Resolution of the saved figures (dots per inch).
+DPI = 150
+
+
+def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
+    """Save ``fig`` (format from the suffix) and free its artists at once."""
+    import gc
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=dpi)
+    fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
+    gc.collect()  # cheap once the libraries' objects are frozen (gc.freeze, in the CLI)
 
 
 def parts(groups: Sequence[Group]) -> list[list[Group]]:
@@ -54,10 +76,20 @@ def _borrowed(part: Sequence[Group], groups: Sequence[Group]) -> list[Group]:
 
 
 def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
-             save: Callable[[str, Figure], None], notes: list[str]) -> PlotTables:
+             save: Callable[[str, Figure], None], notes: list[str], *, child: bool = False) -> PlotTables:
     """Compute every table and figure of ``dynrl plot``; each figure goes to ``save`` as
-    soon as it is drawn."""
+    soon as it is drawn.
+
+    Args:
+        child: for a table of at least :data:`CHILD_MIN_RUNS` runs, ask the geometry,
+            ground truth and rollouts in a child process first
+            (:func:`start`), so this process loads neither numba
+            nor Pymunk; the numbers are the same either way.
+    """
+    big = len(res.run_names) >= CHILD_MIN_RUNS
+    fut = start(res.path, res.controls, mp, cp) if child and big else None
     groups = build_groups(res, notes)
+    collect(fut)
     out = PlotTables(groups=groups, varying=varying_conditions(groups))
     paper = figures.paper_only(groups)
     raw_notes: list[str] = []
@@ -94,3 +126,66 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     out.ranking = tables.ranking_rows(out.summary, out.varying)
     out.classification = [r for _, r in sorted(typed_all, key=lambda x: x[0])]
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# The child process that answers every question of dynrl plot first
+
+
+def foresee(res: Any, groups: Sequence[Any], mp: Any, cp: Any) -> None:
+    """Ask every question ``dynrl plot`` asks of ``groups``, so that :func:`dynrl_cli.analysis.facts.known` holds
+    the answers: the references of each group, its affected and reachable states, the
+    wall's progress at its first run's snapshots, and fig. 1's rollouts."""
+    from dynrl_cli.analysis import adaptation as A
+    from dynrl_cli.analysis.classification import reachable_states
+    from dynrl_cli.analysis.figures import progress_at
+    from dynrl_cli.analysis.rollout import fig1_data
+
+    for g in groups:
+        A.reference_of(res, g)
+        res.optimal_lengths(g.kind, g.layout_path)
+        res.affected(g.kind, g.layout_path)
+        A.scale(res, g)
+        reachable_states(res, g)
+        snap = res.snapshot(g.run_keys[0])
+        if snap is not None:
+            for e in snap["episodes"]:
+                progress_at(g, int(e) + 1)
+    if groups:  # fig. 1 is drawn with the first part (dynrl_cli.analysis.pipeline.plot_all)
+        fig1_data(res, parts(groups)[0], mp.greedy_steps, mp.seed)
+
+
+def _child(out: str, controls: list[str], mp: Any, cp: Any) -> bytes:
+    """In the child: open the same results, build the same groups, ask everything."""
+    from dynrl_cli.analysis.groups import build_groups
+    from dynrl_cli.analysis.loading import load_results
+
+    res = load_results(out, controls)
+    foresee(res, build_groups(res), mp, cp)
+    return pickle.dumps(facts.known())
+
+
+def start(out: str | Path, controls: Sequence[str | Path], mp: Any, cp: Any) -> Future[bytes] | None:
+    """Compute :func:`foresee`'s answers in a fresh child process (``spawn``); None when
+    no child can be started (then every answer is computed in-process)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    try:
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        fut = pool.submit(_child, str(out), [str(c) for c in controls], mp, cp)
+    except (OSError, RuntimeError):
+        return None
+    pool.shutdown(wait=False)
+    return fut
+
+
+def collect(fut: Future[bytes] | None) -> bool:
+    """Install the child's answers; False (and nothing installed) if it failed."""
+    if fut is None:
+        return False
+    try:
+        facts.install(pickle.loads(fut.result()))
+    except Exception:  # the child died or raised: the answers are computed here instead
+        return False
+    return True

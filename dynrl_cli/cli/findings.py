@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
@@ -35,15 +35,15 @@ def findings(
     """
     import pandas as pd
 
-    from dynrl_cli.analysis.findings import findings_matrix, pd_minus_ql
-    from dynrl_cli.api import ResultsInputError, findings_table
+    from dynrl_cli.analysis.findings import matrix_rows, pd_minus_ql_rows
+    from dynrl_cli.api import ResultsInputError, findings_runs
     from dynrl_cli.cli.common import fail
 
     try:
-        df, col = findings_table(dirs, by)
+        variants, _ = findings_runs(dirs, by, window)
     except ResultsInputError as exc:
         fail(str(exc))
-    m = findings_matrix(df, by=col, window=window, alpha=alpha, holm_adjust=holm)
+    m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         m.to_csv(out, index=False)
@@ -53,10 +53,9 @@ def findings(
     typer.echo(f"\n{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
                f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
                                                     "; --holm adjusts for their number"))
-    parts: list[tuple[Any, Any]] = list(df.groupby(col)) if col else [("all", df)]
     typer.echo(f"\nPD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
                "95% t interval:")
-    for name, d in parts:
-        for r in pd_minus_ql(d, window).itertuples():
-            typer.echo(f"  {name}: start {r.change_start}: {r.pd_minus_ql:+.2f} [{r.lo:+.2f}, {r.hi:+.2f}] "
-                       f"({r.pairs} seeds, p {r.p:.3g})")
+    for name, runs in variants:
+        for r in pd_minus_ql_rows(runs, window):
+            typer.echo(f"  {name}: start {r['change_start']}: {r['pd_minus_ql']:+.2f} [{r['lo']:+.2f}, "
+                       f"{r['hi']:+.2f}] ({r['pairs']} seeds, p {r['p']:.3g})")
