@@ -25,6 +25,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dynrl_cli.experiment import store
+
 KEYS = ["run_key", "method", "change_kind", "change_start", "change_duration", "seed"]
 CURVES = ["run_key", "episode", "steps", "detections", "truncated", "entropy"]
 
@@ -39,9 +41,9 @@ def _task_pyarrow(d: Path, task: str) -> int:
 
     if task == "index":  # from the files' footers: a run's key columns are constant (min = max)
         return len(R.index_rows([d]))
-    keys = sorted(p.stem for p in (d / "runs").glob("*.parquet"))[:20]
+    keys = sorted(p.stem for p in store.run_files(d))[:20]
     if task == "group":
-        got = R.read_curves([str(d / "runs" / f"{k}.parquet") for k in keys], keys, CURVES[2:], 5000, {})
+        got = R.read_curves([str(store.run_path(d, k)) for k in keys], keys, CURVES[2:], 5000, {})
         return int(got["steps"].sum())
     return len(R.load_results(d, methods="PD", starts=500, seeds=(0, 9), episodes=(0, 1000)))
 
@@ -49,12 +51,12 @@ def _task_pyarrow(d: Path, task: str) -> int:
 def _task_duckdb(d: Path, task: str) -> int:
     import duckdb
 
-    glob = str(d / "runs" / "*.parquet")
+    glob = str(store.run_path(d, "*"))
     con = duckdb.connect()
     if task == "index":
         return len(con.execute(f"select {', '.join(KEYS)} from read_parquet('{glob}', union_by_name=true) "
                                "where episode = 0").fetchall())
-    keys = sorted(p.stem for p in (d / "runs").glob("*.parquet"))[:20]
+    keys = sorted(p.stem for p in store.run_files(d))[:20]
     if task == "group":
         files = ", ".join(f"'{d / 'runs' / k}.parquet'" for k in keys)
         return int(con.execute(f"select sum(steps) from read_parquet([{files}])").fetchone()[0])
@@ -66,12 +68,12 @@ def _task_duckdb(d: Path, task: str) -> int:
 def _task_polars(d: Path, task: str) -> int:
     import polars as pl
 
-    lf = pl.scan_parquet(str(d / "runs" / "*.parquet"), missing_columns="insert", extra_columns="ignore")
+    lf = pl.scan_parquet(str(store.run_path(d, "*")), missing_columns="insert", extra_columns="ignore")
     if task == "index":
         return lf.filter(pl.col("episode") == 0).select(KEYS).collect().height
-    keys = sorted(p.stem for p in (d / "runs").glob("*.parquet"))[:20]
+    keys = sorted(p.stem for p in store.run_files(d))[:20]
     if task == "group":
-        g = pl.scan_parquet([str(d / "runs" / f"{k}.parquet") for k in keys]).select(CURVES).collect()
+        g = pl.scan_parquet([str(store.run_path(d, k)) for k in keys]).select(CURVES).collect()
         return int(g["steps"].sum())
     f = ((pl.col("method") == "PD") & (pl.col("change_start") == 500) & (pl.col("seed") <= 9)
          & (pl.col("episode") < 1000))
@@ -106,7 +108,7 @@ def bench_plot(dirs: Sequence[Path], extra: Sequence[str] = ()) -> list[dict[str
     """``dynrl plot`` of each folder in a fresh process: runs, seconds, its peak RSS (MB)."""
     rows = []
     for d in dirs:
-        runs = len(list((d / "runs").glob("*.parquet")))
+        runs = len(list(store.run_files(d)))
         out = d.parent / f"{d.name}-bench-figures"
         m = _measure([sys.executable, "-m", "dynrl_cli.cli", "plot", str(d), "--out", str(out), *extra])
         rows.append({"folder": str(d), "runs": runs, "seconds": m["seconds"], "peak_mb": m["peak_mb"],
@@ -134,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if a.mode == "_child":
         _child(a.engine, a.dir, a.task)
     elif a.mode == "plot":
-        bench_plot(sorted(a.dirs, key=lambda d: len(list((d / "runs").glob("*.parquet")))),
+        bench_plot(sorted(a.dirs, key=lambda d: len(list(store.run_files(d)))),
                    [x for p_ in a.param for x in ("--param", p_)])
     else:
         for engine in a.only:

@@ -134,7 +134,9 @@ class Results:
         return read_curves([self.run_file[k] for k in keys], keys, columns, episodes, CURVE_DTYPES)
 
     def _snap_path(self, run_key: str) -> Path:
-        return self.run_folder.get(run_key, self.path) / "snapshots" / f"{run_key}.npz"
+        from dynrl_cli.experiment import store
+
+        return store.snapshot_path(self.run_folder.get(run_key, self.path), run_key)
 
     def snapshot(self, run_key: str) -> dict[str, np.ndarray] | None:
         p = self._snap_path(run_key)
@@ -148,7 +150,7 @@ class Results:
     def events(self, run_key: str) -> tuple[np.ndarray, int] | None:
         """The run's detection log: (events (n, 2) as (episode, state), events dropped
         beyond the log's capacity); None when its snapshot file has no log (older runs)."""
-        p = self.path / "snapshots" / f"{run_key}.npz"
+        p = self._snap_path(run_key)
         if not p.is_file():
             return None
         with np.load(p) as z:

@@ -23,8 +23,10 @@ CURVE_COLUMNS = ("episode", "steps", "detections", "truncated", "wall_end_x", "e
 
 
 def run_files(folder: str | Path) -> list[Path]:
-    d = Path(folder) / "runs"
-    return sorted(p for p in d.glob("*.parquet") if not p.name.startswith("."))
+    """The run files of a results folder (the store's listing)."""
+    from dynrl_cli.experiment import store
+
+    return store.run_files(folder)
 
 
 def _stat_value(v: Any) -> Any:

@@ -74,7 +74,7 @@ def write_synthetic(out: str | Path, *, seeds: int = 20, methods: Sequence[str] 
     sweep = {"name": "synthetic", "contents": {"name": "synthetic", "base": "synthetic", "grid": grid,
                                                "seeds": list(range(seeds))}, "overrides": []}
     store.write_yaml({"dynrl_version": "synthetic", "sweep_hash": "synthetic", "sweep": sweep, "base": base},
-                     d / "config.yaml")
+                     store.config_path(d))
     kinds = [("extend", s) for s in starts] + ([("none", starts[-1] if starts else 1500)] if nochange else [])
     wall = {(k, s): np.array([layout.changing_segment(progress(k, int(x), s, duration, 500))[2]
                               for x in range(episodes)]) for k, s in set(kinds)}
