@@ -89,7 +89,8 @@ def suggest_keys(message: str, root: Any = None) -> str:
             if root is not None and len(parts) == 1 and parts[0] in RunConfig.model_fields:
                 out.append(line + f" (a run setting: put it under set:, as set: {{{parts[0]}: ...}})")
                 continue
-            model = _model_at(parts[:-1], root)
+            # a sweep file's own keys, else (a base-config line, e.g. from --set) the run's
+            model = _model_at(parts[:-1], root) or (_model_at(parts[:-1]) if root is not None else None)
             if model is not None:
                 close = difflib.get_close_matches(parts[-1], list(model.model_fields), n=1, cutoff=0.6)
                 if close:

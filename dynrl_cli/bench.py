@@ -210,8 +210,7 @@ def bench_specs(runs: int, episodes: int) -> list[RunSpec]:
 
 def paper_world() -> WorldSpec:
     """The benchmark's world: the paper room shipped with the package."""
-    from dynrl_cli.config import DEFAULT_LAYOUT
-    from dynrl_cli.world.layout import load_layout
+    from dynrl_cli.world.layout import DEFAULT_LAYOUT, load_layout
 
     return WorldSpec(load_layout(DEFAULT_LAYOUT))
 

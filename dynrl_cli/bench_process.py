@@ -21,9 +21,9 @@ from typing import Any
 
 import yaml
 
-from dynrl_cli.config import DEFAULT_LAYOUT
 from dynrl_cli.experiment.engine import WorldSpec
 from dynrl_cli.experiment.spec import make_spec
+from dynrl_cli.world.layout import DEFAULT_LAYOUT
 
 
 @dataclass

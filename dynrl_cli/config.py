@@ -19,9 +19,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from dynrl_cli.yamlio import YamlError, parse_yaml, read_yaml_file, show
 
-#: The paper's room, shipped with the package: the layout when none is named
-#: (``from dynrl_cli.config import DEFAULT_LAYOUT``).
-DEFAULT_LAYOUT = Path(__file__).resolve().parent / "layouts" / "paper.yaml"
 #: Largest seed (numpy takes any size, but the results table stores seeds as int64).
 MAX_SEED = 2**63 - 1
 #: Largest episode number or step count a config may name.

@@ -20,13 +20,11 @@ import numpy as np
 from gymnasium import spaces
 from pydantic import ValidationError
 
-from dynrl_cli.world.layout import GOAL_REWARD, load_layout
+from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
 from dynrl_cli.world.motion import cell_of, free_move, geometry_array, move_is_free
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 from dynrl_cli.world.validate import validate_layout
-
-DEFAULT_LAYOUT = Path(__file__).parent / "layouts" / "paper.yaml"
 
 #: The config field (section, name) behind each env argument: the env takes the ranges
 #: of the configuration schema, so both accept exactly the same values.

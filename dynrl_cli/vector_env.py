@@ -38,9 +38,9 @@ from gymnasium.vector.utils import batch_space
 from numba.core import types
 from numba.extending import intrinsic
 
-from dynrl_cli.env import DEFAULT_LAYOUT, check_env_args, check_episode
+from dynrl_cli.env import check_env_args, check_episode
 from dynrl_cli.world import motion as M
-from dynrl_cli.world.layout import GOAL_REWARD, load_layout
+from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, N_H, BatchPhysics, native_round
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 from dynrl_cli.world.validate import validate_layout

@@ -132,11 +132,10 @@ def test_a_large_table_is_drawn_without_numba_or_pymunk_and_with_the_same_number
     import subprocess
     import sys
 
-    from dynrl_cli.commands_plot import write_csv
-
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
     from dynrl_cli.analysis.pipeline import CHILD_MIN_RUNS, plot_all
+    from dynrl_cli.cli.plot import write_csv
 
     d = tmp_path / "r"
     n = write_synthetic(d, seeds=13, starts=(20,), episodes=80, duration=10, nochange=True)

@@ -77,7 +77,7 @@ def _python_blocks(page: Path) -> list[str]:
 def test_analyse_in_python_page_runs_as_written(tmp_path: Path) -> None:
     (tmp_path / "configs").symlink_to(REPO / "configs")
     blocks = _python_blocks(DOCS / "howto" / "analyse-python.md")
-    assert len(blocks) == 3
+    assert len(blocks) == 4  # every snippet of the page runs, in order
     script = tmp_path / "page.py"
     script.write_text("\n\n".join(blocks))
     path = os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from pathlib import Path
 from typing import Any
 
 from dynrl_cli.analysis.classify import ClassifyParams
@@ -25,7 +24,7 @@ DETECTORS = ("none", "macd", "page_hinkley", "adwin", "oracle", "periodic")
 PAPER_PAIRS = {("QL", "none"), ("PD", "macd")}
 #: Change kinds in the order of tables and figures.
 KINDS = ("extend", "abrupt", "retract", "goal", "none")
-DEFAULT_LAYOUT = Path(__file__).resolve().parents[1] / "layouts" / "paper.yaml"
+from dynrl_cli.world.layout import DEFAULT_LAYOUT as DEFAULT_LAYOUT  # noqa: E402  the paper's room
 
 
 class ResultsError(ValueError):

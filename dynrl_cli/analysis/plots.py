@@ -15,9 +15,8 @@ from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
-from matplotlib.patches import Rectangle
 
 from dynrl_cli.analysis.classify import Phases
 from dynrl_cli.world.layout import Layout
@@ -127,25 +126,20 @@ def plot_phases(phases: Phases, ax: Axes, *, end: float | None = None) -> Axes:
 
 def _room(layout: Layout, ax: Axes, grid: bool = True, goal_moved: bool = False) -> None:
     """Grid, fixed walls, start and goal area (the moved one, ``goal_after``, if
-    ``goal_moved``).
+    ``goal_moved``), drawn by :func:`dynrl_cli.world.render.draw_room` (the same drawing
+    ``env.render`` rasterises) in the figures' style."""
+    from dynrl_cli.world.render import draw_room
 
-    The room as vector artists for the figures; :func:`dynrl_cli.world.render.render_rgb`
-    rasterises the same walls, start and goal for ``env.render``. Both read the room from
-    the :class:`~dynrl_cli.world.layout.Layout` alone (walls, changing segment, goal)."""
     w, h = layout.room.width, layout.room.height
-    if grid:  # one collection for all grid lines (an artist per line is slow to draw)
-        cw, ch = layout.cell_size()
-        segs = [[(i * cw, 0.0), (i * cw, h)] for i in range(1, layout.grid.nx)]
-        segs += [[(0.0, j * ch), (w, j * ch)] for j in range(1, layout.grid.ny)]
-        ax.add_collection(LineCollection(segs, colors="0.88", linewidths=0.5, zorder=0))
     g = layout.goal_after if goal_moved and layout.goal_after is not None else layout.goal
-    ax.add_patch(Rectangle((g.x_min, g.y_min), g.x_max - g.x_min, g.y_max - g.y_min,
-                           facecolor="0.85", edgecolor="black", hatch="///", linewidth=0.8,
-                           zorder=1, label="goal area"))
-    for x1, y1, x2, y2 in layout.fixed_segments():
-        ax.plot([x1, x2], [y1, y2], zorder=3, **WALL)
-    ax.plot(*layout.start, marker="*", markersize=14, color="black", markerfacecolor="white",
-            linestyle="none", zorder=6, label="start")
+    draw_room(ax, layout, goal=g, grid=grid, start=True, styles={
+        "grid": {"colors": "0.88", "linewidths": 0.5, "zorder": 0},
+        "goal": {"facecolor": "0.85", "edgecolor": "black", "hatch": "///", "linewidth": 0.8,
+                 "zorder": 1, "label": "goal area"},
+        "wall": {"zorder": 3, **WALL},
+        "start": {"marker": "*", "markersize": 14, "color": "black", "markerfacecolor": "white",
+                  "linestyle": "none", "zorder": 6, "label": "start"},
+    })
     ax.set_xlim(-5, w + 5)
     ax.set_ylim(-5, h + 5)
     ax.set_aspect("equal")

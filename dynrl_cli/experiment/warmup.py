@@ -51,10 +51,9 @@ def warm_up(geometry: bool = False) -> float:
     ground-truth functions (layout checks, the oracle). Returns the seconds it took."""
     global _WARM
     t0 = time.perf_counter()
-    from dynrl_cli.config import DEFAULT_LAYOUT
     from dynrl_cli.experiment.engine import Engine, WorldSpec
     from dynrl_cli.experiment.spec import make_spec
-    from dynrl_cli.world.layout import load_layout
+    from dynrl_cli.world.layout import DEFAULT_LAYOUT, load_layout
 
     layout = load_layout(DEFAULT_LAYOUT)
     if geometry:

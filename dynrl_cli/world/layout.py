@@ -102,6 +102,10 @@ class Layout(_Frozen):
         return self.grid.nx * self.grid.ny
 
 
+#: The paper's room, shipped with the package: the layout when none is named.
+DEFAULT_LAYOUT = Path(__file__).resolve().parents[1] / "layouts" / "paper.yaml"
+
+
 class LayoutError(ValueError):
     """A layout file that cannot be used; the message names the file and the problem."""
 
