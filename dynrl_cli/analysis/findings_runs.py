@@ -171,3 +171,66 @@ def read_runs(folders: Sequence[str | Path], window: int, by: str | None = None
             reduce(r, _numpy(t.column("episode")), {c: _numpy(t.column(c)).astype(np.float64)
                                                     for c in ("steps", "detections")}, want)
         yield v, runs
+
+
+# ---------------------------------------------------------------------------------------
+# dynrl findings: several results folders, checked, then read variant by variant
+
+
+class ResultsInputError(ValueError):
+    """Results folders that cannot be read for a table; the message is for the user."""
+
+
+#: The columns the findings read (and the variants' column, when present).
+FINDINGS_COLUMNS = frozenset({"method", "change_kind", "change_start", "change_duration", "seed",
+                              "episode", "steps", "detections"})
+
+
+def read_folders(dirs: Sequence[str | Path], by: str | None, window: int
+                  ) -> tuple[list[Any], str | None]:
+    """Every run of ``dirs`` reduced to the window sums the findings use, variant by
+    variant (no table in memory), and the column naming the variants (``by``, or
+    ``variant`` when the runs have it).
+
+    Every run file's footer is read first, so a damaged file is named before any data
+    is read.
+
+    Raises:
+        ResultsInputError: a folder missing or without runs, a damaged run file, a
+            missing column, or ``by`` not a column.
+    """
+    import pyarrow.parquet as pq
+
+    from dynrl_cli.experiment import store
+
+    names: set[str] = set()
+    for d in map(Path, dirs):
+        if not d.is_dir():
+            raise ResultsInputError(f"results folder not found: {d}")
+        files = store.run_files(d)
+        if not files:
+            raise ResultsInputError(f"no results under {d / store.RUNS}")
+        for f in files:  # footers only: name a damaged file before reading any data
+            try:
+                pq.read_metadata(f)
+            except Exception as exc:  # pyarrow raises several kinds for a damaged file
+                first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+                raise ResultsInputError(
+                    f"cannot read the results in {d}: {f} is damaged ({first}); delete it and run "
+                    "the same command again to recompute it") from None
+        names |= set(pq.read_schema(files[0]).names)
+    missing = FINDINGS_COLUMNS - names
+    if missing:
+        raise ResultsInputError(f"results lack the columns {sorted(missing)}")
+    col = by or ("variant" if "variant" in names else None)
+    if col is not None and col not in names:
+        raise ResultsInputError(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
+    try:  # variant by variant, each run reduced to its window sums
+        variants = list(read_runs([Path(d) for d in dirs], window, col))
+    except FileNotFoundError as exc:
+        raise ResultsInputError(str(exc)) from None
+    except (OSError, ValueError, KeyError) as exc:  # a damaged run file
+        first = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise ResultsInputError(
+            f"cannot read the results in {', '.join(str(d) for d in dirs)}: {first}") from None
+    return variants, col

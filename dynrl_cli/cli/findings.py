@@ -36,11 +36,11 @@ def findings(
     import pandas as pd
 
     from dynrl_cli.analysis.findings import matrix_rows, pd_minus_ql_rows
-    from dynrl_cli.api import ResultsInputError, findings_runs
+    from dynrl_cli.analysis.findings_runs import ResultsInputError, read_folders
     from dynrl_cli.cli.common import fail
 
     try:
-        variants, _ = findings_runs(dirs, by, window)
+        variants, _ = read_folders(dirs, by, window)
     except ResultsInputError as exc:
         fail(str(exc))
     m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm))
