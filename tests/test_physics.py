@@ -154,3 +154,23 @@ def test_fast_path_equals_public_pymunk_api() -> None:
         d = 25.0 * np.stack([np.cos(th), np.sin(th)], 1)
         pa, pb = fast.move(pa, d), slow.move(pb, d)
     assert np.array_equal(pa, pb)
+
+
+def test_close_empties_the_space_and_dropped_spaces_free_cleanly() -> None:
+    # Pymunk frees a space's shapes from a GC finaliser inside a Chipmunk iteration; a
+    # collection during it once aborted the process. close() (run by __del__) empties the
+    # space first, so many physics dropped in a row and collected free without a crash.
+    import gc
+
+    phys = BatchPhysics(LAYOUT, 3, R, SUB)
+    for b in range(3):
+        phys.reset_slot(b, (100.0 + 50 * b, 100.0))
+    assert phys.space.shapes and phys.space.bodies
+    phys.close()
+    assert not phys.space.shapes and not phys.space.bodies
+    phys.close()  # idempotent
+    for _ in range(200):
+        p = BatchPhysics(LAYOUT, 2, R, SUB)
+        p.reset_slot(0, (100.0, 100.0))
+        del p
+    gc.collect()

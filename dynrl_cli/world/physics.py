@@ -40,6 +40,7 @@ on the same buffers, so a run never returns to Python between Pymunk rounds.
 
 from __future__ import annotations
 
+import contextlib
 import platform
 import sys
 from typing import Any
@@ -160,6 +161,24 @@ class BatchPhysics:
         seg.elasticity = 0.0
         seg.friction = 0.0
         seg.filter = flt
+
+    def close(self) -> None:
+        """Take every shape and body out of the space now (idempotent).
+
+        Pymunk frees a space from a garbage-collector finaliser that removes its shapes
+        inside a Chipmunk iteration; a collection that runs during that iteration and
+        frees one of the space's bodies removes a shape from the locked space, and
+        Chipmunk aborts the process (seen in the property tests). An emptied space has
+        nothing left to remove, so :meth:`__del__` empties it first.
+        """
+        space = self.__dict__.get("space")
+        if space is None or not (space.shapes or space.bodies):
+            return
+        space.remove(*space.shapes, *space.bodies)
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):  # never raise from a finaliser
+            self.close()
 
     def park_position(self, b: int) -> tuple[float, float]:
         """A place far outside the room where an idle slot's agent touches nothing."""
