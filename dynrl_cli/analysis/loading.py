@@ -162,11 +162,10 @@ class Results:
 
 
 def _affected_states(lay: Layout, kind: str, r: float, step: float) -> np.ndarray:
-    from dynrl_cli.world.groundtruth import affected_states
+    """The world's one ground truth by change kind (a writable copy of its cached mask)."""
+    from dynrl_cli.world.groundtruth import affected_by_change
 
-    if kind == "goal":
-        return np.asarray(affected_states(lay, r, step, 0.0, 0.0, lay.goal_after))
-    return np.asarray(affected_states(lay, r, step, 0.0, 1.0))
+    return np.array(affected_by_change(lay, kind, r, step))
 
 
 def _find_world(config: dict[str, Any]) -> dict[str, Any] | None:
