@@ -135,3 +135,20 @@ def plot_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 #: Figures of the tests are rendered at this resolution (what they assert does not need pixels).
 TEST_DPI = "40"
+
+
+def cli_fails(args: list[str], *phrases: str) -> str:
+    """Run ``dynrl ARGS`` in-process: it exits 1 with only ``error:`` lines (no traceback),
+    containing every phrase; returns the output."""
+    from typer.testing import CliRunner
+
+    from dynrl_cli.cli import app
+
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 1, res.output
+    assert "Traceback" not in res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert lines and all(ln.startswith("error: ") for ln in lines), res.output
+    for p in phrases:
+        assert p in res.output, res.output
+    return res.output

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import cli_fails
 from typer.testing import CliRunner
 
 from dynrl_cli.cli import app
@@ -15,15 +16,7 @@ from dynrl_cli.cli import app
 runner = CliRunner()
 
 
-def _fails(args: list[str], *phrases: str) -> str:
-    res = runner.invoke(app, args)
-    assert res.exit_code == 1, res.output
-    assert "Traceback" not in res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert lines and all(ln.startswith("error: ") for ln in lines), res.output
-    for p in phrases:
-        assert p in res.output, res.output
-    return res.output
+_fails = cli_fails
 
 
 # ---------------------------------------------------------------------------------------

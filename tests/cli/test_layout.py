@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import CORRIDOR, PAPER_LAYOUT, REPO
+from conftest import CORRIDOR, PAPER_LAYOUT, REPO, cli_fails
 from typer.testing import CliRunner
 
 from dynrl_cli.cli import app
@@ -14,15 +14,7 @@ from dynrl_cli.cli import app
 runner = CliRunner()
 
 
-def _fails(args: list[str], *phrases: str) -> str:
-    res = runner.invoke(app, args)
-    assert res.exit_code == 1, res.output
-    assert "Traceback" not in res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert lines and all(ln.startswith("error: ") for ln in lines), res.output
-    for p in phrases:
-        assert p in res.output, res.output
-    return res.output
+_fails = cli_fails
 
 
 # ---------------------------------------------------------------------------------------
