@@ -41,9 +41,8 @@ def test_force_never_deletes_a_folder_another_command_writes(tiny_config: Path, 
     assert sorted(p.name for p in (out / "runs").iterdir()) != before
 
 
-def test_run_holds_the_lock_while_it_writes(tiny_config: Path, tmp_path: Path,
-                                             monkeypatch: pytest.MonkeyPatch) -> None:
-    out = tmp_path / "o"
+def _record_lock_at_each_write(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
+    """Whether the results folder is locked at each run written (filled as runs are written)."""
     seen: list[bool] = []
     real = runner.write_result
 
@@ -52,6 +51,13 @@ def test_run_holds_the_lock_while_it_writes(tiny_config: Path, tmp_path: Path,
         real(o, *a, **k)
 
     monkeypatch.setattr(runner, "write_result", write)
+    return seen
+
+
+def test_run_holds_the_lock_while_it_writes(tiny_config: Path, tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "o"
+    seen = _record_lock_at_each_write(monkeypatch)
     res = invoke("run", "-c", tiny_config, "-o", out, "-q")
     assert res.exit_code == 0, res.output
     assert seen == [True, True]
@@ -62,14 +68,7 @@ def test_run_holds_the_lock_while_it_writes(tiny_config: Path, tmp_path: Path,
 def test_sweep_holds_the_lock_while_it_writes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     sw = write_sweep(tmp_path / "sw", grid={"agent.method": ["QL", "PD"]}, seeds=[0])
     out = tmp_path / "out"
-    seen: list[bool] = []
-    real = runner.write_result
-
-    def write(o: Path, *a: Any, **k: Any) -> None:
-        seen.append(lock.is_locked(o))
-        real(o, *a, **k)
-
-    monkeypatch.setattr(runner, "write_result", write)
+    seen = _record_lock_at_each_write(monkeypatch)
     res = invoke("sweep", "-c", sw, "-o", out, "-q", "-w", "1")
     assert res.exit_code == 0, res.output
     assert seen == [True, True]

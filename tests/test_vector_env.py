@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -35,6 +37,22 @@ def _single_trajectories(n: int, seed: int, actions: np.ndarray, kw: dict) -> li
     return out
 
 
+def _vector_trajectories(venv: Any, seed: int, actions: np.ndarray) -> list[list[tuple[Any, ...]]]:
+    """Each sub-env's (obs, reward, terminated, truncated, change_episode, state) per step
+    from ``reset(seed)`` under ``actions`` (steps, n); every step's info mask is full."""
+    n = actions.shape[1]
+    obs, info = venv.reset(seed=seed)
+    got = [[(obs[i].tolist(), 0.0, False, False, int(info["change_episode"][i]),
+             int(info["state"][i]))] for i in range(n)]
+    for t in range(actions.shape[0]):
+        obs, r, term, trunc, info = venv.step(actions[t])
+        assert info["_change_episode"].all()
+        for i in range(n):
+            got[i].append((obs[i].tolist(), float(r[i]), bool(term[i]), bool(trunc[i]),
+                           int(info["change_episode"][i]), int(info["state"][i])))
+    return got
+
+
 @pytest.mark.parametrize("n", [1, 33])
 def test_each_sub_env_is_the_single_env_with_the_same_seed(n: int) -> None:
     steps = 700
@@ -42,15 +60,7 @@ def test_each_sub_env_is_the_single_env_with_the_same_seed(n: int) -> None:
     venv = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **KW)
     assert isinstance(venv.unwrapped, DynamicPathPlanningVectorEnv)
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    obs, info = venv.reset(seed=10)
-    got = [[(obs[i].tolist(), 0.0, False, False, int(info["change_episode"][i]),
-             int(info["state"][i]))] for i in range(n)]
-    for t in range(steps):
-        obs, r, term, trunc, info = venv.step(actions[t])
-        assert info["_change_episode"].all()
-        for i in range(n):
-            got[i].append((obs[i].tolist(), float(r[i]), bool(term[i]), bool(trunc[i]),
-                           int(info["change_episode"][i]), int(info["state"][i])))
+    got = _vector_trajectories(venv, 10, actions)
     want = _single_trajectories(n, 10, actions, KW)
     for i in range(n):
         assert got[i] == want[i], f"sub-env {i} differs"
@@ -67,14 +77,7 @@ def test_many_envs_with_goals_reached_and_truncations_match_single_envs() -> Non
     kw = {"change_start_episode": 1, "change_duration_episodes": 3, "max_steps": 400}
     actions = np.random.default_rng(7).integers(0, 8, size=(steps, n))
     venv = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
-    obs, info = venv.reset(seed=100)
-    got = [[(obs[i].tolist(), 0.0, False, False, int(info["change_episode"][i]),
-             int(info["state"][i]))] for i in range(n)]
-    for t in range(steps):
-        obs, r, term, trunc, info = venv.step(actions[t])
-        for i in range(n):
-            got[i].append((obs[i].tolist(), float(r[i]), bool(term[i]), bool(trunc[i]),
-                           int(info["change_episode"][i]), int(info["state"][i])))
+    got = _vector_trajectories(venv, 100, actions)
     want = _single_trajectories(n, 100, actions, kw)
     for i in range(n):
         assert got[i] == want[i], f"sub-env {i} differs"
