@@ -104,3 +104,21 @@ def test_oracle_at_closure_resets_in_the_closure_episode_for_every_kind() -> Non
     none = make_spec("n", 0, {"episodes": 6, "detector.kind": "oracle", "detector.oracle_at": "closure",
                               "change.kind": "none", "change.start_episode": 2, "max_steps": 3000})
     assert next(iter(eng.run([none]))).detections.sum() == 0
+
+
+@pytest.mark.parametrize("layout_file", ["paper.yaml", "two_walls.yaml", "corridors.yaml", "narrow_left.yaml"])
+def test_the_shortest_path_search_stopping_at_the_start_equals_the_whole_field(layout_file: str) -> None:
+    """The A* search that stops once the start is settled gives exactly the length that
+    the whole distance field (Dijkstra over every free point) gives, open or closed."""
+    from pathlib import Path
+
+    from dynrl_cli.world.geometry import distance_field, shortest_path_length
+
+    lay = load_layout(Path(PAPER_LAYOUT).parent / layout_file)
+    for p in (0.0, 0.5, 0.8, 1.0):
+        dist, res = distance_field(lay, p, R, 2.5)
+        sx, sy = lay.start
+        i, j = int(sx / res), int(sy / res)
+        want = min(dist[a, b] + float(np.hypot((a + 0.5) * res - sx, (b + 0.5) * res - sy))
+                   for a in (i - 1, i, i + 1) for b in (j - 1, j, j + 1))
+        assert shortest_path_length(lay, p, R, 2.5) == want, (layout_file, p)

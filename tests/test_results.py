@@ -156,3 +156,50 @@ def test_a_large_table_is_drawn_without_numba_or_pymunk_and_with_the_same_number
                                                                             t.classification)):
         write_csv(rows, tmp_path / name)
         assert (tmp_path / name).read_bytes() == (tmp_path / "f" / name).read_bytes(), name
+
+
+def test_saver_helper_writes_the_same_bytes_and_reports_its_errors(tmp_path: Path) -> None:
+    """Figures saved by the helper process are byte-identical to those saved in-process,
+    every figure is written whichever process took it, and the helper's failure to write
+    is raised (as the OSError it is) in the caller."""
+    from matplotlib.figure import Figure
+
+    from dynrl_cli.analysis.pipeline import Saver
+
+    def figs() -> list[tuple[str, Figure]]:
+        out = []
+        for k in range(4):
+            fig = Figure(figsize=(3, 2), layout="constrained")
+            ax = fig.subplots()
+            ax.plot(np.arange(50), np.sin(np.arange(50) / (k + 1)), label=f"curve {k}")
+            ax.legend()
+            ax.set_title(f"figure {k}")
+            out.append((f"f{k}", fig))
+        return out
+
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir()
+    there.mkdir()
+    plain = Saver(here, "png", 40)
+    for name, fig in figs():
+        plain(name, fig)
+    helped = Saver(there, "png", 40)
+    helped.start()
+    try:
+        for name, fig in figs():
+            helped(name, fig)
+    finally:
+        helped.close()
+    assert plain.written == helped.written == [f"f{k}.png" for k in range(4)]
+    assert plain.helped == 0 and helped.helped >= 1
+    for name in plain.written:
+        assert (here / name).read_bytes() == (there / name).read_bytes(), name
+
+    gone = Saver(tmp_path / "missing", "png", 40)
+    gone.start()
+    with pytest.raises(OSError):
+        try:
+            gone(*figs()[0])  # the first figure goes to the idle helper
+            assert gone.helped == 1
+        finally:
+            gone.close()

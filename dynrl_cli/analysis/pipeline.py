@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pickle
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,8 +51,72 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
 
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)
-    fig.clear()  # drop the artists now: a figure's reference cycles wait for the collector
-    gc.collect()  # cheap once the libraries' objects are frozen (gc.freeze, in the CLI)
+    # a figure's reference cycles wait for the collector: run it now, cheap once the
+    # libraries' objects are frozen (gc.freeze, in the CLI). Not fig.clear(): it clears
+    # every axes first, which costs as much as creating them.
+    gc.collect()
+
+
+def _save_pickled(data: bytes, path: str, dpi: int) -> None:
+    """In the child: save a pickled figure (the same bytes as saving it here)."""
+    save_figure(pickle.loads(data), Path(path), dpi)
+
+
+def _import_matplotlib() -> None:
+    import matplotlib.backends.backend_agg  # noqa: F401
+
+
+class Saver:
+    """Saves the figures of ``dynrl plot`` as ``DIR/NAME.FMT``, optionally sharing the
+    work with a helper process (:meth:`start`, which :func:`plot_all` calls for a large
+    table): a figure goes to the helper, pickled, when the helper is idle, and is saved
+    here otherwise. Saving is about half of the drawing's time, so on two cores the
+    figures take about half as long; the bytes written are the same either way.
+    """
+
+    def __init__(self, folder: Path, fmt: str, dpi: int = DPI) -> None:
+        self.folder, self.fmt, self.dpi = folder, fmt, dpi
+        self.written: list[str] = []
+        self.helped = 0  # figures the helper saved
+        self._pool: Executor | None = None
+        self._pending: Future[None] | None = None
+
+    def start(self) -> None:
+        """Start the helper process (``spawn``: it loads only Matplotlib); without one,
+        every figure is saved here."""
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        try:
+            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_import_matplotlib)
+        except (OSError, RuntimeError):
+            self._pool = None
+
+    def close(self) -> None:
+        """Wait for the helper's last figure and stop the helper."""
+        try:
+            self.finish()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
+
+    def __call__(self, name: str, fig: Figure) -> None:
+        path = self.folder / f"{name}.{self.fmt}"
+        self.written.append(path.name)
+        if self._pool is not None and (self._pending is None or self._pending.done()):
+            self.finish()
+            self._pending = self._pool.submit(_save_pickled, pickle.dumps(fig), str(path), self.dpi)
+            self.helped += 1
+        else:
+            save_figure(fig, path, self.dpi)
+
+    def finish(self) -> None:
+        """Wait for the figure the child saves; its error (an ``OSError``) is raised here."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
 
 
 def parts(groups: Sequence[Group]) -> list[list[Group]]:
@@ -88,8 +152,20 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     """
     big = len(res.run_names) >= CHILD_MIN_RUNS
     fut = start(res.path, res.controls, mp, cp) if child and big else None
-    groups = build_groups(res, notes)
-    collect(fut)
+    saver = save if isinstance(save, Saver) and child and big else None
+    if saver is not None:
+        saver.start()
+    try:
+        groups = build_groups(res, notes)
+        collect(fut)
+        return _plot_groups(res, groups, mp, cp, log_y, save, notes)
+    finally:
+        if saver is not None:
+            saver.close()
+
+
+def _plot_groups(res: Results, groups: list[Group], mp: MetricParams, cp: ClassifyParams, log_y: bool,
+                 save: Callable[[str, Figure], None], notes: list[str]) -> PlotTables:
     out = PlotTables(groups=groups, varying=varying_conditions(groups))
     paper = figures.paper_only(groups)
     raw_notes: list[str] = []

@@ -126,19 +126,13 @@ def plot(
 
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150) -> None:
-    from matplotlib.figure import Figure
-
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.paired import format_paired
-    from dynrl_cli.analysis.pipeline import plot_all, save_figure
+    from dynrl_cli.analysis.pipeline import Saver, plot_all
 
     notes = list(res.notes)
-    written = []
-
-    def save(name: str, fig: Figure) -> None:
-        path = figdir / f"{name}.{fmt.value}"
-        save_figure(fig, path, dpi)
-        written.append(path.name)
+    save = Saver(figdir, fmt.value, dpi)
+    written = save.written
 
     from dynrl_cli.analysis.common import one_blas_thread
 

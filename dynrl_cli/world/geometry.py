@@ -148,9 +148,19 @@ def _sift_down(hd: np.ndarray, hi: np.ndarray, c: int, n: int) -> None:
 
 
 @nb.njit(cache=True)
-def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
+def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float, heur: np.ndarray,
+              target: np.ndarray) -> np.ndarray:
+    """Shortest distances from ``sources`` over the free cells; with a heuristic, A*.
+
+    The heap is keyed by distance + ``heur`` (all zeros: Dijkstra, the whole field). When
+    ``target`` marks cells, the search stops once no cell left can give a smaller
+    distance + ``heur`` at a target than the best found: ``heur`` must then be a
+    consistent lower bound of the distance still to go (the straight line to the
+    point the targets surround), and only the targets' distances are final.
+    """
     nx, ny = free.shape
     dist = np.full((nx, ny), np.inf)
+    best = np.inf
     # binary heap of (d, flat index)
     cap = nx * ny * 17 + 16
     hd = np.empty(cap)
@@ -159,8 +169,10 @@ def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
     for k in range(sources.shape[0]):
         i, j = sources[k, 0], sources[k, 1]
         dist[i, j] = 0.0
-        hd[n] = 0.0
+        hd[n] = heur[i, j]
         hi[n] = i * ny + j
+        if target[i, j]:
+            best = min(best, heur[i, j])
         n += 1
     # heapify by sift-down from the middle
     for start in range(n // 2 - 1, -1, -1):
@@ -174,8 +186,10 @@ def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
         _sift_down(hd, hi, 0, n)
         i = idx // ny
         j = idx % ny
-        if d0 > dist[i, j]:
+        if d0 > dist[i, j] + heur[i, j]:
             continue
+        if d0 >= best:
+            break
         for k in range(_NEIGH.shape[0]):
             a = i + _NEIGH[k, 0]
             b = j + _NEIGH[k, 1]
@@ -194,11 +208,13 @@ def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
             elif k >= 4 and not (free[a, j] and free[i, b]):
                 continue
             step = res * math.hypot(ddx, ddy)
-            nd = d0 + step
+            nd = dist[i, j] + step
             if nd < dist[a, b]:
                 dist[a, b] = nd
+                if target[a, b]:
+                    best = min(best, nd + heur[a, b])
                 if n < cap:
-                    hd[n] = nd
+                    hd[n] = nd + heur[a, b]
                     hi[n] = a * ny + b
                     c = n
                     n += 1
@@ -213,14 +229,18 @@ def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float) -> np.ndarray:
     return dist
 
 
-def distance_field(layout: Layout, progress: float, radius: float, res: float = 2.5
-                   ) -> tuple[np.ndarray, float]:
+def distance_field(layout: Layout, progress: float, radius: float, res: float = 2.5,
+                   to: tuple[float, float] | None = None) -> tuple[np.ndarray, float]:
     """Shortest-path distance (mm) from every fine-grid point to the goal area.
 
     The agent is a disc of ``radius``: a point is free when its distance to every wall
     is at least ``radius`` (walls dilated by the radius). Paths use a 16-neighbourhood
     on a grid of spacing ``res`` mm, so lengths are slight over-estimates (at most
     about 2.6% in open space).
+
+    Args:
+        to: a point (mm): search only until the distances of the grid points around it
+            are final (A*); elsewhere ``dist`` is then an upper bound or ``inf``.
 
     Returns:
         (dist, res): ``dist`` of shape (round(width/res), round(height/res)), indexed
@@ -235,19 +255,31 @@ def distance_field(layout: Layout, progress: float, radius: float, res: float = 
     ys = (np.arange(ny) + 0.5) * res
     gi = np.where((xs >= g.x_min) & (xs <= g.x_max))[0]
     gj = np.where((ys >= g.y_min) & (ys <= g.y_max))[0]
-    src = np.array([[i, j] for i in gi for j in gj if free[i, j]], dtype=np.int64).reshape(-1, 2)
+    ii, jj = np.nonzero(free[np.ix_(gi, gj)])  # i-major, as the heap's order expects
+    src = np.column_stack([gi[ii], gj[jj]]).astype(np.int64).reshape(-1, 2)
     if src.shape[0] == 0:
         return np.full((nx, ny), np.inf), res
-    return _dijkstra(free, src, res), res
+    if to is None:
+        return _dijkstra(free, src, res, np.zeros((nx, ny)), np.zeros((nx, ny), dtype=np.bool_)), res
+    # A* towards ``to``: the straight line to it bounds every path still to go
+    heur = np.hypot(xs[:, None] - to[0], ys[None, :] - to[1])
+    target = np.zeros((nx, ny), dtype=np.bool_)
+    i, j = _start_cell(to, res, nx, ny)
+    target[max(0, i - 1):i + 2, max(0, j - 1):j + 2] = True
+    return _dijkstra(free, src, res, heur, target), res
+
+
+def _start_cell(start: tuple[float, float], res: float, nx: int, ny: int) -> tuple[int, int]:
+    return (min(nx - 1, max(0, int(start[0] / res))), min(ny - 1, max(0, int(start[1] / res))))
 
 
 def shortest_path_length(layout: Layout, progress: float, radius: float, res: float = 2.5
                          ) -> float:
-    """Length in mm of the shortest path of the agent centre from start to goal."""
-    dist, res = distance_field(layout, progress, radius, res)
+    """Length in mm of the shortest path of the agent centre from start to goal (an A*
+    search from the goal area that stops at the start)."""
+    dist, res = distance_field(layout, progress, radius, res, to=layout.start)
     nx, ny = dist.shape
-    i = min(nx - 1, max(0, int(layout.start[0] / res)))
-    j = min(ny - 1, max(0, int(layout.start[1] / res)))
+    i, j = _start_cell(layout.start, res, nx, ny)
     # the start may fall between grid points: take the best of the 2x2 neighbourhood
     best = np.inf
     for a in (i - 1, i, i + 1):
