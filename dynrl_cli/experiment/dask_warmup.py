@@ -22,11 +22,16 @@ class WarmUpPlugin(WorkerPlugin):
 
     name = "dynrl-warm-up"
 
-    def setup(self, worker: Any) -> None:
+    async def setup(self, worker: Any) -> None:
+        """Compile in a thread: the worker's event loop keeps answering the scheduler
+        (heartbeats) for the half minute a cold compile takes, instead of being reported
+        unresponsive."""
+        import asyncio
+
         log = logging.getLogger("distributed.worker")
         log.info("dynrl: compiling the engine before taking tasks (cache %s)",
-                    "warm: loading it" if warmup.cached() else "cold: about 25 s of CPU")
-        dt = warmup.warm_up(geometry=True)
+                 "warm: loading it" if warmup.cached() else "cold: about 25 s of CPU")
+        dt = await asyncio.get_running_loop().run_in_executor(None, lambda: warmup.warm_up(geometry=True))
         log.info("dynrl: engine ready in %.1f s", dt)
 
 
