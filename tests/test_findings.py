@@ -165,3 +165,39 @@ def test_read_variant_by_variant_from_folders_equals_the_whole_table(tmp_path: P
     pd.testing.assert_frame_equal(pd.DataFrame(pd_minus_ql_rows(variants["b"])),
                                   pd_minus_ql(df[df.variant == "b"]))
     assert matrix_rows(read_runs(dirs, 1000, "variant"))[1]["variant"] == "b"
+
+
+def test_reaction_sweep_rows_take_the_reference_ql_and_are_split_by_change_kind(tmp_path: Path) -> None:
+    """A sweep whose rows are PD settings and whose QL runs are a row of their own (here in
+    another folder), with two kinds of change: each (row, kind) is one variant, compared
+    with the reference row's QL runs of the same kind, start and duration, and its
+    verdicts are those of the same runs in one table with their QL."""
+    from dynrl_cli.analysis.findings import matrix_rows
+    from dynrl_cli.analysis.findings_runs import read_runs
+
+    good = _table(GOOD, {50: 1, 500: 2, 1500: 4}, 0, True)
+    # the goal change: QL and PD swap their bumps, so PD is the more influenced there
+    swapped = {(m, s): GOOD[("PD" if m == "QL" else "QL", s)] for m, s in GOOD}
+    goal = _table(swapped, {50: 1, 500: 2, 1500: 4}, 0, True)
+    goal = goal[goal.change_kind != "none"].assign(change_kind="goal")
+    df = pd.concat([good, goal], ignore_index=True).assign(detector="macd")
+    rows = pd.concat([df[df.method == "QL"].assign(variant="ql"), df[df.method == "PD"].assign(variant="react")])
+    keys = ["variant", "method", "change_kind", "change_start", "seed"]
+    for i, (_, part) in enumerate(rows.groupby(keys)):
+        folder = tmp_path / ("base" if part.variant.iloc[0] == "ql" else "react") / "runs"
+        folder.mkdir(parents=True, exist_ok=True)
+        part.assign(run_key=f"r{i:03d}").to_parquet(folder / f"r{i:03d}.parquet", index=False)
+    dirs = [tmp_path / "react", tmp_path / "base"]
+
+    got = {r["variant"]: r for r in matrix_rows(read_runs(dirs, 1000, "variant,detector", reference="ql"))}
+    assert sorted(got) == ["ql/macd/extend", "ql/macd/goal", "react/macd/extend", "react/macd/goal"]
+    assert got["react/macd/extend"]["ql_from"] == "ql" and got["ql/macd/extend"]["ql_from"] == ""
+    for name, table in (("react/macd/extend", good), ("react/macd/goal", pd.concat([goal, good[good.change_kind ==
+                                                                                                "none"]]))):
+        want = evaluate(table)
+        assert [got[name][f] for f in FINDINGS] == [want[f].cell() for f in FINDINGS], name
+    assert got["react/macd/extend"][FINDINGS[1]].startswith("holds")
+    assert got["react/macd/goal"][FINDINGS[1]].startswith("not")
+    # without a reference the rows have no QL to compare with
+    alone = {r["variant"]: r for r in matrix_rows(read_runs(dirs, 1000, "variant,detector"))}
+    assert alone["react/macd/extend"][FINDINGS[1]].startswith("n/a")

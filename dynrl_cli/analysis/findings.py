@@ -196,22 +196,23 @@ def evaluate(data: Any, window: int = 1000, *, alpha: float = ALPHA,
     dur = changed[0].duration if changed else 175
     out: dict[str, Verdict] = {}
     fmt = ", ".join
+    me = treated(runs)
     methods = {r.method for r in changed}
-    if len(starts) >= 2 and {"QL", "PD"} <= methods:
-        inf = {m: [influence_runs(runs, m, s, window) for s in starts] for m in ("QL", "PD")}
+    if len(starts) >= 2 and {"QL", me} <= methods:
+        inf = {m: [influence_runs(runs, m, s, window) for s in starts] for m in ("QL", me)}
         means = {m: [_mean(v) for v in inf[m]] for m in inf}
         c1 = [Comparison(compare(a, b), f"{m} influence {s0} -> {s1}")
-              for m in ("QL", "PD") for a, b, s0, s1 in zip(inf[m], inf[m][1:], starts, starts[1:], strict=False)]
+              for m in ("QL", me) for a, b, s0, s1 in zip(inf[m], inf[m][1:], starts, starts[1:], strict=False)]
         out[FINDINGS[0]] = Verdict("", "QL " + fmt(f"{v:.0f}" for v in means["QL"])
-                                   + "; PD " + fmt(f"{v:.0f}" for v in means["PD"]), c1)
-        # PD less influenced: QL - PD > 0, paired by seed
-        c2 = [Comparison(compare(p, q), f"QL - PD influence at {s}")
-              for q, p, s in zip(inf["QL"], inf["PD"], starts, strict=True)]
+                                   + f"; {me} " + fmt(f"{v:.0f}" for v in means[me]), c1)
+        # less influenced than QL: QL - it > 0, paired by seed
+        c2 = [Comparison(compare(p, q), f"QL - {me} influence at {s}")
+              for q, p, s in zip(inf["QL"], inf[me], starts, strict=True)]
         diffs = fmt(f"{s}: {_fmt_paired(paired_t(np.array([p[k] - q[k] for k in sorted(set(p) & set(q))])))}"
-                    for q, p, s in zip(inf["QL"], inf["PD"], starts, strict=True))
-        out[FINDINGS[1]] = Verdict("", f"PD-QL per seed {diffs}", c2)
+                    for q, p, s in zip(inf["QL"], inf[me], starts, strict=True))
+        out[FINDINGS[1]] = Verdict("", f"{me}-QL per seed {diffs}", c2)
     else:
-        out[FINDINGS[0]] = out[FINDINGS[1]] = Verdict("n/a", "needs QL and PD at >= 2 starts")
+        out[FINDINGS[0]] = out[FINDINGS[1]] = Verdict("n/a", f"needs QL and {me} at >= 2 starts")
     pd_ch = [r for r in changed if r.method == "PD"]
     if len(starts) >= 2 and pd_ch:
         det: list[PerSeed] = []
@@ -245,17 +246,26 @@ def evaluate(data: Any, window: int = 1000, *, alpha: float = ALPHA,
     return out
 
 
+def treated(runs: Sequence[Run]) -> str:
+    """The method a variant compares with QL: PD when it has PD runs, else its one other
+    method (Dyna-Q, for example), else PD."""
+    others = sorted({r.method for r in runs} - {"QL"})
+    return "PD" if "PD" in others or len(others) != 1 else others[0]
+
+
 def pd_minus_ql_rows(runs: Sequence[Run], window: int = 1000, level: float = 0.95) -> list[dict[str, Any]]:
-    """Per change start: PD's influence minus QL's, paired by seed (mean, t interval, p)."""
+    """Per change start: the :func:`treated` method's influence (PD's) minus QL's, paired
+    by seed (mean, t interval, p)."""
     rows = []
+    me = treated(runs)
     for s in sorted({r.start for r in runs if r.changes}):
-        q, p = influence_runs(runs, "QL", s, window), influence_runs(runs, "PD", s, window)
+        q, p = influence_runs(runs, "QL", s, window), influence_runs(runs, me, s, window)
         common = [k for k in q if k in p]
         if not common:
             continue
         x = paired_t(np.array([p[k] for k in common], float) - np.array([q[k] for k in common], float), level)
-        rows.append({"change_start": s, "pairs": x.pairs, "pd_minus_ql": x.diff, "lo": x.lo, "hi": x.hi,
-                     "p": x.p})
+        rows.append({"change_start": s, "method": me, "pairs": x.pairs, "pd_minus_ql": x.diff, "lo": x.lo,
+                     "hi": x.hi, "p": x.p})
     return rows
 
 
@@ -269,12 +279,14 @@ def pd_minus_ql(df: Any, window: int = 1000, level: float = 0.95) -> Any:
 def matrix_rows(variants: Iterable[tuple[Any, list[Run]]], window: int = 1000, *, alpha: float = ALPHA,
                 holm_adjust: bool = False) -> list[dict[str, Any]]:
     """The rows of :func:`findings_matrix` from (variant, runs) pairs."""
-    first = [(name, evaluate(runs, window, alpha=alpha)) for name, runs in variants]
+    variants_list = list(variants)
+    first = [(name, evaluate(runs, window, alpha=alpha)) for name, runs in variants_list]
     comps = [c for _, v in first for f in v.values() for c in f.comparisons]
     padj = None
     if holm_adjust and comps:
         padj = {id(c): float(a) for c, a in zip(comps, holm([c.test.p for c in comps]), strict=True)}
     rows = []
+    ref = {name: next((r.borrowed_from for r in runs if r.borrowed_from), "") for name, runs in variants_list}
     for name, verdicts in first:
         if padj is not None:
             for v in verdicts.values():
@@ -284,6 +296,7 @@ def matrix_rows(variants: Iterable[tuple[Any, list[Run]]], window: int = 1000, *
                      "holds": sum(v.verdict == "holds" for v in verdicts.values()),
                      "comparisons": sum(len(v.comparisons) for v in verdicts.values()),
                      "comparisons_total": len(comps),
+                     "ql_from": ref[name],
                      "criterion": f"paired t, p < {alpha:g}" + (", Holm over the matrix" if padj else "")})
     return rows
 

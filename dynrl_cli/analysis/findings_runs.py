@@ -43,6 +43,8 @@ class Run:
     """(column, lo, hi) -> (sum over lo <= episode < hi, rows counted)."""
     where: tuple[str, dict[str, Any] | None] = ("", None)
     """Its file and, for a file of several runs, the identity values that select its rows."""
+    borrowed_from: str = ""
+    """The reference variant this (QL) run was taken from (:func:`read_runs`), if any."""
 
     @property
     def changes(self) -> bool:
@@ -109,6 +111,22 @@ def runs_from_frame(df: Any, window: int, by: str | None = None) -> Iterator[tup
         yield _value(name), runs
 
 
+def by_columns(by: str | None) -> list[str]:
+    """The columns of ``--by``: none, one, or several separated by commas."""
+    return [c.strip() for c in (by or "").split(",") if c.strip()]
+
+
+def _name(row: dict[str, Any], cols: Sequence[str]) -> Any:
+    """A run's variant: ``"all"`` without columns, the value of one column, or the values
+    of several joined by "/" (missing if any is missing)."""
+    if not cols:
+        return "all"
+    vals = [row.get(c) for c in cols]
+    if len(cols) == 1:
+        return vals[0]
+    return None if any(_missing(v) for v in vals) else "/".join(str(_value(v)) for v in vals)
+
+
 def _metas(folder: Path, by: str | None) -> list[tuple[Any, Run]]:
     """(variant, run without sums) of every run of a folder, from the footers (a file of
     several runs is read for its identity columns)."""
@@ -116,6 +134,7 @@ def _metas(folder: Path, by: str | None) -> list[tuple[Any, Run]]:
 
     from dynrl_cli.analysis.results import _footer, run_files
 
+    cols = by_columns(by)
     out: list[tuple[Any, Run]] = []
     for f in run_files(folder):
         got = _footer(f)
@@ -123,13 +142,13 @@ def _metas(folder: Path, by: str | None) -> list[tuple[Any, Run]]:
             row = got[0]
             if any(c not in row for c in IDENTITY):
                 raise KeyError(sorted(c for c in IDENTITY if c not in row)[0])
-            v = "all" if by is None else row.get(by)
+            v = _name(row, cols)
             out.append((v, Run(str(row["method"]), str(row["change_kind"]), int(row["change_start"]),
                                int(row["change_duration"]), int(row["seed"]), int(row["episodes"]),
                                where=(str(f), None))))
             continue
         names = set(pq.read_schema(f).names)
-        ident = [c for c in ("run_key", *IDENTITY) if c in names] + ([by] if by and by in names else [])
+        ident = [c for c in ("run_key", *IDENTITY) if c in names] + [c for c in cols if c in names]
         t = pq.read_table(f, columns=ident).to_pylist()
         seen: dict[tuple[Any, ...], int] = {}
         for row in t:
@@ -137,16 +156,60 @@ def _metas(folder: Path, by: str | None) -> list[tuple[Any, Run]]:
             seen[k] = seen.get(k, 0) + 1
         for k, n in seen.items():
             row = dict(zip(ident, k, strict=True))
-            v = "all" if by is None else row.get(by)
+            v = _name(row, cols)
             out.append((v, Run(str(row["method"]), str(row["change_kind"]), int(row["change_start"]),
                                int(row["change_duration"]), int(row["seed"]), n, where=(str(f), row))))
     return out
 
 
-def read_runs(folders: Sequence[str | Path], window: int, by: str | None = None
+def split_kinds(by_variant: dict[Any, list[Run]]) -> dict[Any, list[Run]]:
+    """A variant whose runs change the world in several ways becomes one variant per
+    change kind (named "variant/kind"), each with the variant's no-change runs: a finding
+    is about one kind of change."""
+    out: dict[Any, list[Run]] = {}
+    for v, runs in by_variant.items():
+        kinds = sorted({r.kind for r in runs if r.changes})
+        if len(kinds) <= 1:
+            out[v] = runs
+            continue
+        for k in kinds:
+            out[f"{v}/{k}"] = [r for r in runs if r.kind == k or not r.changes]
+    return out
+
+
+def borrow_reference(by_variant: dict[Any, list[Run]], reference: str) -> dict[Any, list[Run]]:
+    """Give each variant without QL runs of its own the QL runs of the ``reference``
+    variant (its name, or names starting with "reference/") with the same change kind,
+    start and duration, and its QL no-change runs: the common reference of a sweep whose
+    rows are detector and reaction settings and whose QL runs are a row of their own (or
+    another folder's). Copies, so each variant sums them over its own windows."""
+    from dataclasses import replace
+
+    if not reference:
+        return by_variant
+    ref = [r for v, runs in by_variant.items() if str(v) == reference or str(v).startswith(f"{reference}/")
+           for r in runs if r.method == "QL"]
+    if not ref:
+        return by_variant
+    out: dict[Any, list[Run]] = {}
+    for v, runs in by_variant.items():
+        changes = {(r.kind, r.start, r.duration) for r in runs if r.changes}
+        if any(r.method == "QL" for r in runs) or not changes:
+            out[v] = runs
+            continue
+        extra = [replace(r, sums={}, borrowed_from=reference) for r in ref
+                 if (r.kind, r.start, r.duration) in changes or not r.changes]
+        out[v] = runs + extra
+    return out
+
+
+def read_runs(folders: Sequence[str | Path], window: int, by: str | None = None, reference: str = ""
               ) -> Iterator[tuple[Any, list[Run]]]:
     """(variant, its runs with their sums) of the folders read as one table, one variant
     at a time, in sorted order of the variants (runs without a value of ``by`` left out).
+    ``by``: one column or several, comma-separated; a variant of several change kinds is
+    split by kind (:func:`split_kinds`); variants without QL runs take the ``reference``
+    variant's (:func:`borrow_reference`).
 
     Raises:
         KeyError: a run file without one of the :data:`IDENTITY` columns (named).
@@ -161,6 +224,7 @@ def read_runs(folders: Sequence[str | Path], window: int, by: str | None = None
     for v, r in metas:
         if not _missing(v):
             by_variant.setdefault(_value(v), []).append(r)
+    by_variant = borrow_reference(split_kinds(by_variant), reference)
     for v in sorted(by_variant, key=lambda x: (str(type(x)), x)):
         runs = by_variant[v]
         for r, want in zip(runs, needs(runs, window), strict=True):
@@ -186,7 +250,7 @@ FINDINGS_COLUMNS = frozenset({"method", "change_kind", "change_start", "change_d
                               "episode", "steps", "detections"})
 
 
-def read_folders(dirs: Sequence[str | Path], by: str | None, window: int
+def read_folders(dirs: Sequence[str | Path], by: str | None, window: int, reference: str = ""
                   ) -> tuple[list[Any], str | None]:
     """Every run of ``dirs`` reduced to the window sums the findings use, variant by
     variant (no table in memory), and the column naming the variants (``by``, or
@@ -223,10 +287,11 @@ def read_folders(dirs: Sequence[str | Path], by: str | None, window: int
     if missing:
         raise ResultsInputError(f"results lack the columns {sorted(missing)}")
     col = by or ("variant" if "variant" in names else None)
-    if col is not None and col not in names:
-        raise ResultsInputError(f"--by {col}: no such column (have: {', '.join(sorted(names))})")
+    unknown = [c for c in by_columns(col) if c not in names]
+    if col is not None and (unknown or not by_columns(col)):
+        raise ResultsInputError(f"--by {(unknown or [col])[0]}: no such column (have: {', '.join(sorted(names))})")
     try:  # variant by variant, each run reduced to its window sums
-        variants = list(read_runs([Path(d) for d in dirs], window, col))
+        variants = list(read_runs([Path(d) for d in dirs], window, col, reference))
     except FileNotFoundError as exc:
         raise ResultsInputError(str(exc)) from None
     except (OSError, ValueError, KeyError) as exc:  # a damaged run file

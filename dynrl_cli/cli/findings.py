@@ -11,7 +11,12 @@ import typer
 def findings(
     dirs: Annotated[list[Path], typer.Argument(help="Results folders (a sweep and its no-change control).")],
     by: Annotated[str | None, typer.Option(
-        "--by", help="Column naming the variants; default: 'variant' when present.")] = None,
+        "--by", help="Column(s) naming the variants, comma-separated (e.g. variant,detector); "
+                     "default: 'variant' when present.")] = None,
+    reference: Annotated[str, typer.Option(
+        "--reference", metavar="VARIANT",
+        help="Variant whose QL runs serve the variants without QL runs of their own (same change "
+             "kind, start and duration); '' for none.")] = "ql",
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
     window: Annotated[int, typer.Option("--window", min=1,
                                         help="Episodes after the change start that measure influence.")] = 1000,
@@ -26,12 +31,17 @@ def findings(
     control, for example) and prints, per variant, whether each finding holds, partly
     holds or does not, with its number, and per change start PD's influence minus
     QL's paired by seed with its t interval. Each comparison is a two-sided paired
-    t-test at --alpha; the matrix says how many it makes. The definitions are in
+    t-test at --alpha; the matrix says how many it makes. A variant of several change
+    kinds is split by kind; a variant without QL runs (a reaction sweep's rows) is
+    compared with the QL runs of --reference, from any of the folders (column
+    ql_from); a variant of Dyna-Q alone is compared as PD is. The definitions are in
     docs/fidelity.md.
 
     Example:
 
         dynrl findings results/study results/study-control --out docs/findings.csv
+
+        dynrl findings results/react-reactions results/react-baselines --by variant,detector
     """
     import pandas as pd
 
@@ -40,7 +50,7 @@ def findings(
     from dynrl_cli.cli.common import fail
 
     try:
-        variants, _ = read_folders(dirs, by, window)
+        variants, _ = read_folders(dirs, by, window, reference)
     except ResultsInputError as exc:
         fail(str(exc))
     m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm))
@@ -57,5 +67,6 @@ def findings(
                "95% t interval:")
     for name, runs in variants:
         for r in pd_minus_ql_rows(runs, window):
-            typer.echo(f"  {name}: start {r['change_start']}: {r['pd_minus_ql']:+.2f} [{r['lo']:+.2f}, "
+            who = "" if r["method"] == "PD" else f" ({r['method']})"
+            typer.echo(f"  {name}{who}: start {r['change_start']}: {r['pd_minus_ql']:+.2f} [{r['lo']:+.2f}, "
                        f"{r['hi']:+.2f}] ({r['pairs']} seeds, p {r['p']:.3g})")
