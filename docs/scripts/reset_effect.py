@@ -1,7 +1,8 @@
 """What a reset does: how fast the affected states' greedy actions turn to the new optimum.
 
 Runs QL, PD (the paper's detector), PD with the incoming-action reset, and the oracle
-(resetting at the change start or at its end) on
+(resetting at the change start, at the closure, the first episode whose shortest path
+differs, or at the change's end) on
 the paper room with the change at 1500, 20 seeds, episodes 0..2500, with Q-table
 snapshots every 25 episodes from 1475 on; for each snapshot, the fraction of the
 affected states (ground truth) whose greedy action equals their optimal action after
@@ -32,7 +33,8 @@ VARIANTS = {
     "QL (no detector)": {"agent.method": "QL"},
     "PD (paper)": {"agent.method": "PD"},
     "PD, reset incoming too": {"agent.method": "PD", "detector.reset_target": "state_and_incoming"},
-    "oracle at t_ES": {"agent.method": "PD", "detector.kind": "oracle"},
+    "oracle at t_ES": {"agent.method": "PD", "detector.kind": "oracle", "detector.oracle_at": "start"},
+    "oracle at the closure": {"agent.method": "PD", "detector.kind": "oracle", "detector.oracle_at": "closure"},
     "oracle at t_EE": {"agent.method": "PD", "detector.kind": "oracle", "detector.oracle_at": "end"},
 }
 
@@ -51,7 +53,7 @@ def main() -> None:
         ok = greedy[:, :, mask] == after[mask]
         frac[name] = ok.mean(axis=(0, 2))
     fig, ax = plt.subplots(figsize=(7, 4))
-    styles = ["-o", "--s", "-.^", ":v", "-D"]
+    styles = ["-o", "--s", "-.^", ":v", "-x", "-D"]
     for (name, f), st in zip(frac.items(), styles, strict=True):
         ax.plot(SNAPS, f, st, ms=4, label=name, color="black" if name.startswith("QL") else None)
     ax.axvspan(1500, 1675, color="0.9")
