@@ -372,10 +372,11 @@ def test_identical_runs_are_computed_once(tmp_path: Path, monkeypatch: pytest.Mo
                 assert twins <= {o.key for o in t} or not twins & {o.key for o in t}
     computed: list[str] = []
     real_run = runner.Engine.run
+    keys = {r.key for r in runs}
 
     def counting_run(self: Any, specs: Any, **kw: Any) -> Any:
         specs = list(specs)
-        computed.extend(s.key for s in specs)
+        computed.extend(s.key for s in specs if s.key in keys)  # not the compile's warm-up run
         return real_run(self, specs, **kw)
 
     monkeypatch.setattr(runner.Engine, "run", counting_run)
