@@ -1,7 +1,10 @@
 # NOT the paper's defaults: the single departure from them under which most of the
-# paper's findings hold in the fidelity study (docs/fidelity.md): heading noise 0.2 rad
-# instead of our reading, 0.1 rad (the paper gives no value). Findings 1, 3 and 4 hold,
-# finding 2 partly, finding 5 does not. Everything else is configs/pd.yaml.
+# paper's findings hold in the fidelity study (docs/fidelity.md; ranked by the findings
+# that hold, then by those partly there): MACD's signal an exponential moving average
+# (trading practice) instead of our reading of "a moving average", the simple mean of
+# the last 9 MACD values. Findings 1, 3 and 4 hold, finding 2 partly (not after a Holm
+# adjustment over the study's 165 comparisons), finding 5 does not. Everything else is
+# configs/pd.yaml.
 #
 #   dynrl run --config configs/paper-best.yaml
 name: paper-best
@@ -9,8 +12,7 @@ episodes: 5000
 seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
 max_steps: 20000
 agent: {method: PD, alpha: 0.1, tau: 0.1, gamma: 0.9, q_init: 5.0}
-detector: {theta_t: 5, theta_m: 0.01, ema_short: 12, ema_long: 26, signal: 9}
+detector: {theta_t: 5, theta_m: 0.01, ema_short: 12, ema_long: 26, signal: 9, signal_kind: ema}
 change: {kind: extend, start_episode: 1500, duration_episodes: 175}
 world:
   layout: layouts/paper.yaml
-  heading_noise_rad: 0.2
