@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -141,6 +142,16 @@ def test_the_matrix_counts_its_comparisons_and_can_adjust() -> None:
     assert "Holm" in h.criterion.iloc[0] and h.holds.tolist() == [5]
 
 
+def _write_runs(df: pd.DataFrame, folder_of: Callable[[pd.DataFrame], Path]) -> None:
+    """One Parquet file per run of ``df`` (variant, method, change, seed), in the results
+    folder ``folder_of(run's rows)``."""
+    keys = ["variant", "method", "change_kind", "change_start", "seed"]
+    for i, (_, part) in enumerate(df.groupby(keys)):
+        folder = folder_of(part) / "runs"
+        folder.mkdir(parents=True, exist_ok=True)
+        part.assign(run_key=f"r{i:03d}").to_parquet(folder / f"r{i:03d}.parquet", index=False)
+
+
 def test_read_variant_by_variant_from_folders_equals_the_whole_table(tmp_path: Path) -> None:
     """The folders are read run by run (each reduced to its window sums): the matrix and
     the PD - QL rows are those of the whole table in memory."""
@@ -150,11 +161,7 @@ def test_read_variant_by_variant_from_folders_equals_the_whole_table(tmp_path: P
     a = _table(GOOD, {50: 1, 500: 2, 1500: 4}, 0, True).assign(variant="a")
     b = _noisy(-2.0).assign(variant="b")
     df = pd.concat([a, b], ignore_index=True)
-    keys = ["variant", "method", "change_kind", "change_start", "seed"]
-    for i, (_, part) in enumerate(df.groupby(keys)):
-        folder = tmp_path / ("ctl" if part.change_kind.iloc[0] == "none" else "sweep") / "runs"
-        folder.mkdir(parents=True, exist_ok=True)
-        part.assign(run_key=f"r{i:03d}").to_parquet(folder / f"r{i:03d}.parquet", index=False)
+    _write_runs(df, lambda part: tmp_path / ("ctl" if part.change_kind.iloc[0] == "none" else "sweep"))
     dirs = [tmp_path / "sweep", tmp_path / "ctl"]
     streamed = findings_matrix(dirs, by="variant", holm_adjust=True)
     whole = findings_matrix(df, by="variant", holm_adjust=True)
@@ -182,11 +189,7 @@ def test_reaction_sweep_rows_take_the_reference_ql_and_are_split_by_change_kind(
     goal = goal[goal.change_kind != "none"].assign(change_kind="goal")
     df = pd.concat([good, goal], ignore_index=True).assign(detector="macd")
     rows = pd.concat([df[df.method == "QL"].assign(variant="ql"), df[df.method == "PD"].assign(variant="react")])
-    keys = ["variant", "method", "change_kind", "change_start", "seed"]
-    for i, (_, part) in enumerate(rows.groupby(keys)):
-        folder = tmp_path / ("base" if part.variant.iloc[0] == "ql" else "react") / "runs"
-        folder.mkdir(parents=True, exist_ok=True)
-        part.assign(run_key=f"r{i:03d}").to_parquet(folder / f"r{i:03d}.parquet", index=False)
+    _write_runs(rows, lambda part: tmp_path / ("base" if part.variant.iloc[0] == "ql" else "react"))
     dirs = [tmp_path / "react", tmp_path / "base"]
 
     got = {r["variant"]: r for r in matrix_rows(read_runs(dirs, 1000, "variant,detector", reference="ql"))}
