@@ -165,6 +165,31 @@ def table(rows: list[dict[str, Any]]) -> None:
                   f"[{r['ratio_lo']:.2f}, {r['ratio_hi']:.2f}] | {r['pre_ratio']:.2f} |")
 
 
+def glance(rows: list[dict[str, Any]]) -> None:
+    """One line per row of the paper room: its ratio in each of the four changes, ranked
+    by the mean ratio; a dagger where the pre-change level is not within 10% of QL's."""
+    panels = {k: v for k, v in _panels(rows).items() if k[0] == "paper"}
+    keys = sorted(panels, key=lambda k: (k[1], k[2]))
+    table: dict[str, dict[tuple[str, str, int], dict[str, Any]]] = {}
+    for k in keys:
+        for r in panels[k]:
+            table.setdefault(r["row"], {})[k] = r
+    order = sorted(table, key=lambda n: float(np.mean([r["ratio"] for r in table[n].values()])))
+    print("\n| rank | row | " + " | ".join(f"{k[1]} at {k[2]}" for k in keys) + " | mean |")
+    print("|---|---|" + "---|" * (len(keys) + 1))
+    for i, n in enumerate(order, 1):
+        cells = []
+        for k in keys:
+            r = table[n].get(k)
+            if r is None:
+                cells.append("")
+                continue
+            mark = "" if abs(r["pre_ratio"] - 1) <= 0.1 else " †"
+            cells.append(f"**{r['ratio']:.2f}**{mark}" if r["goal"] else f"{r['ratio']:.2f}{mark}")
+        mean = float(np.mean([r["ratio"] for r in table[n].values()]))
+        print(f"| {i} | {n} | " + " | ".join(cells) + f" | {mean:.2f} |")
+
+
 def _panels(rows: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[str, Any]]]:
     out: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
     seen: set[tuple[str, str, int, str]] = set()
@@ -206,7 +231,14 @@ def figure(rows: list[dict[str, Any]], rooms: tuple[str, ...], name: str) -> Non
         ax.set_title(f"{k[0]} room, {k[1]} at t_ES = {k[2]}", fontsize=9)
     for ax in list(axes.flat)[len(keys):]:
         ax.set_visible(False)
-    fig.tight_layout()
+    from matplotlib.lines import Line2D
+
+    legend = [Line2D([], [], marker="o", ls="none", color=c, label=t) for c, t in (
+        ("tab:green", "a real detector meeting the goal (ratio <= 0.5, pre-change within 10%)"),
+        ("tab:blue", "a real detector (MACD or Page-Hinkley)"), ("tab:purple", "the oracle at the closure"),
+        ("tab:orange", "a baseline without a detector (QL, Dyna-Q, Dyna-Q+)"))]
+    fig.legend(handles=legend, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.05 if nrow > 1 else 0.1, 1, 1))
     fig.savefig(OUT / name, dpi=110)
     plt.close(fig)
 
@@ -216,6 +248,7 @@ def main() -> None:
     if not rows:
         raise SystemExit("no react folder under " + str(RESULTS))
     write(rows)
+    glance(rows)
     table(rows)
     figure(rows, ("paper",), "ranking.png")
     figure(rows, ("gradual", "readings"), "others.png")
