@@ -196,6 +196,8 @@ def _panels(rows: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[
     for r in rows:
         if r["row"] == "ql" and r["sweep"] not in ("baselines", "gradual"):
             continue  # one QL row per panel (the reference, ratio 1)
+        if r["sweep"] == "readings" and r["method"] == "QL":
+            continue  # each reading's own reference
         room = "paper" if r["sweep"] != "readings" else "readings"
         if r["sweep"] == "gradual":
             room = "gradual"
