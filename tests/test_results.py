@@ -195,6 +195,24 @@ def test_saver_helper_writes_the_same_bytes_and_reports_its_errors(tmp_path: Pat
     for name in plain.written:
         assert (here / name).read_bytes() == (there / name).read_bytes(), name
 
+    # a helper that dies: the figure it held and every later one are saved here
+    dead = tmp_path / "dead"
+    dead.mkdir()
+    dying = Saver(dead, "png", 40)
+    dying.start()
+    try:
+        first, *rest = figs()
+        dying(*first)  # starts the helper's process and gives it the first figure
+        for proc in list(dying._pool._processes.values()):  # type: ignore[union-attr]
+            proc.kill()
+        for name, fig in rest:
+            dying(name, fig)
+    finally:
+        dying.close()
+    assert dying._pool is None  # given up after its death
+    for name in plain.written:
+        assert (here / name).read_bytes() == (dead / name).read_bytes(), name
+
     gone = Saver(tmp_path / "missing", "png", 40)
     gone.start()
     with pytest.raises(OSError):

@@ -79,7 +79,7 @@ class Saver:
         self.written: list[str] = []
         self.helped = 0  # figures the helper saved
         self._pool: Executor | None = None
-        self._pending: Future[None] | None = None
+        self._pending: tuple[Future[None], bytes, Path] | None = None
 
     def start(self) -> None:
         """Start the helper process (``spawn``: it loads only Matplotlib); without one,
@@ -105,18 +105,36 @@ class Saver:
     def __call__(self, name: str, fig: Figure) -> None:
         path = self.folder / f"{name}.{self.fmt}"
         self.written.append(path.name)
-        if self._pool is not None and (self._pending is None or self._pending.done()):
+        if self._pool is not None and (self._pending is None or self._pending[0].done()):
             self.finish()
-            self._pending = self._pool.submit(_save_pickled, pickle.dumps(fig), str(path), self.dpi)
-            self.helped += 1
-        else:
-            save_figure(fig, path, self.dpi)
+        if self._pool is not None and self._pending is None:
+            data = pickle.dumps(fig)
+            try:
+                self._pending = (self._pool.submit(_save_pickled, data, str(path), self.dpi), data, path)
+                self.helped += 1
+                return
+            except RuntimeError:  # the helper's pool is broken or shut down
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+        save_figure(fig, path, self.dpi)
 
     def finish(self) -> None:
-        """Wait for the figure the child saves; its error (an ``OSError``) is raised here."""
+        """Wait for the figure the helper saves. Its error writing the file (an
+        ``OSError``) is raised here; if the helper itself failed (it died, or could not
+        unpickle), the figure is saved here and the helper is no longer used."""
         pending, self._pending = self._pending, None
-        if pending is not None:
-            pending.result()
+        if pending is None:
+            return
+        fut, data, path = pending
+        try:
+            fut.result()
+        except OSError:
+            raise
+        except Exception:
+            if self._pool is not None:
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+            _save_pickled(data, str(path), self.dpi)
 
 
 def parts(groups: Sequence[Group]) -> list[list[Group]]:
