@@ -204,3 +204,22 @@ def test_reaction_sweep_rows_take_the_reference_ql_and_are_split_by_change_kind(
     # without a reference the rows have no QL to compare with
     alone = {r["variant"]: r for r in matrix_rows(read_runs(dirs, 1000, "variant,detector"))}
     assert alone["react/macd/extend"][FINDINGS[1]].startswith("n/a")
+
+
+def test_without_controls_both_methods_are_measured_from_qls_level_before_the_change() -> None:
+    """Without no-change runs, influence is taken over QL's steps before the change (same
+    seed) for both methods: PD starting worse (30 steps against QL's 20, from false
+    alarms) and ending at QL's level after the change is not less influenced."""
+    rows = []
+    for seed in range(4):
+        for method, before in (("QL", 20), ("PD", 30)):
+            for start in (500, 1500):
+                steps = np.full(2500, before, dtype=float) + 0.1 * seed
+                steps[start:start + 1000] = 40 + 0.3 * ((seed * 7 + start) % 5)
+                rows.append(pd.DataFrame({"method": method, "change_kind": "extend", "change_start": start,
+                                          "change_duration": 175, "seed": seed, "episode": np.arange(2500),
+                                          "steps": steps, "detections": 0}))
+    df = pd.concat(rows, ignore_index=True)
+    q, p = influence(df, "QL", 1500), influence(df, "PD", 1500)
+    assert abs(q - p) < 1e-9 and abs(q - 20.5) < 1.0  # one reference: QL's 20 (+ seed offsets)
+    assert evaluate(df)[FINDINGS[1]].verdict == "not"

@@ -6,7 +6,9 @@ or ``not``. The definitions (also in ``docs/fidelity.md``):
 - *Influence* of a change starting at t_ES on a method, per seed: the excess steps per
   episode over the same method's no-change control with the same seed, in the window
   [t_ES, t_ES + window) (default 1000 episodes). Without a control in the table, the
-  excess is taken over the run's mean steps in the 100 episodes before t_ES.
+  excess is taken over QL's mean steps in the 100 episodes before t_ES, same seed (the
+  run's own where the table has no QL run of that seed): one reference for both methods,
+  so a method whose level before the change is worse does not look less influenced.
 - A comparison of two quantities is a test on the seeds: where both sides have the same
   seeds (the design shares them across methods and change starts) a two-sided paired
   t-test on the per-seed differences, else Welch's t-test. It counts as *shown* when
@@ -123,7 +125,8 @@ def _seeds_in_order(acc: dict[int, list[float]]) -> list[int]:
 def influence_runs(runs: Sequence[Run], method: str, start: int, window: int = 1000) -> PerSeed:
     """Excess steps per episode of ``method`` after a change at ``start``, one per seed
     (sorted): over the same seed's no-change run where the table has one, else over the
-    run's mean of the 100 episodes before the change."""
+    mean of QL's 100 episodes before the change, same seed (one reference for every
+    method; the run's own where no QL run of that seed is in ``runs``)."""
     ch = [r for r in runs if r.method == method and r.changes and r.start == start]
     win: dict[int, list[float]] = {}
     for r in ch:
@@ -143,8 +146,11 @@ def influence_runs(runs: Sequence[Run], method: str, start: int, window: int = 1
         if _seeds_in_order(acc):
             return {k: acc[k][0] / acc[k][1] for k in _seeds_in_order(acc)}
     pre: dict[int, list[float]] = {}
+    ql = [r for r in runs if r.method == "QL" and r.changes and r.start == start]
     for r in ch:
-        _add(pre, r.seed, *r.sum("steps", max(0, start - 100), start))
+        ref = [q for q in ql if q.seed == r.seed] or [r]
+        for q in ref:
+            _add(pre, r.seed, *q.sum("steps", max(0, start - 100), start))
     return {k: win[k][0] / win[k][1] - (pre[k][0] / pre[k][1] if k in pre and pre[k][1] else 0.0)
             for k in _seeds_in_order(win)}
 
