@@ -10,9 +10,10 @@ import sys
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
-from dynrl_cli import _jitcache, _lazygym
+from dynrl_cli import _jitcache, _lazygym, _numbastart
 
 _jitcache.configure()  # before any module with compiled code is imported
+_numbastart.install()  # numba's start without SciPy's linear algebra
 
 try:
     __version__ = version("dynrl")

@@ -15,24 +15,35 @@ import sys
 from collections.abc import Callable, Sequence
 from types import ModuleType
 
+Before = Callable[[], Callable[[], None]]
+
 
 class _Loader(importlib.abc.Loader):
-    def __init__(self, inner: importlib.abc.Loader, then: Callable[[], None]) -> None:
+    def __init__(self, inner: importlib.abc.Loader, then: Callable[[], None],
+                 before: Before | None) -> None:
         self._inner = inner
         self._then = then
+        self._before = before
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
         return self._inner.create_module(spec)
 
     def exec_module(self, module: ModuleType) -> None:
-        self._inner.exec_module(module)
+        undo = self._before() if self._before else None
+        try:
+            self._inner.exec_module(module)
+        finally:
+            if undo:
+                undo()
         self._then()
 
 
 class _Finder(importlib.abc.MetaPathFinder):
-    def __init__(self, name: str, then: Callable[[], None]) -> None:
+    def __init__(self, name: str, then: Callable[[], None],
+                 before: Before | None = None) -> None:
         self._name = name
         self._then = then
+        self._before = before
 
     def find_spec(self, fullname: str, path: Sequence[str] | None,
                   target: ModuleType | None = None) -> importlib.machinery.ModuleSpec | None:
@@ -44,12 +55,14 @@ class _Finder(importlib.abc.MetaPathFinder):
             spec = find(fullname, path, target) if find else None
             if spec is not None:
                 if spec.loader is not None:
-                    spec.loader = _Loader(spec.loader, self._then)
+                    spec.loader = _Loader(spec.loader, self._then, self._before)
                 return spec
         return None
 
 
-def after_import(name: str, then: Callable[[], None]) -> None:
-    """Call ``then()`` right after the top-level module ``name`` is first imported."""
+def after_import(name: str, then: Callable[[], None], before: Before | None = None) -> None:
+    """Call ``then()`` right after the module ``name`` is first imported (a dotted name
+    works too). ``before()``, if given, runs just before the module's code and returns a
+    function that is called right after it, whether the code raised or not."""
     if not any(isinstance(f, _Finder) and f._name == name for f in sys.meta_path):
-        sys.meta_path.insert(0, _Finder(name, then))
+        sys.meta_path.insert(0, _Finder(name, then, before))

@@ -64,3 +64,57 @@ def test_whole_process_bench_times_a_real_run() -> None:
     # the reference's cost is per step: scaled to the engine's steps
     assert abs(d["reference_s_for_engine_steps"]
                - d["reference_s"] / d["reference_steps"] * d["engine_steps"]) < 1e-9
+
+
+def test_numba_starts_without_scipy_linalg_and_blas_still_works() -> None:
+    """Numba's first use does not import scipy.linalg; np.dot of floats (which asks
+    whether BLAS is there) still compiles and agrees with NumPy, importing it then."""
+    out = _python(
+        "import sys\n"
+        "import dynrl_cli\n"
+        "import numba, numpy as np\n"
+        "f = numba.njit(lambda a: a.sum())\n"
+        "f(np.ones(3))\n"
+        "print('scipy.linalg' in sys.modules)\n"
+        "g = numba.njit(lambda a, b: np.dot(a, b))\n"
+        "a, b = np.arange(4.0), np.linspace(0, 1, 4)\n"
+        "print(g(a, b) == np.dot(a, b), 'scipy.linalg' in sys.modules)\n")
+    assert out.splitlines()[-2:] == ["False", "True True"]
+
+
+def test_fast_exit_runs_atexit_flushes_and_keeps_the_status(tmp_path) -> None:
+    mark = tmp_path / "atexit"
+    proc = subprocess.run(
+        [sys.executable, "-c",
+         "import atexit, sys\n"
+         "from dynrl_cli.cli import fast_exit\n"
+         f"atexit.register(lambda: open({str(mark)!r}, 'w').write('ran'))\n"
+         "sys.stdout.write('unflushed')\n"
+         "fast_exit(3)\n"], capture_output=True, text=True)
+    assert proc.returncode == 3
+    assert proc.stdout == "unflushed"
+    assert mark.read_text() == "ran"
+
+
+def test_fast_exit_waits_for_a_live_thread(tmp_path) -> None:
+    """With a non-daemon thread still running, the exit is Python's own, which joins it."""
+    mark = tmp_path / "thread"
+    proc = subprocess.run(
+        [sys.executable, "-c",
+         "import threading, time\n"
+         "from dynrl_cli.cli import fast_exit\n"
+         f"threading.Thread(target=lambda: (time.sleep(0.3), open({str(mark)!r}, 'w')"
+         ".write('done'))).start()\n"
+         "fast_exit('bye')\n"], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "bye" in proc.stderr
+    assert mark.read_text() == "done"
+
+
+def test_the_command_exits_with_its_status() -> None:
+    ok = subprocess.run([sys.executable, "-m", "dynrl_cli.cli", "--version"],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0 and ok.stdout.startswith("dynrl ")
+    bad = subprocess.run([sys.executable, "-m", "dynrl_cli.cli", "run", "--config",
+                          "no-such-file.yaml"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "no-such-file.yaml" in bad.stderr

@@ -1,5 +1,5 @@
 """``python -m dynrl_cli.cli``: the ``dynrl`` command."""
 
-from dynrl_cli.cli import main
+from dynrl_cli.cli import entry
 
-main()
+entry()

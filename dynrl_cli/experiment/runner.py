@@ -20,7 +20,7 @@ import pyarrow as pa
 
 from dynrl_cli import __version__
 from dynrl_cli.config import RunConfig, config_hash, resolve_layout_path
-from dynrl_cli.experiment import store, warmup
+from dynrl_cli.experiment import arrays, store, warmup
 from dynrl_cli.experiment.engine import Engine, RunResult, WorldSpec
 from dynrl_cli.experiment.spec import RunSpec, identity, spec_for
 from dynrl_cli.world.layout import Layout, LayoutError, load_layout
@@ -99,23 +99,23 @@ def result_table(res: RunResult, config_hash: str,
     s = res.spec
     n = len(res.steps)
     data: dict[str, Any] = {
-        "run_key": pa.array([s.key] * n, pa.string()),
-        "config_hash": pa.array([config_hash] * n, pa.string()),
-        "method": pa.array([s.method] * n, pa.string()),
-        "detector": pa.array([s.detector_name] * n, pa.string()),
-        "change_kind": pa.array([s.change.kind] * n, pa.string()),
-        "change_start": pa.array(np.full(n, s.change.start_episode, dtype=np.int64)),
-        "change_duration": pa.array(np.full(n, s.change.duration_episodes, dtype=np.int64)),
-        "seed": pa.array(np.full(n, s.seed, dtype=np.int64)),
-        "episode": pa.array(np.arange(n, dtype=np.int64)),
-        "steps": pa.array(res.steps.astype(np.int64)),
-        "detections": pa.array(res.detections.astype(np.int64)),
-        "truncated": pa.array(res.truncated.astype(bool)),
-        "wall_end_x": pa.array(res.wall_end_x.astype(np.float64)),
-        "entropy": pa.array(res.entropy.astype(np.float64)),
+        "run_key": arrays.constant(s.key, n),
+        "config_hash": arrays.constant(config_hash, n),
+        "method": arrays.constant(s.method, n),
+        "detector": arrays.constant(s.detector_name, n),
+        "change_kind": arrays.constant(s.change.kind, n),
+        "change_start": arrays.constant(int(s.change.start_episode), n),
+        "change_duration": arrays.constant(int(s.change.duration_episodes), n),
+        "seed": arrays.constant(int(s.seed), n),
+        "episode": arrays.numeric(np.arange(n, dtype=np.int64)),
+        "steps": arrays.numeric(res.steps.astype(np.int64)),
+        "detections": arrays.numeric(res.detections.astype(np.int64)),
+        "truncated": arrays.numeric(res.truncated.astype(bool)),
+        "wall_end_x": arrays.numeric(res.wall_end_x.astype(np.float64)),
+        "entropy": arrays.numeric(res.entropy.astype(np.float64)),
     }
     for name, value in columns:
-        data[name] = pa.array([value] * n)
+        data[name] = arrays.constant(value, n)
     return pa.table(data)
 
 

@@ -39,7 +39,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
 
-from dynrl_cli.experiment import lock
+from dynrl_cli.experiment import arrays, lock
 
 RUNS = "runs"
 SNAPSHOTS = "snapshots"
@@ -174,7 +174,7 @@ def run_problem(out: Path, key: str, episodes: int) -> str | None:
         meta = pq.read_metadata(p)
         if meta.num_rows != episodes:
             return f"{meta.num_rows} episodes instead of {episodes}"
-        t = pq.read_table(p, columns=["run_key", "steps"])
+        t = arrays.read_parquet(p, columns=["run_key", "steps"])
     except (pa.ArrowException, OSError) as exc:
         return f"unreadable: {str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__}"
     except KeyError:  # pragma: no cover - a column missing
@@ -237,7 +237,7 @@ def read_results(out: str | Path, columns: list[str] | None = None, pattern: str
             if columns is not None:
                 names = set(pq.read_schema(p).names)
                 cols = [c for c in columns if c in names]
-            tables.append(pq.read_table(p, columns=cols))
+            tables.append(arrays.read_parquet(p, columns=cols))
         except (pa.ArrowException, OSError) as exc:
             first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
             raise ResultsReadError(

@@ -9,6 +9,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from dynrl_cli.experiment import arrays
+
 
 def summarize(table: pa.Table, window: int = 100) -> list[dict[str, Any]]:
     """One row per (method, change_kind, change_start): means over runs and episodes.
@@ -19,7 +21,7 @@ def summarize(table: pa.Table, window: int = 100) -> list[dict[str, Any]]:
     the last episode). Each is NaN where the run has no such episodes.
     """
     rows = []
-    cols = {n: table.column(n).to_numpy() for n in
+    cols = {n: arrays.to_numpy(table.column(n)) for n in
             ("method", "change_kind", "change_start", "change_duration", "seed", "episode",
              "steps", "detections", "truncated")}
     keys = sorted({(m, k, int(s), int(d)) for m, k, s, d in zip(
