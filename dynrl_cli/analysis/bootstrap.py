@@ -3,13 +3,38 @@ per block of resamples), the number of resamples a parameter."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import hashlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 FloatArray = np.ndarray
 Seed = int | np.random.Generator
+
+#: Bands already computed (see :func:`remembering`); None: nothing is kept.
+_BANDS: dict[tuple[object, ...], tuple[FloatArray, FloatArray, FloatArray]] | None = None
+
+
+@contextlib.contextmanager
+def remembering() -> Iterator[None]:
+    """Within it, :func:`curve_band` keeps each band it computes (keyed on the curves'
+    contents and the parameters), so a band computed ahead of time, e.g. while
+    ``dynrl plot`` waits for its child process, is not computed again. The same inputs
+    give the same band either way; :func:`forget` drops what is kept."""
+    global _BANDS
+    outer, _BANDS = _BANDS, {}
+    try:
+        yield
+    finally:
+        _BANDS = outer
+
+
+def forget() -> None:
+    """Drop the bands kept by :func:`remembering` (between the parts of a plot)."""
+    if _BANDS is not None:
+        _BANDS.clear()
 
 
 @dataclass(frozen=True)
@@ -99,9 +124,24 @@ def curve_band(curves: np.ndarray, window: int, n_resamples: int = 1000, level: 
     Returns:
         (mean, lo, hi), each shape (T,).
     """
+    c = np.ascontiguousarray(curves, dtype=np.float64)
+    key = None
+    if _BANDS is not None and isinstance(seed, int | np.integer):
+        key = (hashlib.blake2b(c.data, digest_size=16).digest(), c.shape, int(window),
+               int(n_resamples), float(level), int(seed), int(block))
+        if key in _BANDS:
+            return tuple(a.copy() for a in _BANDS[key])  # type: ignore[return-value]
+    band = _curve_band(c, window, n_resamples, level, seed, block)
+    if key is not None and _BANDS is not None:
+        _BANDS[key] = tuple(a.copy() for a in band)  # type: ignore[assignment]
+    return band
+
+
+def _curve_band(curves: FloatArray, window: int, n_resamples: int, level: float, seed: Seed,
+                block: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     from dynrl_cli.analysis.smoothing import smooth
 
-    sm = smooth(np.asarray(curves, dtype=np.float64), window)
+    sm = smooth(curves, window)
     mean = sm.mean(axis=0)
     if sm.shape[0] < 2:
         return mean, mean.copy(), mean.copy()

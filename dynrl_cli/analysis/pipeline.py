@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
 
-from dynrl_cli.analysis import facts, figures, paired, tables
+from dynrl_cli.analysis import bootstrap, facts, figures, paired, tables
 from dynrl_cli.analysis.classification import classification_rows, classify_groups
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.common import MetricParams
@@ -174,12 +175,34 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     if saver is not None:
         saver.start()
     try:
-        groups = build_groups(res, notes)
-        collect(fut)
-        return _plot_groups(res, groups, mp, cp, log_y, save, notes)
+        with bootstrap.remembering():
+            groups = build_groups(res, notes)
+            if fut is not None and groups:
+                prefill_bands(parts(groups)[0], mp, fut.done)
+            collect(fut)
+            return _plot_groups(res, groups, mp, cp, log_y, save, notes)
     finally:
         if saver is not None:
             saver.close()
+
+
+def prefill_bands(part: Sequence[Group], mp: MetricParams, stop: Callable[[], bool]) -> int:
+    """While the child answers, compute the bootstrap bands the first part's curve figures
+    will ask (steps of every group; detections and their cumulative sum of the groups
+    with a detector), until ``stop()``; :func:`bootstrap.remembering` keeps them, so the
+    figures, drawn later with the same inputs, find them. Returns how many were computed."""
+    todo = [(g, "steps") for g in part]
+    todo += [(g, what) for g in part if g.detector != "none" for what in ("detections", "cumulative")]
+    n = 0
+    for g, what in todo:
+        if stop():
+            break
+        if what == "cumulative":
+            bootstrap.curve_band(np.cumsum(g.detections, axis=1), 1, mp.band_boot, mp.level, mp.seed)
+        else:
+            bootstrap.curve_band(getattr(g, what), mp.smooth, mp.band_boot, mp.level, mp.seed)
+        n += 1
+    return n
 
 
 def _plot_groups(res: Results, groups: list[Group], mp: MetricParams, cp: ClassifyParams, log_y: bool,
@@ -213,6 +236,7 @@ def _plot_groups(res: Results, groups: list[Group], mp: MetricParams, cp: Classi
         del typed
         for g in context:
             g.release()
+        bootstrap.forget()
     notes.extend(tables.merge_notes(raw_notes))
     notes[:] = list(dict.fromkeys(notes))  # a part repeats the classification's fallback note
     out.summary = [r for _, r in sorted(summary, key=lambda x: x[0])]
