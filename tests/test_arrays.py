@@ -73,3 +73,29 @@ def test_a_run_imports_neither_pandas_nor_scipy(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("column", [
+    pa.chunked_array([pa.array([1, 2, 3]), pa.array([4, 5])]),
+    pa.chunked_array([pa.array([0.5, -1.0, 2.0])]),
+    pa.chunked_array([pa.array([True, False, True, True, False, True, False, False, True])]),
+    pa.chunked_array([pa.array(["a", "bb", "c"])]),
+    pa.chunked_array([], type=pa.int64()),
+    pa.array(np.arange(20))[5:13],  # a slice: an offset into the buffer
+    pa.array(np.arange(20) % 3 == 0)[3:14],
+])
+def test_to_numpy_equals_pyarrow(column):
+    got, want = arrays.to_numpy(column), column.to_numpy(zero_copy_only=False)
+    assert got.dtype == want.dtype
+    assert got.tolist() == want.tolist()
+
+
+def test_to_numpy_of_a_column_with_nulls_gives_python_values():
+    assert arrays.to_numpy(pa.chunked_array([pa.array([1, None, 3])])).tolist() == [1, None, 3]
+
+
+def test_read_parquet_reads_the_columns(tmp_path):
+    t = pa.table({"a": arrays.numeric(np.arange(4)), "b": arrays.constant("x", 4)})
+    pq.write_table(t, tmp_path / "t.parquet")
+    assert arrays.read_parquet(tmp_path / "t.parquet").equals(t)
+    assert arrays.read_parquet(tmp_path / "t.parquet", columns=["b"]).column_names == ["b"]

@@ -58,7 +58,8 @@ _FROM_ARROW = {pa.int64(): np.int64, pa.float64(): np.float64, pa.int32(): np.in
 def to_numpy(column: pa.ChunkedArray | pa.Array) -> np.ndarray:
     """A column as a NumPy array, as ``column.to_numpy()`` gives it (which imports
     pandas): numeric columns without nulls from their buffers, booleans unpacked, any
-    other column as an object array of Python values."""
+    other column as an object array of Python values (so a null is ``None``, where
+    pyarrow would give a float NaN; a run's columns have no nulls)."""
     chunks = column.chunks if isinstance(column, pa.ChunkedArray) else [column]
     typ = column.type
     if any(c.null_count for c in chunks) or (typ not in _FROM_ARROW and typ != pa.bool_()):

@@ -188,7 +188,7 @@ def run_problem(out: Path, key: str, episodes: int) -> str | None:
             want = int(row["steps"])
         except (OSError, ValueError, KeyError, TypeError):
             return "its manifest row is damaged"
-        got = int(pa.compute.sum(t.column("steps")).as_py() or 0)
+        got = int(arrays.to_numpy(t.column("steps")).sum())
         if got != want:
             return f"{got} steps where its manifest row says {want}"
     return None
@@ -200,8 +200,6 @@ def check_runs(out: Path, expected: Mapping[str, int]) -> tuple[set[str], dict[s
     Returns the keys of the finished runs and, for each damaged file, why; the damaged
     files (and their manifest rows) are deleted, so they are recomputed and never read.
     """
-    import pyarrow.compute  # noqa: F401 - registers pa.compute
-
     done, bad = set(), {}
     for key in completed_keys(out) & set(expected):
         why = run_problem(out, key, expected[key])

@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 
 from dynrl_cli.experiment import arrays
 
@@ -68,4 +67,4 @@ def format_summary(rows: list[dict[str, Any]], window: int = 100) -> str:
 
 
 def total_steps(table: pa.Table) -> int:
-    return int(pc.sum(table.column("steps")).as_py() or 0)
+    return int(arrays.to_numpy(table.column("steps")).sum())
