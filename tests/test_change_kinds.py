@@ -88,7 +88,7 @@ def test_oracle_resets_exactly_the_affected_states_at_the_change_start() -> None
     eng.Q[0] = rng.random(eng.Q[0].shape)
     before = eng.Q[0].copy()
     eng.si[0, K.SI_EPISODE] = 3
-    K.begin_episode(eng.g, eng._state(), 0)
+    K.begin_episode(eng.g, eng._state(), 0, None)
     after = eng.Q[0]
     assert np.allclose(after[mask], before[mask].mean(axis=1, keepdims=True))
     assert np.array_equal(after[~mask], before[~mask])

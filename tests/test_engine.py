@@ -210,3 +210,32 @@ def test_ql_records_ignore_every_detector_setting() -> None:
     # while for PD they are settings that matter
     pd_spec = base.with_settings({"agent.method": "PD"})
     assert identity(pd_spec.with_settings({"detector.theta_m": 0.05})) != identity(pd_spec)
+
+
+def test_lean_and_full_kernels_give_the_same_records() -> None:
+    """A run without Page-Hinkley, ADWIN or a reaction gives the same records in the lean
+    kernel (alone) and in the full one (batched with an ADWIN run, which needs it); every
+    detector kind that runs lean is checked (none, MACD, the oracle, periodic resets)."""
+    from dynrl_cli.experiment.engine import needs_full
+
+    lean_runs = [_spec(0), _spec(1, "QL"), _spec(2, settings={"detector.kind": "oracle"}),
+                 _spec(3, settings={"detector.kind": "periodic", "detector.period_episodes": 3})]
+    adwin = _spec(4, settings={"detector.kind": "adwin"})
+    assert not needs_full(lean_runs) and needs_full([adwin])
+    assert needs_full([_spec(5, settings={"reaction.reset": "zero"})])
+    eng = Engine(WorldSpec(LAYOUT), n_slots=5)
+    lean = {r.spec.key: r for r in eng.run(lean_runs)}
+    assert eng._full is None
+    full = {r.spec.key: r for r in eng.run([adwin, *lean_runs])}
+    assert eng._full is not None
+    for s in lean_runs:
+        assert _same(lean[s.key], full[s.key]), s.key
+
+
+def test_a_run_that_needs_the_full_kernel_is_refused_in_a_lean_batch() -> None:
+    import pytest
+
+    eng = Engine(WorldSpec(LAYOUT), n_slots=1, max_episodes=8, max_snapshots=3)
+    eng._full = None
+    with pytest.raises(RuntimeError, match="full kernel"):
+        eng._load(0, _spec(6, settings={"detector.kind": "page_hinkley"}))

@@ -48,9 +48,9 @@ def test_compile_command_leaves_the_cache_warm() -> None:
     out = CliRunner().invoke(app, ["compile"])
     assert out.exit_code == 0, out.output
     assert ("compiled in" in out.stdout) or ("loaded in" in out.stdout)
-    assert warmup.cached()
+    assert warmup.cached(warmup.LEAN) and warmup.cached(warmup.FULL)
     said: list[str] = []
-    assert warmup.ensure_compiled(said.append) == 0.0  # nothing left to compile
+    assert warmup.ensure_compiled(said.append, full=warmup.BOTH) == 0.0  # nothing to compile
     assert said == []
 
 

@@ -26,11 +26,11 @@ def compile_() -> None:
     from dynrl_cli.experiment import warmup
 
     t0 = time.perf_counter()
-    was = warmup.cached()
+    was = all(warmup.cached(v) for v in warmup.BOTH)
     if not was:
-        typer.echo("compiling the engine (once per machine and dynrl version; about 25 s of CPU) ...",
-                   err=True)
-    warmup.warm_up(geometry=True)
+        typer.echo("compiling the engine, its lean and full kernels (once per machine and dynrl "
+                   "version; about 40 s of CPU) ...", err=True)
+    warmup.warm_up(geometry=True, full=warmup.BOTH)
     dt = time.perf_counter() - t0
     where = os.environ.get("NUMBA_CACHE_DIR", "numba's default cache")
     typer.echo(f"{'loaded' if was else 'compiled'} in {dt:.1f} s; cache: {where}")

@@ -30,8 +30,10 @@ class WarmUpPlugin(WorkerPlugin):
 
         log = logging.getLogger("distributed.worker")
         log.info("dynrl: compiling the engine before taking tasks (cache %s)",
-                 "warm: loading it" if warmup.cached() else "cold: about 25 s of CPU")
-        dt = await asyncio.get_running_loop().run_in_executor(None, lambda: warmup.warm_up(geometry=True))
+                 "warm: loading it" if all(warmup.cached(v) for v in warmup.BOTH)
+                 else "cold: about 40 s of CPU, both kernels")
+        dt = await asyncio.get_running_loop().run_in_executor(
+            None, lambda: warmup.warm_up(geometry=True, full=warmup.BOTH))
         log.info("dynrl: engine ready in %.1f s", dt)
 
 

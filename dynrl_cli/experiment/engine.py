@@ -30,6 +30,7 @@ from dynrl_cli.experiment.spec import (
     pack_params,
     pack_reaction,
     planning_block,
+    reaction_flags,
 )
 from dynrl_cli.world.groundtruth import affected_by_change
 from dynrl_cli.world.layout import Layout
@@ -84,6 +85,13 @@ def planning_stream(seed: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))
 
 
+def needs_full(specs: Iterable[RunSpec]) -> bool:
+    """Whether any of ``specs`` needs the full kernel (:data:`kernel.Full`): Page-Hinkley,
+    ADWIN or a reaction (with its model and planning). Every other run, the paper's QL and
+    PD among them, runs in the lean kernel, which compiles about a third faster."""
+    return any(s.detector_name in ("page_hinkley", "adwin") or reaction_flags(s) for s in specs)
+
+
 class Engine:
     """Runs many :class:`RunSpec` in one world, ``n_slots`` at a time.
 
@@ -103,6 +111,7 @@ class Engine:
         A = N_ACTIONS
         self.physics = BatchPhysics(lay, B, world.radius_mm, world.substeps,
                                     world.collision_slop_mm)
+        self._full: np.ndarray | None = None  # the kernel's ``full`` argument (K.Full)
         self.g = geometry_array(lay, world.step_mm, world.radius_mm, world.substeps)
         self.segs = lay.fixed_segments()
         self.si = np.zeros((B, K.N_SI), dtype=np.int64)
@@ -200,7 +209,9 @@ class Engine:
         self.rec_f[b] = 0.0
         self.snap_eps[b] = -1
         self.snap_eps[b, : len(spec.snapshot_episodes)] = sorted(spec.snapshot_episodes)
-        K.begin_episode(self.g, self._state(), b)
+        if self._full is None and K.needs_full(pi[b:b + 1], self.rxi[b:b + 1]):
+            raise RuntimeError("internal error: a run that needs the full kernel in a lean batch")
+        K.begin_episode(self.g, self._state(), b, self._full)
         self.physics.reset_slot(b, self.world.layout.start)
         self._rngs[b] = run_streams(spec.seed)
         self._refill(b)
@@ -273,6 +284,7 @@ class Engine:
         seconds with the agent steps, episodes and runs finished since the last call.
         """
         queue = deque(specs)
+        self._full = np.ones(1) if needs_full(queue) else None
         need_e = max((s.episodes for s in queue), default=1)
         need_k = max((len(s.snapshot_episodes) for s in queue), default=0)
         if need_e > self.rec_i.shape[1] or need_k > self.snap_eps.shape[1]:
@@ -316,13 +328,14 @@ class Engine:
                 h, n_pv, n_v, n_p, got = phys.native()
                 taken, flags, has_got = K.run_rounds(
                     self.g, self.segs, self._state(), self.unif, self.norm, got, rows, pv,
-                    park, has_got, step_first, h, n_pv, n_v, n_p, walls, self.native_rounds)
+                    park, has_got, step_first, h, n_pv, n_v, n_p, walls, self.native_rounds,
+                    self._full)
                 step_first = False
                 if flags & K.F_MOVED:
                     raise RuntimeError("Pymunk moved its output buffer; cannot continue")
             else:
                 taken, flags = advance(self.g, self.segs, self._state(), self.unif, self.norm,
-                                       got, rows, pv, park, has_got)
+                                       got, rows, pv, park, has_got, self._full)
                 has_got = False
             pending_steps += int(taken)
             if on_progress is not None and time.perf_counter() - last >= progress_every_s:

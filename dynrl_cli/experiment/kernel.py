@@ -30,6 +30,7 @@ from dynrl_cli.agents.qlearning import (
     reset_to_mean,
 )
 from dynrl_cli.agents.rivals import adwin_update, ph_update
+from dynrl_cli.experiment.slots import *  # noqa: F403 - the column constants, used throughout
 from dynrl_cli.world.motion import (
     G_AX0,
     G_C0X,
@@ -52,54 +53,19 @@ from dynrl_cli.world.motion import cell as _cell
 from dynrl_cli.world.physics import native_round, native_set_wall
 from dynrl_cli.world.schedule import goal_moved, wall_progress
 
-# slot status
-RUNNING, WAIT_PHYS, NEED_RNG, DONE, EMPTY = 0, 1, 3, 4, 5
+#: The ``full`` argument of the kernel's functions. ``None`` gives the *lean* kernel:
+#: numba drops every branch under ``full is not None`` before typing it, so Page-Hinkley,
+#: ADWIN and the reactions are not compiled (about a third of the cold compile). Any
+#: array gives the *full* kernel, with them. Both are cached, each compiled on first use;
+#: a batch that needs neither detector nor reaction runs lean (:func:`needs_full`). The
+#: code that runs is the same in both, so the records are too.
+Full = np.ndarray | None
 
-# slot int state
-(SI_STATUS, SI_EPISODE, SI_STEP, SI_DET_EP, SI_CURSOR, SI_NVIS, SI_PEND_S, SI_PEND_A,
- SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL, SI_NEV) = range(14)
-N_SI = 14
-# slot float state: position, pending displacement, changing wall, current goal area
-(SF_X, SF_Y, SF_DX, SF_DY, SF_W0, SF_W1, SF_W2, SF_W3, SF_GX0, SF_GY0, SF_GX1,
- SF_GY1) = range(12)
-N_SF = 12
-# per-slot float parameters
-(PF_ALPHA, PF_TAU, PF_GAMMA, PF_QINIT, PF_THETA_M, PF_KS, PF_KL, PF_SIGMA, PF_REWARD,
- PF_PH_DELTA, PF_PH_THRESH, PF_PH_ALPHA, PF_AD_DELTA) = range(13)
-N_PF = 13
-# per-slot int parameters
-(PI_DET_KIND, PI_THETA_T, PI_SIGLEN, PI_SIGKIND, PI_FEED, PI_RESET, PI_CHANGE_KIND,
- PI_CHANGE_START, PI_CHANGE_DUR, PI_CHANGE_HOLD, PI_SAMPLE, PI_RESET_TARGET, PI_PERIOD,
- PI_PH_MIN, PI_PH_MODE, PI_AD_CLOCK, PI_AD_MINLEN, PI_AD_GRACE, PI_AD_BOTH,
- PI_ORACLE_EP) = range(20)
-N_PI = 20
-# records
-RI_STEPS, RI_DET, RI_TRUNC = 0, 1, 2
-N_RI = 3
-RF_WALL, RF_ENTROPY = 0, 1
-N_RF = 2
 
-# detector kinds (method QL is DET_NONE)
-DET_NONE, DET_MACD, DET_PH, DET_ADWIN, DET_ORACLE, DET_PERIODIC = 0, 1, 2, 3, 4, 5
-DET_KINDS = {"none": DET_NONE, "macd": DET_MACD, "page_hinkley": DET_PH, "adwin": DET_ADWIN,
-             "oracle": DET_ORACLE, "periodic": DET_PERIODIC}
-SAMPLE_GREEDY, SAMPLE_ALL = 0, 1
-TARGET_STATE, TARGET_INCOMING = 0, 1
-
-#: The arrays of the state tuple ``st``, in order (shapes: B slots, S states, A actions).
-STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count", "vis_flag",
-                "vis_list", "rec_i", "rec_f", "snap_eps", "snap_q", "snap_det", "affected",
-                "ad_sc", "ad_tot", "ad_var", "ad_cur", "events", "pol", "pol_ok",
-                # reactions and the tabular model (dynrl_cli.agents.reactions)
-                "rxi", "rxf", "rcnt", "last", "m_s2", "m_r", "obs", "prio", "punif")
-
-# The policy cache ``pol`` (B, S, A + 3) of each state: the Boltzmann weights
-# exp((Q(s, a) - M) / tau) of its A actions, then their sum, M = max_a Q(s, a), and the
-# entropy (NaN until asked for). ``pol_ok[b, s]`` says whether the row matches Q[b, s];
-# every write to Q[b, s] clears it. The weights are the very numbers sample_at and
-# entropy_at compute, in the same order, so using them changes no result; it saves the
-# exponentials of the next visit and of the entropy (Boltzmann weights, see docs/performance.md).
-POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
+def needs_full(pi: np.ndarray, rxi: np.ndarray) -> bool:
+    """Whether slots with parameters ``pi`` and reactions ``rxi`` need the full kernel."""
+    kinds = pi[:, PI_DET_KIND]
+    return bool(((kinds == DET_PH) | (kinds == DET_ADWIN)).any() or (rxi[:, R.RX_ON] != 0).any())
 
 
 @nb.njit(cache=True)
@@ -189,9 +155,25 @@ def _reset_state(g: np.ndarray, Q: np.ndarray, pol_ok: np.ndarray, b: int, s: in
 
 
 @nb.njit(cache=True)
-def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
+def _react(g: np.ndarray, st: tuple[np.ndarray, ...], full: Full, on: int, b: int, s: int,
+           replan: bool) -> bool:
+    """The reactions' answer to a detection in state s, then (``replan``) a planning
+    sweep; False when slot b has none (or in the lean kernel): the caller resets."""
+    if full is not None and on & R.ON_REACT:
+        R.on_detection(int(g[G_NX]), int(g[G_NY]), st[4], st[23], st[24], st[25], st[26],
+                       st[28], st[29], st[31], b, s, st[3][b, PF_GAMMA])
+        if replan:
+            R.replan(st[4], st[23], st[24], st[25], st[28], st[29], st[31], b,
+                     st[3][b, PF_ALPHA], st[3][b, PF_GAMMA])
+        return True
+    return False
+
+
+@nb.njit(cache=True)
+def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, full: Full) -> None:
     """Start slot b's current episode: agent at the start, wall and goal per the schedule,
-    and the baselines' resets (oracle at its episode, periodic every period)."""
+    and the baselines' resets (oracle at its episode, periodic every period). ``full``:
+    see :data:`Full`."""
     si, sf, pi, Q = st[0], st[1], st[2], st[4]
     affected = st[16]
     si[b, SI_STEP] = 0
@@ -202,19 +184,16 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
     e = si[b, SI_EPISODE]
     kind = pi[b, PI_DET_KIND]
     rxi = st[24]
-    on = rxi[b, R.RX_ON]
-    if on & (R.ON_EPDECAY | R.ON_PLAN) and e > 0:
+    on = rxi[b, R.RX_ON] if full is not None else 0  # the reactions exist only in full
+    if full is not None and on & (R.ON_EPDECAY | R.ON_PLAN) and e > 0:
         R.new_episode(rxi, st[26], b)
     if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
         for s in range(Q.shape[1]):
             if affected[b, s]:
-                if on & R.ON_REACT:
-                    R.on_detection(int(g[G_NX]), int(g[G_NY]), Q, st[23], rxi, st[25], st[26],
-                                   st[28], st[29], st[31], b, s, st[3][b, PF_GAMMA])
-                else:
+                if not _react(g, st, full, on, b, s, False):
                     _reset_state(g, Q, st[23], b, s, pi[b, PI_RESET_TARGET])
                 _record_detection(si, st[8], st[21], b, s)
-        if on & R.ON_REACT:
+        if full is not None and on & R.ON_REACT:
             R.replan(Q, st[23], rxi, st[25], st[28], st[29], st[31], b, st[3][b, PF_ALPHA],
                      st[3][b, PF_GAMMA])
     elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
@@ -224,7 +203,8 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int) -> None:
 
 
 @nb.njit(cache=True)
-def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: bool) -> None:
+def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: bool,
+                 full: Full) -> None:
     si, sf, pf, Q = st[0], st[1], st[3], st[4]
     det_count, vis_flag, vis_list = st[8], st[9], st[10]
     rec_i, rec_f, snap_eps, snap_q, snap_det = st[11], st[12], st[13], st[14], st[15]
@@ -256,7 +236,7 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     if e >= si[b, SI_N_EPISODES]:
         si[b, SI_STATUS] = DONE
         return
-    begin_episode(g, st, b)
+    begin_episode(g, st, b, full)
 
 
 # not inline="always" (as the small per-step helpers are): inlining it at numba's IR level
@@ -265,17 +245,18 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
 @nb.njit(cache=True)
 def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
             ring: np.ndarray, ad_sc: np.ndarray, ad_tot: np.ndarray, ad_var: np.ndarray,
-            ad_cur: np.ndarray, b: int, s: int, h: float) -> bool:
-    """Feed the entropy sample h of state s to slot b's detector; True on a detection."""
+            ad_cur: np.ndarray, b: int, s: int, h: float, full: Full) -> bool:
+    """Feed the entropy sample h of state s to slot b's detector; True on a detection.
+    Page-Hinkley and ADWIN exist only in the ``full`` kernel."""
     kind = pi[b, PI_DET_KIND]
     if kind == DET_MACD:
         return macd_update(dfl[b, s], dint[b, s], ring[b, s], h, pi[b, PI_THETA_T],
                            pf[b, PF_THETA_M], pf[b, PF_KS], pf[b, PF_KL], pi[b, PI_SIGLEN],
                            pi[b, PI_SIGKIND], pi[b, PI_FEED], pi[b, PI_RESET] == 1)
-    if kind == DET_PH:
+    if full is not None and kind == DET_PH:
         return ph_update(dfl[b, s], h, pi[b, PI_PH_MIN], pf[b, PF_PH_DELTA],
                          pf[b, PF_PH_THRESH], pf[b, PF_PH_ALPHA], pi[b, PI_PH_MODE])
-    if kind == DET_ADWIN:
+    if full is not None and kind == DET_ADWIN:
         d = adwin_update(ad_sc[b, s], ad_tot[b, s], ad_var[b, s], ad_cur[b, s], h,
                          pf[b, PF_AD_DELTA], pi[b, PI_AD_CLOCK], pi[b, PI_AD_MINLEN],
                          pi[b, PI_AD_GRACE])
@@ -290,8 +271,8 @@ F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY, F_MOVED = 1, 2, 4, 8, 16
 @nb.njit(cache=True)
 def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: np.ndarray,
             norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
-            park: np.ndarray, has_got: bool) -> tuple[int, int]:
-    """Advance every slot as far as it can go without Python.
+            park: np.ndarray, has_got: bool, full: Full) -> tuple[int, int]:
+    """Advance every slot as far as it can go without Python (``full``: see :data:`Full`).
 
     When ``has_got``, the slots waiting on Pymunk first finish their move with the
     positions ``got[rows[b]]``. At the end, ``pv`` (the physics move buffer, one row per
@@ -312,8 +293,8 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
     vis_flag, vis_list = st[9], st[10]
     ad_sc, ad_tot, ad_var, ad_cur, events, pol, pol_ok = (st[17], st[18], st[19], st[20],
                                                           st[21], st[22], st[23])
-    rxi, rxf, rcnt, last, m_s2, m_r, obs, prio, punif = (st[24], st[25], st[26], st[27],
-                                                         st[28], st[29], st[30], st[31], st[32])
+    rxi, rxf, rcnt, last, m_s2, m_r, obs, punif = (st[24], st[25], st[26], st[27], st[28],
+                                                   st[29], st[30], st[32])
     n_sub = int(g[G_SUBSTEPS])
     n_act = Q.shape[2]
     dtheta = 2.0 * math.pi / n_act
@@ -337,7 +318,8 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
         kind = pi[b, PI_DET_KIND]
         watch = kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN  # noqa: SIM109
         sample_all = pi[b, PI_SAMPLE] == SAMPLE_ALL
-        on = rxi[b, R.RX_ON]  # reactions, model, planning: 0 for the paper's PD and QL
+        # reactions, model, planning: 0 for the paper's PD and QL, and in the lean kernel
+        on = rxi[b, R.RX_ON] if full is not None else 0
         goal_boot = rxi[b, R.RX_GOALBOOT] == 1
         hscale = rxf[b, R.RXF_HSCALE]
         p_need = rxi[b, R.RX_PLAN_N] if on & R.ON_PLAN else 0
@@ -367,7 +349,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                 pol_ok[b, s] = 0
                 si[b, SI_STEP] += 1
                 si[b, SI_STEPS_TOTAL] += 1
-                if on:
+                if full is not None and on:
                     R.after_step(Q, pol_ok, rxi, rxf, last, m_s2, m_r, obs, punif, b, s, a,
                                  rew, s2, term, si[b, SI_STEPS_TOTAL], pf[b, PF_ALPHA],
                                  pf[b, PF_GAMMA])
@@ -380,19 +362,15 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                     h = _entropy(Q, pol, pol_ok, b, s, tau)
                     if hscale != 1.0:  # detector.entropy: nats or bits
                         h = h * hscale
-                    if _detect(pi, pf, dfl, dint, ring, ad_sc, ad_tot, ad_var, ad_cur, b, s, h):
-                        if on & R.ON_REACT:
-                            R.on_detection(int(g[G_NX]), int(g[G_NY]), Q, pol_ok, rxi, rxf,
-                                           rcnt, m_s2, m_r, prio, b, s, pf[b, PF_GAMMA])
-                            R.replan(Q, pol_ok, rxi, rxf, m_s2, m_r, prio, b, pf[b, PF_ALPHA],
-                                     pf[b, PF_GAMMA])
-                        else:
+                    if _detect(pi, pf, dfl, dint, ring, ad_sc, ad_tot, ad_var, ad_cur, b, s, h,
+                               full):
+                        if not _react(g, st, full, on, b, s, True):
                             _reset_state(g, Q, pol_ok, b, s, pi[b, PI_RESET_TARGET])
                         _record_detection(si, det_count, events, b, s)
                 sf[b, SF_X] = nx
                 sf[b, SF_Y] = ny
                 if reached or si[b, SI_STEP] >= si[b, SI_MAX_STEPS]:
-                    _end_episode(g, st, b, reached)
+                    _end_episode(g, st, b, reached, full)
                     if si[b, SI_STATUS] != RUNNING:
                         break
             # choose and make the next move
@@ -404,10 +382,11 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             x = sf[b, SF_X]
             y = sf[b, SF_Y]
             s = _cell(g, x, y)
-            if on & R.ON_SELECT and rcnt[b, s] > 0:  # an exploration boost or bonus
+            a = -1
+            if full is not None and on & R.ON_SELECT and rcnt[b, s] > 0:  # a boost or bonus
                 a = R.select_action(Q, pol, pol_ok, rxi, rxf, rcnt, last, b, s, tau,
                                     unif[b, c], si[b, SI_STEPS_TOTAL])
-            else:
+            if a < 0:
                 a = _sample(Q, pol, pol_ok, b, s, tau, unif[b, c])
             theta = a * dtheta + sigma * norm[b, c]
             dx = step_len * math.cos(theta)
@@ -451,7 +430,7 @@ def run_rounds(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif
                norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
                park: np.ndarray, has_got: bool, step_first: bool, h: np.ndarray,
                n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray, walls: np.ndarray,
-               max_rounds: int) -> tuple[int, int, bool]:
+               max_rounds: int, full: Full) -> tuple[int, int, bool]:
     """:func:`advance` and the Pymunk round (:func:`~dynrl_cli.world.physics.native_round`)
     in turn, without returning to Python, until Python is needed: fresh random numbers,
     a finished run, or no slot left waiting; or until ``max_rounds`` rounds are done (so
@@ -477,7 +456,7 @@ def run_rounds(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif
     si, sf = st[0], st[1]
     flags = 0
     for _ in range(max_rounds):
-        taken, flags = advance(g, segs, st, unif, norm, got, rows, pv, park, has_got)
+        taken, flags = advance(g, segs, st, unif, norm, got, rows, pv, park, has_got, full)
         total += taken
         has_got = False
         if flags & (F_NEED_RNG | F_DONE) or not flags & F_WAIT:

@@ -219,7 +219,8 @@ def run_local(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progre
     if workers <= 1 or len(tasks) <= 1:
         run_inprocess(out, runs, on_progress)
         return
-    warmup.ensure_compiled()  # here, once: the workers then load the cache, none compiles
+    # here, once: the workers then load the cache, none compiles
+    warmup.ensure_compiled(full=warmup.variants([r.spec for r in runs]))
     ctx = mp.get_context("spawn")  # no fork: the parent has numba and Pymunk state
     q = ctx.Queue()
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,

@@ -158,8 +158,9 @@ def execute(runs: Sequence[PreparedRun],
     ``wall_time_s`` counts it (:mod:`dynrl_cli.experiment.warmup`).
     """
     if runs:
-        warmup.ensure_compiled()
-        warmup.warm_up()
+        needed = warmup.variants([r.spec for r in runs])
+        warmup.ensure_compiled(full=needed)
+        warmup.warm_up(full=needed)
     worlds: dict[str, list[list[PreparedRun]]] = {}
     for same in same_runs(runs):
         worlds.setdefault(same[0].world_key, []).append(same)
