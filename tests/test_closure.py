@@ -122,3 +122,43 @@ def test_the_shortest_path_search_stopping_at_the_start_equals_the_whole_field(l
         want = min(dist[a, b] + float(np.hypot((a + 0.5) * res - sx, (b + 0.5) * res - sy))
                    for a in (i - 1, i, i + 1) for b in (j - 1, j, j + 1))
         assert shortest_path_length(lay, p, R, 2.5) == want, (layout_file, p)
+
+
+@pytest.mark.parametrize("layout_file", ["paper.yaml", "two_walls.yaml", "corridors.yaml", "narrow_left.yaml"])
+def test_goal_reachable_is_the_shortest_paths_finiteness(layout_file: str) -> None:
+    """The layout check's flood fill says reachable exactly when the shortest path is
+    finite: the paper room's wall closes it off at its end, so both answers occur."""
+    from pathlib import Path
+
+    from dynrl_cli.world.geometry import goal_reachable, shortest_path_length
+
+    lay = load_layout(Path(PAPER_LAYOUT).parent / layout_file)
+    seen = set()
+    for p in np.linspace(0.0, 1.0, 21):
+        for radius in (R, 40.0, 60.0):
+            finite = bool(np.isfinite(shortest_path_length(lay, float(p), radius, 2.5)))
+            assert goal_reachable(lay, float(p), radius, 2.5) == finite, (layout_file, p, radius)
+            seen.add(finite)
+    if layout_file == "paper.yaml":
+        assert seen == {True, False}
+
+
+@pytest.mark.parametrize("layout_file", ["paper.yaml", "two_walls.yaml", "corridors.yaml", "narrow_left.yaml"])
+def test_the_numpy_free_mask_is_the_compiled_one(layout_file: str) -> None:
+    from pathlib import Path
+
+    from dynrl_cli.world.geometry import _free_mask, free_mask_numpy
+
+    lay = load_layout(Path(PAPER_LAYOUT).parent / layout_file)
+    w, h = lay.room.width, lay.room.height
+    for p in (0.0, 0.37, 1.0):
+        segs = np.vstack([lay.fixed_segments(), lay.changing_segment(p)[None, :]])
+        for res, radius in ((2.5, R), (0.5, R), (2.5, 41.3)):
+            nx, ny = int(round(w / res)), int(round(h / res))
+            want = _free_mask(nx, ny, res, w, h, segs, radius)
+            got = free_mask_numpy(nx, ny, res, w, h, segs, radius)
+            assert got.dtype == want.dtype and np.array_equal(got, want), (layout_file, p, res)
+    # a zero-length segment (a point wall) takes the other branch
+    pt = np.array([[250.0, 250.0, 250.0, 250.0]])
+    assert np.array_equal(_free_mask(200, 200, 2.5, w, h, pt, R),
+                          free_mask_numpy(200, 200, 2.5, w, h, pt, R))

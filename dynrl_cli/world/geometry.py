@@ -229,6 +229,87 @@ def _dijkstra(free: np.ndarray, sources: np.ndarray, res: float, heur: np.ndarra
     return dist
 
 
+@nb.njit(cache=True)
+def _flood(free: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """The free cells 4-connected to ``sources``. Every diagonal or knight move of
+    :func:`_dijkstra` needs the cells it passes between free, so these are exactly the
+    cells it gives a finite distance."""
+    nx, ny = free.shape
+    seen = np.zeros((nx, ny), dtype=np.bool_)
+    queue = np.empty(nx * ny, dtype=np.int64)
+    n = 0
+    for k in range(sources.shape[0]):
+        i, j = sources[k, 0], sources[k, 1]
+        if not seen[i, j]:
+            seen[i, j] = True
+            queue[n] = i * ny + j
+            n += 1
+    head = 0
+    while head < n:
+        i, j = queue[head] // ny, queue[head] % ny
+        head += 1
+        for k in range(4):
+            a, b = i + _NEIGH[k, 0], j + _NEIGH[k, 1]
+            if 0 <= a < nx and 0 <= b < ny and free[a, b] and not seen[a, b]:
+                seen[a, b] = True
+                queue[n] = a * ny + b
+                n += 1
+    return seen
+
+
+def free_mask_numpy(nx: int, ny: int, res: float, w: float, h: float, segs: np.ndarray,
+                    radius: float) -> np.ndarray:
+    """:func:`_free_mask` in NumPy: the same operations in the same order on whole arrays,
+    so the same mask bit for bit (a test compares them), without compiling anything; the
+    layout check of every run uses it."""
+    xs = (np.arange(nx) + 0.5) * res
+    ys = (np.arange(ny) + 0.5) * res
+    x, y = xs[:, None], ys[None, :]
+    best = np.full((nx, ny), np.inf)
+    for x1, y1, x2, y2 in np.asarray(segs, dtype=np.float64).tolist():
+        dx, dy = x2 - x1, y2 - y1
+        ll = dx * dx + dy * dy
+        if ll == 0.0:
+            d = np.hypot(x - x1, y - y1)
+        else:
+            t = np.minimum(1.0, np.maximum(0.0, ((x - x1) * dx + (y - y1) * dy) / ll))
+            d = np.hypot(x - (x1 + t * dx), y - (y1 + t * dy))
+        best = np.minimum(best, d)
+    inside = (radius <= x) & (x <= w - radius) & (radius <= y) & (y <= h - radius)
+    return np.asarray(inside & (best >= radius))
+
+
+def _grid(layout: Layout, progress: float, radius: float, res: float, compiled: bool = True
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The free mask of the room at ``progress`` on the grid of spacing ``res`` (from
+    :func:`_free_mask`, or ``compiled=False`` from :func:`free_mask_numpy`), the grid
+    points' x and y, and the free points of the goal area (i-major), as (n, 2) indices."""
+    w, h = layout.room.width, layout.room.height
+    nx, ny = int(round(w / res)), int(round(h / res))
+    segs = np.vstack([layout.fixed_segments(), layout.changing_segment(progress)[None, :]])
+    free = (_free_mask if compiled else free_mask_numpy)(nx, ny, res, w, h, segs, radius)
+    g = layout.goal
+    xs = (np.arange(nx) + 0.5) * res
+    ys = (np.arange(ny) + 0.5) * res
+    gi = np.where((xs >= g.x_min) & (xs <= g.x_max))[0]
+    gj = np.where((ys >= g.y_min) & (ys <= g.y_max))[0]
+    ii, jj = np.nonzero(free[np.ix_(gi, gj)])  # i-major, as the heap's order expects
+    src = np.column_stack([gi[ii], gj[jj]]).astype(np.int64).reshape(-1, 2)
+    return free, xs, ys, src
+
+
+def goal_reachable(layout: Layout, progress: float, radius: float, res: float = 2.5) -> bool:
+    """Whether :func:`shortest_path_length` is finite, without measuring it: a flood fill
+    from the goal area on the NumPy free mask (2 s less to compile on a cold cache than
+    the shortest path, which every run's layout check would otherwise compile)."""
+    free, xs, ys, src = _grid(layout, progress, radius, res, compiled=False)
+    if src.shape[0] == 0:
+        return False
+    seen = _flood(free, src)
+    i, j = _start_cell(layout.start, res, xs.size, ys.size)
+    return bool(seen[max(0, i - 1):i + 2, max(0, j - 1):j + 2].any())
+
+
 def distance_field(layout: Layout, progress: float, radius: float, res: float = 2.5,
                    to: tuple[float, float] | None = None) -> tuple[np.ndarray, float]:
     """Shortest-path distance (mm) from every fine-grid point to the goal area.
@@ -246,17 +327,8 @@ def distance_field(layout: Layout, progress: float, radius: float, res: float = 
         (dist, res): ``dist`` of shape (round(width/res), round(height/res)), indexed
         [i, j] for the point ((i + 0.5) res, (j + 0.5) res); ``inf`` where unreachable.
     """
-    w, h = layout.room.width, layout.room.height
-    nx, ny = int(round(w / res)), int(round(h / res))
-    segs = np.vstack([layout.fixed_segments(), layout.changing_segment(progress)[None, :]])
-    free = _free_mask(nx, ny, res, w, h, segs, radius)
-    g = layout.goal
-    xs = (np.arange(nx) + 0.5) * res
-    ys = (np.arange(ny) + 0.5) * res
-    gi = np.where((xs >= g.x_min) & (xs <= g.x_max))[0]
-    gj = np.where((ys >= g.y_min) & (ys <= g.y_max))[0]
-    ii, jj = np.nonzero(free[np.ix_(gi, gj)])  # i-major, as the heap's order expects
-    src = np.column_stack([gi[ii], gj[jj]]).astype(np.int64).reshape(-1, 2)
+    free, xs, ys, src = _grid(layout, progress, radius, res)
+    nx, ny = free.shape
     if src.shape[0] == 0:
         return np.full((nx, ny), np.inf), res
     if to is None:

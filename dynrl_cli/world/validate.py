@@ -3,14 +3,15 @@
 :func:`validate_layout` runs before any run (and in ``dynrl layout``): the start and the
 goal area must hold the disc, and the goal must be reachable before and after the change.
 It lives apart from :mod:`dynrl_cli.world.layout` (the room as data) because it needs the
-shortest paths of :mod:`dynrl_cli.world.geometry`, which itself reads layouts.
+geometry of :mod:`dynrl_cli.world.geometry` (whether the goal is reachable: a flood fill,
+the same answer as the shortest path's finiteness), which itself reads layouts.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from dynrl_cli.world.geometry import point_segment_distance, shortest_path_length
+from dynrl_cli.world.geometry import goal_reachable, point_segment_distance
 from dynrl_cli.world.layout import Layout, LayoutError
 
 
@@ -28,9 +29,10 @@ def validate_layout(layout: Layout, radius: float, where: str = "layout") -> Non
     if not (radius <= sx <= w - radius and radius <= sy <= h - radius):
         raise LayoutError(f"{where}: start {layout.start} is not inside the room (radius {radius})")
     fixed = layout.fixed_segments()
+    distance = point_segment_distance.py_func  # the same formula, uncompiled: 66 calls
     for progress in np.linspace(0.0, 1.0, 11):
         segs = np.vstack([fixed, layout.changing_segment(float(progress))[None, :]])
-        d = min(point_segment_distance(sx, sy, *s) for s in segs)
+        d = min(distance(sx, sy, *map(float, s)) for s in segs)
         if d < radius:
             raise LayoutError(
                 f"{where}: start {layout.start} lies inside a wall "
@@ -40,10 +42,9 @@ def validate_layout(layout: Layout, radius: float, where: str = "layout") -> Non
     if g.x_max <= radius or g.x_min >= w - radius or g.y_max <= radius or g.y_min >= h - radius:
         raise LayoutError(f"{where}: goal area {g} cannot hold the agent centre")
     for progress, label in ((0.0, "before"), (1.0, "after")):
-        length = shortest_path_length(layout, progress, radius)
-        if not np.isfinite(length):
+        if not goal_reachable(layout, progress, radius):
             raise LayoutError(f"{where}: the goal cannot be reached {label} the change")
     if layout.goal_after is not None:
         moved = layout.model_copy(update={"goal": layout.goal_after})
-        if not np.isfinite(shortest_path_length(moved, 0.0, radius)):
+        if not goal_reachable(moved, 0.0, radius):
             raise LayoutError(f"{where}: goal_after cannot be reached")
