@@ -21,6 +21,26 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 REPO = Path(__file__).resolve().parents[1]
 PAPER_LAYOUT = REPO / "configs" / "layouts" / "paper.yaml"
 
+
+def pytest_configure(config: pytest.Config) -> None:
+    """With worker processes (pytest-xdist, the default) and a cold numba cache, compile
+    the engine's two kernels first, at once, one process each (about 20 s), so that the
+    workers only load them; left to the tests, each worker would compile both in turn."""
+    if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
+        return
+    import subprocess
+    import sys
+
+    from dynrl_cli.experiment import warmup
+
+    todo = [v for v in warmup.BOTH if not warmup.cached(v)]
+    if len(todo) < 2:
+        return
+    procs = [subprocess.Popen([sys.executable, "-c", "from dynrl_cli.experiment import warmup; "
+                               f"warmup.warm_up(full=({v},))"]) for v in todo]
+    for proc in procs:
+        proc.wait()
+
 CORRIDOR = {
     "name": "corridor",
     "room": {"width": 300.0, "height": 60.0},
