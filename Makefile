@@ -13,7 +13,9 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "dynrl needs Python >= 3.11")'
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[dev]"
+	# --no-compile: Python byte-compiles each module when first imported instead of pip
+	# compiling every installed file (torch's most of all); 85 s -> 35 s here
+	$(BIN)/python -m pip install -q --no-compile -e ".[dev]"
 	touch $(STAMP)
 
 ## Installs .venv, then compiles the engine into numba's cache (once per machine and version).
