@@ -17,14 +17,14 @@ from pathlib import Path
 from types import TracebackType
 from typing import TextIO
 
-COMPILING = "compiling the kernel (first run on this machine, about a minute)..."
+COMPILING = "compiling the kernel (first run on this machine, 15-40 s)..."
 DASK_WARMUP = ("waiting for the Dask workers to start (fresh workers load and compile the "
-               "kernel: a minute or more)...")
+               "kernels: under a minute)...")
 
 
 def kernel_is_compiled() -> bool:
     """Whether numba's cache folder holds the compiled engine kernel (if not, the first
-    run compiles it, which takes about a minute)."""
+    run compiles it: 15 s for the lean kernel, 25 s for the full one)."""
     d = os.environ.get("NUMBA_CACHE_DIR")
     if not d:
         return True  # the user's own cache setting: nothing to say

@@ -22,6 +22,9 @@ class WarmUpPlugin(WorkerPlugin):
 
     name = "dynrl-warm-up"
 
+    def __init__(self, full: tuple[bool, ...] = warmup.BOTH) -> None:
+        self.full = tuple(full)  # the kernels to compile (warmup.LEAN, warmup.FULL)
+
     async def setup(self, worker: Any) -> None:
         """Compile in a thread: the worker's event loop keeps answering the scheduler
         (heartbeats) for the half minute a cold compile takes, instead of being reported
@@ -29,22 +32,24 @@ class WarmUpPlugin(WorkerPlugin):
         import asyncio
 
         log = logging.getLogger("distributed.worker")
-        log.info("dynrl: compiling the engine before taking tasks (cache %s)",
-                 "warm: loading it" if all(warmup.cached(v) for v in warmup.BOTH)
-                 else "cold: about 40 s of CPU, both kernels")
+        which = " and ".join("full" if v else "lean" for v in self.full)
+        log.info("dynrl: compiling the engine (%s) before taking tasks (cache %s)", which,
+                 "warm: loading it" if all(warmup.cached(v) for v in self.full)
+                 else "cold: 15-40 s of CPU")
         dt = await asyncio.get_running_loop().run_in_executor(
-            None, lambda: warmup.warm_up(geometry=True, full=warmup.BOTH))
+            None, lambda: warmup.warm_up(geometry=True, full=self.full))
         log.info("dynrl: engine ready in %.1f s", dt)
 
 
-def register(client: Any, say: warmup.Say | None = None) -> float:
-    """Register :class:`WarmUpPlugin` on ``client``'s cluster and wait until every worker
-    ran it; returns the seconds that took."""
+def register(client: Any, say: warmup.Say | None = None,
+             full: tuple[bool, ...] = warmup.BOTH) -> float:
+    """Register :class:`WarmUpPlugin` (compiling the kernels ``full``) on ``client``'s
+    cluster and wait until every worker ran it; returns the seconds that took."""
     import time
 
     t0 = time.perf_counter()
     if say is not None:
         say(f"warming up {len(client.nthreads())} Dask worker(s): each compiles the engine "
             "or loads it from its cache ...")
-    client.register_plugin(WarmUpPlugin(), name=WarmUpPlugin.name)
+    client.register_plugin(WarmUpPlugin(tuple(full)), name=WarmUpPlugin.name)
     return time.perf_counter() - t0

@@ -320,7 +320,8 @@ def run_dask(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progres
 
     from dynrl_cli.experiment import dask_warmup
 
-    dask_warmup.register(client, say=warmup.to_stderr)  # every worker compiles before its tasks
+    # every worker compiles the kernels these runs need before it takes a task
+    dask_warmup.register(client, say=warmup.to_stderr, full=warmup.variants([r.spec for r in runs]))
     n = workers or sum(client.nthreads().values()) or 1
     tasks = plan_tasks(runs, n)
     qname = f"dynrl-progress-{uuid.uuid4().hex}"
