@@ -13,9 +13,13 @@ HEAVY = ("gymnasium", "numba", "pandas", "pymunk", "pydantic", "matplotlib", "da
          "distributed", "pyarrow", "numpy")
 
 
+def _proc(code: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+
+
 def _python(code: str) -> str:
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True)
+    proc = _proc(code)
+    assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout.strip()
 
 
@@ -84,13 +88,11 @@ def test_numba_starts_without_scipy_linalg_and_blas_still_works() -> None:
 
 def test_fast_exit_runs_atexit_flushes_and_keeps_the_status(tmp_path) -> None:
     mark = tmp_path / "atexit"
-    proc = subprocess.run(
-        [sys.executable, "-c",
-         "import atexit, sys\n"
-         "from dynrl_cli.cli import fast_exit\n"
-         f"atexit.register(lambda: open({str(mark)!r}, 'w').write('ran'))\n"
-         "sys.stdout.write('unflushed')\n"
-         "fast_exit(3)\n"], capture_output=True, text=True)
+    proc = _proc("import atexit, sys\n"
+                 "from dynrl_cli.cli import fast_exit\n"
+                 f"atexit.register(lambda: open({str(mark)!r}, 'w').write('ran'))\n"
+                 "sys.stdout.write('unflushed')\n"
+                 "fast_exit(3)\n")
     assert proc.returncode == 3
     assert proc.stdout == "unflushed"
     assert mark.read_text() == "ran"
@@ -99,13 +101,11 @@ def test_fast_exit_runs_atexit_flushes_and_keeps_the_status(tmp_path) -> None:
 def test_fast_exit_waits_for_a_live_thread(tmp_path) -> None:
     """With a non-daemon thread still running, the exit is Python's own, which joins it."""
     mark = tmp_path / "thread"
-    proc = subprocess.run(
-        [sys.executable, "-c",
-         "import threading, time\n"
-         "from dynrl_cli.cli import fast_exit\n"
-         f"threading.Thread(target=lambda: (time.sleep(0.3), open({str(mark)!r}, 'w')"
-         ".write('done'))).start()\n"
-         "fast_exit('bye')\n"], capture_output=True, text=True)
+    proc = _proc("import threading, time\n"
+                 "from dynrl_cli.cli import fast_exit\n"
+                 f"threading.Thread(target=lambda: (time.sleep(0.3), open({str(mark)!r}, 'w')"
+                 ".write('done'))).start()\n"
+                 "fast_exit('bye')\n")
     assert proc.returncode == 1
     assert "bye" in proc.stderr
     assert mark.read_text() == "done"
