@@ -113,11 +113,7 @@ def ensure_compiled(say: Say | None = to_stderr, full: Iterable[bool] = (LEAN,))
     todo = [v for v in full if v not in _WARM and not cached(v)]
     if not todo:
         return 0.0
-    if say is not None:
-        which = " and ".join("the full kernel" if v else "the lean kernel" for v in todo)
-        cpu = sum(_COMPILE_S[v] for v in todo)
-        say(f"compiling the engine ({which}; once per machine and dynrl version; about "
-            f"{cpu} s of CPU) ...")
+    _announce(todo, say)
     dt = warm_up(full=todo)
     if say is not None:
         say(f"compiled in {dt:.0f} s")
