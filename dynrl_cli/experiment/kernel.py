@@ -155,18 +155,15 @@ def _reset_state(g: np.ndarray, Q: np.ndarray, pol_ok: np.ndarray, b: int, s: in
 
 
 @nb.njit(cache=True)
-def _react(g: np.ndarray, st: tuple[np.ndarray, ...], full: Full, on: int, b: int, s: int,
-           replan: bool) -> bool:
-    """The reactions' answer to a detection in state s, then (``replan``) a planning
-    sweep; False when slot b has none (or in the lean kernel): the caller resets."""
-    if full is not None and on & R.ON_REACT:
-        R.on_detection(int(g[G_NX]), int(g[G_NY]), st[4], st[23], st[24], st[25], st[26],
-                       st[28], st[29], st[31], b, s, st[3][b, PF_GAMMA])
-        if replan:
-            R.replan(st[4], st[23], st[24], st[25], st[28], st[29], st[31], b,
-                     st[3][b, PF_ALPHA], st[3][b, PF_GAMMA])
-        return True
-    return False
+def _react(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, s: int, replan: bool) -> None:
+    """The reactions' answer to a detection in state s of slot b (instead of the reset),
+    then (``replan``) a planning sweep. Full kernel only: each caller tests
+    ``full is not None`` first, so the lean kernel does not even compile this."""
+    R.on_detection(int(g[G_NX]), int(g[G_NY]), st[4], st[23], st[24], st[25], st[26],
+                   st[28], st[29], st[31], b, s, st[3][b, PF_GAMMA])
+    if replan:
+        R.replan(st[4], st[23], st[24], st[25], st[28], st[29], st[31], b,
+                 st[3][b, PF_ALPHA], st[3][b, PF_GAMMA])
 
 
 @nb.njit(cache=True)
@@ -190,7 +187,9 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, full: Full)
     if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
         for s in range(Q.shape[1]):
             if affected[b, s]:
-                if not _react(g, st, full, on, b, s, False):
+                if full is not None and on & R.ON_REACT:
+                    _react(g, st, b, s, False)
+                else:
                     _reset_state(g, Q, st[23], b, s, pi[b, PI_RESET_TARGET])
                 _record_detection(si, st[8], st[21], b, s)
         if full is not None and on & R.ON_REACT:
@@ -364,7 +363,9 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                         h = h * hscale
                     if _detect(pi, pf, dfl, dint, ring, ad_sc, ad_tot, ad_var, ad_cur, b, s, h,
                                full):
-                        if not _react(g, st, full, on, b, s, True):
+                        if full is not None and on & R.ON_REACT:
+                            _react(g, st, b, s, True)
+                        else:
                             _reset_state(g, Q, pol_ok, b, s, pi[b, PI_RESET_TARGET])
                         _record_detection(si, det_count, events, b, s)
                 sf[b, SF_X] = nx
