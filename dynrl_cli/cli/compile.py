@@ -26,10 +26,9 @@ def compile_() -> None:
     from dynrl_cli.experiment import warmup
 
     t0 = time.perf_counter()
-    was = all(warmup.cached(v) for v in warmup.BOTH)
-    if not was:
-        typer.echo("compiling the engine, its lean and full kernels (once per machine and dynrl "
-                   "version; about 40 s of CPU) ...", err=True)
+    todo = [v for v in warmup.BOTH if not warmup.cached(v)]
+    was = not todo
+    warmup.announce(todo, lambda msg: typer.echo(msg, err=True))
     warmup.warm_up(geometry=True, full=warmup.BOTH)
     dt = time.perf_counter() - t0
     where = os.environ.get("NUMBA_CACHE_DIR", "numba's default cache")

@@ -31,24 +31,23 @@ def numeric(values: np.ndarray) -> pa.Array:
     return pa.Array.from_buffers(typ, len(arr), [None, pa.py_buffer(arr)])
 
 
-def constant(value: Any, n: int, typ: pa.DataType | None = None) -> pa.Array:
+def constant(value: Any, n: int) -> pa.Array:
     """``n`` copies of one Python value (str, bool, int, float) as an Arrow array, of
-    the type ``pyarrow.array([value] * n)`` would infer (or ``typ`` for a string)."""
-    if isinstance(value, str) and typ in (None, pa.string()):
+    the type ``pyarrow.array([value] * n)`` would infer."""
+    if isinstance(value, str):
         data = value.encode("utf-8")
         offsets = np.arange(n + 1, dtype=np.int32) * len(data)
         if n and int(offsets[-1]) != len(data) * n:  # past int32: let pyarrow choose
-            return pa.array([value] * n, typ)
+            return pa.array([value] * n)
         return pa.Array.from_buffers(pa.string(), n, [None, pa.py_buffer(offsets),
                                                       pa.py_buffer(data * n)])
-    if typ is None:
-        if isinstance(value, bool):
-            return numeric(np.full(n, value, dtype=np.bool_))
-        if isinstance(value, int) and -2**63 <= value < 2**63:
-            return numeric(np.full(n, value, dtype=np.int64))
-        if isinstance(value, float):
-            return numeric(np.full(n, value, dtype=np.float64))
-    return pa.array([value] * n, typ)
+    if isinstance(value, bool):
+        return numeric(np.full(n, value, dtype=np.bool_))
+    if isinstance(value, int) and -2**63 <= value < 2**63:
+        return numeric(np.full(n, value, dtype=np.int64))
+    if isinstance(value, float):
+        return numeric(np.full(n, value, dtype=np.float64))
+    return pa.array([value] * n)
 
 
 _FROM_ARROW = {pa.int64(): np.int64, pa.float64(): np.float64, pa.int32(): np.int32,

@@ -32,8 +32,8 @@ class WarmUpPlugin(WorkerPlugin):
         import asyncio
 
         log = logging.getLogger("distributed.worker")
-        which = " and ".join("full" if v else "lean" for v in self.full)
-        log.info("dynrl: compiling the engine (%s) before taking tasks (cache %s)", which,
+        log.info("dynrl: compiling the engine (%s) before taking tasks (cache %s)",
+                 warmup.names(self.full),
                  "warm: loading it" if all(warmup.cached(v) for v in self.full)
                  else "cold: 15-40 s of CPU")
         dt = await asyncio.get_running_loop().run_in_executor(

@@ -209,7 +209,7 @@ class Engine:
         self.rec_f[b] = 0.0
         self.snap_eps[b] = -1
         self.snap_eps[b, : len(spec.snapshot_episodes)] = sorted(spec.snapshot_episodes)
-        if self._full is None and K.needs_full(pi[b:b + 1], self.rxi[b:b + 1]):
+        if self._full is None and needs_full([spec]):
             raise RuntimeError("internal error: a run that needs the full kernel in a lean batch")
         K.begin_episode(self.g, self._state(), b, self._full)
         self.physics.reset_slot(b, self.world.layout.start)

@@ -57,15 +57,10 @@ from dynrl_cli.world.schedule import goal_moved, wall_progress
 #: numba drops every branch under ``full is not None`` before typing it, so Page-Hinkley,
 #: ADWIN and the reactions are not compiled (about a third of the cold compile). Any
 #: array gives the *full* kernel, with them. Both are cached, each compiled on first use;
-#: a batch that needs neither detector nor reaction runs lean (:func:`needs_full`). The
-#: code that runs is the same in both, so the records are too.
+#: a batch that needs neither detector nor reaction runs lean
+#: (:func:`dynrl_cli.experiment.engine.needs_full`). The code that runs is the same in
+#: both, so the records are too.
 Full = np.ndarray | None
-
-
-def needs_full(pi: np.ndarray, rxi: np.ndarray) -> bool:
-    """Whether slots with parameters ``pi`` and reactions ``rxi`` need the full kernel."""
-    kinds = pi[:, PI_DET_KIND]
-    return bool(((kinds == DET_PH) | (kinds == DET_ADWIN)).any() or (rxi[:, R.RX_ON] != 0).any())
 
 
 @nb.njit(cache=True)
@@ -181,7 +176,7 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, full: Full)
     e = si[b, SI_EPISODE]
     kind = pi[b, PI_DET_KIND]
     rxi = st[24]
-    on = rxi[b, R.RX_ON] if full is not None else 0  # the reactions exist only in full
+    on = rxi[b, R.RX_ON]
     if full is not None and on & (R.ON_EPDECAY | R.ON_PLAN) and e > 0:
         R.new_episode(rxi, st[26], b)
     if kind == DET_ORACLE and e == pi[b, PI_ORACLE_EP]:
@@ -317,8 +312,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
         kind = pi[b, PI_DET_KIND]
         watch = kind == DET_MACD or kind == DET_PH or kind == DET_ADWIN  # noqa: SIM109
         sample_all = pi[b, PI_SAMPLE] == SAMPLE_ALL
-        # reactions, model, planning: 0 for the paper's PD and QL, and in the lean kernel
-        on = rxi[b, R.RX_ON] if full is not None else 0
+        on = rxi[b, R.RX_ON]  # reactions, model, planning: 0 for the paper's PD and QL
         goal_boot = rxi[b, R.RX_GOALBOOT] == 1
         hscale = rxf[b, R.RXF_HSCALE]
         p_need = rxi[b, R.RX_PLAN_N] if on & R.ON_PLAN else 0
@@ -383,11 +377,10 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             x = sf[b, SF_X]
             y = sf[b, SF_Y]
             s = _cell(g, x, y)
-            a = -1
             if full is not None and on & R.ON_SELECT and rcnt[b, s] > 0:  # a boost or bonus
                 a = R.select_action(Q, pol, pol_ok, rxi, rxf, rcnt, last, b, s, tau,
                                     unif[b, c], si[b, SI_STEPS_TOTAL])
-            if a < 0:
+            else:
                 a = _sample(Q, pol, pol_ok, b, s, tau, unif[b, c])
             theta = a * dtheta + sigma * norm[b, c]
             dx = step_len * math.cos(theta)

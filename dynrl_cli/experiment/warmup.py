@@ -98,12 +98,19 @@ def warm_up(geometry: bool = False, full: Iterable[bool] = (LEAN,)) -> float:
     return time.perf_counter() - t0
 
 
-def _announce(todo: list[bool], say: Say | None) -> None:
-    if say is not None:
-        which = " and ".join("the full kernel" if v else "the lean kernel" for v in todo)
+def names(variants: Iterable[bool]) -> str:
+    """``"lean"``, ``"full"`` or ``"lean and full"``."""
+    return " and ".join("full" if v else "lean" for v in variants)
+
+
+def announce(todo: list[bool], say: Say | None) -> None:
+    """Say, through ``say``, that the kernels ``todo`` are being compiled and how long
+    that takes."""
+    if say is not None and todo:
+        kernels = "kernels" if len(todo) > 1 else "kernel"
         cpu = sum(_COMPILE_S[v] for v in todo)
-        say(f"compiling the engine ({which}; once per machine and dynrl version; about "
-            f"{cpu} s of CPU) ...")
+        say(f"compiling the engine ({names(todo)} {kernels}; once per machine and dynrl "
+            f"version; about {cpu} s of CPU) ...")
 
 
 def ensure_compiled(say: Say | None = to_stderr, full: Iterable[bool] = (LEAN,)) -> float:
@@ -113,7 +120,7 @@ def ensure_compiled(say: Say | None = to_stderr, full: Iterable[bool] = (LEAN,))
     todo = [v for v in full if v not in _WARM and not cached(v)]
     if not todo:
         return 0.0
-    _announce(todo, say)
+    announce(todo, say)
     dt = warm_up(full=todo)
     if say is not None:
         say(f"compiled in {dt:.0f} s")
