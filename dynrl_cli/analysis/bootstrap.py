@@ -152,9 +152,24 @@ def _curve_band(curves: FloatArray, window: int, n_resamples: int, level: float,
     wt = np.ascontiguousarray(w.T)
     for j in range(0, sm.shape[1], block):
         # (episodes, resamples): the order statistics along the contiguous axis
-        reps = np.partition(np.ascontiguousarray(sm[:, j:j + block].T) @ wt, [k_lo, k_hi], axis=1)
-        lo[j:j + block], hi[j:j + block] = reps[:, k_lo], reps[:, k_hi]
+        reps = np.ascontiguousarray(sm[:, j:j + block].T) @ wt
+        lo[j:j + block], hi[j:j + block] = _two_order_statistics(reps, k_lo, k_hi)
     return mean, lo, hi
+
+
+def _two_order_statistics(a: FloatArray, k_lo: int, k_hi: int) -> tuple[FloatArray, FloatArray]:
+    """The ``k_lo``-th and ``k_hi``-th smallest (from 0) of each row of ``a``, which is
+    reordered in place; ``k_lo <= k_hi``. Two partitions with one index each: NumPy
+    selects one index with SIMD code, but falls back to a scalar loop for several (about
+    4x slower here), and after the first everything right of ``k_lo`` is at least its
+    value, so the second searches only there. The values are exact, as one partition's."""
+    a.partition(k_lo, axis=1)
+    lo = a[:, k_lo].copy()
+    if k_hi == k_lo:
+        return lo, lo.copy()
+    right = a[:, k_lo + 1:]
+    right.partition(k_hi - k_lo - 1, axis=1)
+    return lo, right[:, k_hi - k_lo - 1].copy()
 
 
 def bootstrap_curve_stat(curves: np.ndarray, stat: Callable[[np.ndarray], np.ndarray],
