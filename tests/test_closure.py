@@ -4,6 +4,7 @@ one, from the geometry; the oracle resets in it; the runs' episodes agree with i
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -162,3 +163,31 @@ def test_the_numpy_free_mask_is_the_compiled_one(layout_file: str) -> None:
     pt = np.array([[250.0, 250.0, 250.0, 250.0]])
     assert np.array_equal(_free_mask(200, 200, 2.5, w, h, pt, R),
                           free_mask_numpy(200, 200, 2.5, w, h, pt, R))
+
+
+@pytest.mark.parametrize(("room", "duration", "radius"), [("paper", 175, 25.0), ("two_walls", 30, 25.0),
+                                                         ("narrow_left", 400, 15.0)])
+def test_the_guided_closure_search_finds_the_plain_bisection_s_episode(room: str, duration: int,
+                                                                       radius: float) -> None:
+    """The coarse-grid guess only orders the fine probes: the closure offset is the first
+    episode a plain bisection on the fine grid finds."""
+    from dynrl_cli.world import closure
+    from dynrl_cli.world.layout import DEFAULT_LAYOUT, load_layout
+
+    rooms = Path(__file__).resolve().parents[1] / "configs" / "layouts"
+    lay = load_layout(DEFAULT_LAYOUT if room == "paper" else rooms / f"{room}.yaml")
+    js = lay.model_dump_json()
+    before = closure._length(js, 0.0, radius, False)
+
+    def changed(k: int) -> bool:
+        return closure.differs(before, closure._length(js, k / duration, radius, False))
+
+    if not changed(duration):
+        want = None
+    else:
+        lo, hi = 0, duration
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if changed(mid) else (mid, hi)
+        want = hi
+    assert closure.closure_offset(lay, "extend", duration, radius) == want

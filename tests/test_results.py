@@ -158,69 +158,84 @@ def test_a_large_table_is_drawn_without_numba_or_pymunk_and_with_the_same_number
         assert (tmp_path / name).read_bytes() == (tmp_path / "f" / name).read_bytes(), name
 
 
-def test_saver_helper_writes_the_same_bytes_and_reports_its_errors(tmp_path: Path) -> None:
-    """Figures saved by the helper process are byte-identical to those saved in-process,
-    every figure is written whichever process took it, and the helper's failure to write
-    is raised (as the OSError it is) in the caller."""
-    from matplotlib.figure import Figure
+def _helper_case(tmp_path: Path) -> tuple[object, object, object]:
+    from dynrl_cli.analysis import report
+    from dynrl_cli.analysis.classify import ClassifyParams
 
-    from dynrl_cli.analysis.pipeline import Saver
+    d = tmp_path / "r"
+    write_synthetic(d, seeds=4, starts=(20,), episodes=60, duration=10, nochange=True)
+    mp, cp = report.parse_params(["metric.n_boot=30", "metric.band_boot=20"], report.MetricParams(),
+                                 ClassifyParams())
+    return report.load_results(d), mp, cp
 
-    def figs() -> list[tuple[str, Figure]]:
-        out = []
-        for k in range(4):
-            fig = Figure(figsize=(3, 2), layout="constrained")
-            ax = fig.subplots()
-            ax.plot(np.arange(50), np.sin(np.arange(50) / (k + 1)), label=f"curve {k}")
-            ax.legend()
-            ax.set_title(f"figure {k}")
-            out.append((f"f{k}", fig))
-        return out
 
+def test_figures_drawn_by_the_helper_are_the_same_bytes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the helper processes, every figure is written once, listed in drawing order,
+    the same bytes as drawn in-process, and the drawing helper drew some of them; the
+    tables are the same."""
+    from dynrl_cli.analysis import pipeline
+    from dynrl_cli.analysis.helper import Helper
+
+    res, mp, cp = _helper_case(tmp_path)
+    monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
     here, there = tmp_path / "here", tmp_path / "there"
     here.mkdir()
     there.mkdir()
-    plain = Saver(here, "png", 40)
-    for name, fig in figs():
-        plain(name, fig)
-    helped = Saver(there, "png", 40)
-    helped.start()
-    try:
-        for name, fig in figs():
-            helped(name, fig)
-    finally:
-        helped.close()
-    assert plain.written == helped.written == [f"f{k}.png" for k in range(4)]
-    assert plain.helped == 0 and helped.helped >= 1
+    plain = pipeline.Saver(here, "png", 40)
+    t1 = pipeline.plot_all(res, mp, cp, False, plain, [], child=False)  # type: ignore[arg-type]
+    helped = pipeline.Saver(there, "png", 40)
+    h = Helper.start(res, mp, cp, False, there, "png", 40)  # type: ignore[arg-type]
+    t2 = pipeline.plot_all(res, mp, cp, False, helped, [], child=True, helper=h)  # type: ignore[arg-type]
+    assert plain.written == helped.written and len(plain.written) >= 8
+    assert h.drawn >= 1 and not h.alive
     for name in plain.written:
         assert (here / name).read_bytes() == (there / name).read_bytes(), name
+    assert t1.summary == t2.summary or str(t1.summary) == str(t2.summary)
+    assert str(t1.paired) == str(t2.paired) and str(t1.classification) == str(t2.classification)
 
-    # a helper that dies: the figure it held and every later one are saved here
-    dead = tmp_path / "dead"
+
+def test_a_helper_that_dies_leaves_its_figures_to_the_drawing_process(tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """The drawing helper is killed before it draws: every figure is still written, drawn
+    here, the same bytes."""
+    from dynrl_cli.analysis import pipeline
+    from dynrl_cli.analysis.helper import Helper
+
+    res, mp, cp = _helper_case(tmp_path)
+    monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
+    here, dead = tmp_path / "here", tmp_path / "dead"
+    here.mkdir()
     dead.mkdir()
-    dying = Saver(dead, "png", 40)
-    dying.start()
-    try:
-        first, *rest = figs()
-        dying(*first)  # starts the helper's process and gives it the first figure
-        for proc in list(dying._pool._processes.values()):  # type: ignore[union-attr]
-            proc.kill()
-        for name, fig in rest:
-            dying(name, fig)
-    finally:
-        dying.close()
-    assert dying._pool is None  # given up after its death
+    plain = pipeline.Saver(here, "png", 40)
+    pipeline.plot_all(res, mp, cp, False, plain, [], child=False)  # type: ignore[arg-type]
+    h = Helper.start(res, mp, cp, False, dead, "png", 40)  # type: ignore[arg-type]
+    h.open()
+    assert h._pool is not None
+    h._pool.submit(int).result()  # its process is up
+    for proc in list(h._pool._processes.values()):  # type: ignore[attr-defined]
+        proc.kill()
+    saver = pipeline.Saver(dead, "png", 40)
+    pipeline.plot_all(res, mp, cp, False, saver, [], child=True, helper=h)  # type: ignore[arg-type]
+    assert saver.written == plain.written and h.drawn == 0
     for name in plain.written:
         assert (here / name).read_bytes() == (dead / name).read_bytes(), name
 
-    gone = Saver(tmp_path / "missing", "png", 40)
-    gone.start()
+
+def test_the_helpers_write_error_is_raised_as_it_is(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A figure the drawing helper cannot write (its folder is gone) raises that
+    ``OSError`` in the drawing process."""
+    from dynrl_cli.analysis import pipeline
+    from dynrl_cli.analysis.helper import Helper
+
+    res, mp, cp = _helper_case(tmp_path)
+    monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
+    ok = tmp_path / "ok"
+    ok.mkdir()
+    h = Helper.start(res, mp, cp, False, tmp_path / "missing", "png", 40)  # type: ignore[arg-type]
     with pytest.raises(OSError):
-        try:
-            gone(*figs()[0])  # the first figure goes to the idle helper
-            assert gone.helped == 1
-        finally:
-            gone.close()
+        pipeline.plot_all(res, mp, cp, False, pipeline.Saver(ok, "png", 40), [], child=True,  # type: ignore[arg-type]
+                          helper=h)
+    assert not h.alive
 
 
 def test_remembered_bands_are_the_bands(monkeypatch: pytest.MonkeyPatch) -> None:

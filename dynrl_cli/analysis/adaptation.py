@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
 from dynrl_cli.analysis.common import MetricParams
 from dynrl_cli.analysis.groups import Group
@@ -124,3 +125,14 @@ def run_area_vs_control(g: Group, ctl: Group | None) -> tuple[np.ndarray, np.nda
 def run_final(g: Group, p: MetricParams) -> np.ndarray:
     """(R,) per run: mean steps of its last ``tail`` episodes."""
     return np.asarray(M.final_level(g.steps, p.tail), dtype=np.float64)
+
+
+def progress_at(g: Group, episode: int) -> float:
+    """The changing wall's progress in ``episode`` of ``g``'s runs (memoised:
+    :mod:`dynrl_cli.analysis.facts`)."""
+    def compute() -> float:
+        from dynrl_cli.world.schedule import progress
+
+        return float(progress(g.kind, episode, g.start, g.duration, g.hold))
+
+    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute)

@@ -10,13 +10,14 @@ import math
 import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
+from dynrl_cli.analysis.adaptation import progress_at
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.paired import PairedCurve, paired_curves
 from dynrl_cli.analysis.plots import (
@@ -25,6 +26,7 @@ from dynrl_cli.analysis.plots import (
     STYLES,
     WALL,
     Curve,
+    count_colorbar,
     new_axes,
     plot_curves,
     plot_layout,
@@ -47,21 +49,10 @@ from dynrl_cli.analysis.rollout import LayoutFigure, fig1_data
 from dynrl_cli.world.layout import Layout
 
 __all__ = ["CHANGING_WALL", "REF_LINE", "STYLES", "WALL", "Curve", "new_axes", "plot_curves", "plot_layout",
-           "plot_phases", "plot_policy", "style"]
+           "plot_phases", "plot_policy", "progress_at", "style"]
 
 
 # --- the figures of dynrl plot ---------------------------------------------------------
-
-def progress_at(g: Group, episode: int) -> float:
-    """The changing wall's progress in ``episode`` of ``g``'s runs (memoised:
-    :mod:`dynrl_cli.analysis.facts`)."""
-    def compute() -> float:
-        from dynrl_cli.world.schedule import progress
-
-        return float(progress(g.kind, episode, g.start, g.duration, g.hold))
-
-    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute)
-
 
 def _snapshot_choice(g: Group, episodes: np.ndarray) -> list[int]:
     """Indices of up to three snapshots: last before the change, first after it, last."""
@@ -238,7 +229,7 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     same = [s for s in snaps if s is not None and np.array_equal(s["episodes"], eps)]
     det = np.mean([s["detections"] for s in same], axis=0)  # (K, S) cumulative
     pick = _snapshot_choice(g, eps)
-    fig = Figure(figsize=(5.6 * len(pick), 5.4), layout="constrained")
+    fig = Figure(figsize=(4.9 * len(pick) + 0.9, 5.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pick)))
     prev, prev_det = -1, np.zeros(det.shape[1])
     counts = []
@@ -247,13 +238,16 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
         prev_det = det[k]
     top = max(float(np.max(counts)), 1e-9)
     aff = res.affected(g.kind, g.layout_path) if g.changes else None
-    for ax, k, cnt in zip(axes, pick, counts, strict=True):
+    for n, (ax, k, cnt) in enumerate(zip(axes, pick, counts, strict=True)):
         e = int(eps[k])
         plot_policy(res.layout_of(g.layout_path), snaps[0]["q"][k], cnt, ax, progress=progress_at(g, e + 1), vmax=top,
-                    marked=aff, goal_moved=g.kind == "goal" and e + 1 >= g.start,
+                    marked=aff, goal_moved=g.kind == "goal" and e + 1 >= g.start, colorbar=False,
+                    y_ticks=n == 0,
                     title=f"after episode {e}: greedy actions (seed {g.seeds[0]})\n"
                           f"detections in episodes {prev + 1}-{e}, mean of {len(same)} runs")
         prev = e
+    # the panels share one count scale (vmax=top), so one colorbar serves them all
+    count_colorbar(axes[0].images[0], list(axes), top)
     note = " (dashed cells: affected, ground truth)" if aff is not None else ""
     who = g.method if g.paper else f"{g.method} {g.detector}"
     fig.suptitle(f"{who}, {g.change_label()}{note}", fontsize=11)
@@ -345,8 +339,18 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._+-]+", "", text)
 
 
+#: A figure to draw: its file stem and the call that builds it (None: nothing to draw).
+Job = tuple[str, Callable[[], Figure | None]]
+
+
+def _paired_figure(res: Results, ql: Sequence[Group], pd: Sequence[Group], p: MetricParams,
+                   varying: Sequence[str], pv: Sequence[Group]) -> Figure | None:
+    pairs = paired_curves(res, ql, pd, p)
+    return figure_paired(pairs, "PD - QL", p, varying, pv) if pairs else None
+
+
 def _per_detector(res: Results, gs: Sequence[Group], typed: Sequence[Typed], sfx: str, p: MetricParams,
-                  cp: ClassifyParams, log_y: bool, varying: Sequence[str]) -> Iterator[tuple[str, Figure]]:
+                  cp: ClassifyParams, log_y: bool, varying: Sequence[str]) -> Iterator[Job]:
     """Figures of a table with more than the paper's case: per detector and change kind
     (steps, detections, entropy), per change kind and start (the detectors compared),
     and the policy per group."""
@@ -357,25 +361,67 @@ def _per_detector(res: Results, gs: Sequence[Group], typed: Sequence[Typed], sfx
         who = detector_label(mine[0]) if det == "none" else f"{mine[0].method} {det}"
         for kind in kinds:
             sel = [g for g in mine if g.kind == kind or not g.changes]
-            yield f"steps_{_slug(det)}_{kind}{sfx}", figure_steps(res, sel, p, log_y, varying, label=who)
+            yield f"steps_{_slug(det)}_{kind}{sfx}", partial(figure_steps, res, sel, p, log_y, varying, label=who)
             if det != "none":
                 yield (f"detections_{_slug(det)}_{kind}{sfx}",
-                       figure_detections(sel, p, varying, label=who))
+                       partial(figure_detections, sel, p, varying, label=who))
             ids = {id(g) for g in sel}
             mt = [t for t in typed if id(t.group) in ids]
             if mt:
-                yield f"entropy_{_slug(det)}_{kind}{sfx}", figure_entropy(mt, cp, p, varying, label=who)
+                yield f"entropy_{_slug(det)}_{kind}{sfx}", partial(figure_entropy, mt, cp, p, varying, label=who)
     changes = sorted({(g.kind, g.start) for g in gs if g.changes},
                      key=lambda ks: (kind_order(ks[0]), ks[1]))
     for kind, start in changes:
         sel = sorted((g for g in gs if g.changes and g.kind == kind and g.start == start),
                      key=lambda g: detector_order(g.detector))
-        yield f"compare_{kind}_{start}{sfx}", figure_compare(res, sel, p, log_y, varying)
+        yield f"compare_{kind}_{start}{sfx}", partial(figure_compare, res, sel, p, log_y, varying)
     for g in gs:
-        fig = figure_policy(res, g, p)
-        if fig is not None:
-            where = f"{g.kind}_start{g.start}" if g.changes else "nochange"
-            yield f"policy_{_slug(g.detector)}_{where}{sfx}", fig
+        where = f"{g.kind}_start{g.start}" if g.changes else "nochange"
+        yield f"policy_{_slug(g.detector)}_{where}{sfx}", partial(figure_policy, res, g, p)
+
+
+def figure_jobs(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p: MetricParams,
+                cp: ClassifyParams, log_y: bool, *, varying: Sequence[str] | None = None,
+                paper: bool | None = None, fig1: bool = True) -> list[Job]:
+    """Every figure of ``dynrl plot`` as (file stem, builder), in drawing order; nothing is
+    computed until a builder is called, so another process can enumerate the same jobs
+    and draw some of them (:mod:`dynrl_cli.analysis.helper`). A builder returns None
+    when its figure has nothing to show (no snapshots, no seed in common). Arguments as
+    :func:`build_figures`."""
+    if varying is None:
+        varying = varying_conditions(groups)
+    if paper is None:
+        paper = paper_only(groups)
+    jobs: list[Job] = []
+    if fig1:
+        def layout_figure() -> Figure:
+            f1 = fig1_data(res, groups, p.greedy_steps, p.seed)
+            return figure_layout(res.layout_of(f1.layout_path), f1, res.step_mm)
+
+        jobs.append(("fig1_layout", layout_figure))
+    for cond, gs in _split(groups).items():
+        sfx = _suffix(cond, varying)
+        pv = paper_view(gs)
+        for method, stem in (("QL", "fig2_steps_ql"), ("PD", "fig3_steps_pd")):
+            mg = [g for g in pv if g.method == method]
+            if mg:
+                jobs.append((stem + sfx, partial(figure_steps, res, mg, p, log_y, varying)))
+        pd = [g for g in pv if g.method == "PD"]
+        if pd:
+            jobs.append(("fig4_detections_pd" + sfx, partial(figure_detections, pd, p, varying)))
+        ql = [g for g in pv if g.method == "QL"]
+        if ql and pd:
+            jobs.append(("fig5_paired_pd_ql" + sfx, partial(_paired_figure, res, ql, pd, p, varying, pv)))
+        if not paper:
+            jobs.extend(_per_detector(res, gs, typed, sfx, p, cp, log_y, varying))
+            continue
+        for method in sorted({g.method for g in gs}):
+            mt = [t for t in typed if t.group.condition == cond and t.group.method == method]
+            jobs.append((f"entropy_{method.lower()}{sfx}", partial(figure_entropy, mt, cp, p, varying)))
+        for g in gs:
+            where = f"start{g.start}" if g.changes else "nochange"
+            jobs.append((f"policy_{g.method.lower()}_{where}{sfx}", partial(figure_policy, res, g, p)))
+    return jobs
 
 
 def build_figures(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p: MetricParams,
@@ -390,34 +436,7 @@ def build_figures(res: Results, groups: Sequence[Group], typed: Sequence[Typed],
     the entropy and policy figures are drawn per detector and kind, with the
     per-detector steps and detections figures and the comparisons (see docs/metrics.md).
     """
-    if varying is None:
-        varying = varying_conditions(groups)
-    if paper is None:
-        paper = paper_only(groups)
-    if fig1:
-        f1 = fig1_data(res, groups, p.greedy_steps, p.seed)
-        yield "fig1_layout", figure_layout(res.layout_of(f1.layout_path), f1, res.step_mm)
-    for cond, gs in _split(groups).items():
-        sfx = _suffix(cond, varying)
-        pv = paper_view(gs)
-        for method, stem in (("QL", "fig2_steps_ql"), ("PD", "fig3_steps_pd")):
-            mg = [g for g in pv if g.method == method]
-            if mg:
-                yield stem + sfx, figure_steps(res, mg, p, log_y, varying)
-        pd = [g for g in pv if g.method == "PD"]
-        if pd:
-            yield "fig4_detections_pd" + sfx, figure_detections(pd, p, varying)
-        pairs = paired_curves(res, [g for g in pv if g.method == "QL"], pd, p)
-        if pairs:
-            yield "fig5_paired_pd_ql" + sfx, figure_paired(pairs, "PD - QL", p, varying, pv)
-        if not paper:
-            yield from _per_detector(res, gs, typed, sfx, p, cp, log_y, varying)
-            continue
-        for method in sorted({g.method for g in gs}):
-            mt = [t for t in typed if t.group.condition == cond and t.group.method == method]
-            yield f"entropy_{method.lower()}{sfx}", figure_entropy(mt, cp, p, varying)
-        for g in gs:
-            fig = figure_policy(res, g, p)
-            if fig is not None:
-                where = f"start{g.start}" if g.changes else "nochange"
-                yield f"policy_{g.method.lower()}_{where}{sfx}", fig
+    for name, build in figure_jobs(res, groups, typed, p, cp, log_y, varying=varying, paper=paper, fig1=fig1):
+        fig = build()
+        if fig is not None:
+            yield name, fig

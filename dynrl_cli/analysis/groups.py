@@ -145,3 +145,23 @@ def varying_conditions(groups: Sequence[Group]) -> list[str]:
 def condition_text(g: Group, varying: Sequence[str]) -> str:
     return ", ".join(f"{n}={v}" for n, v in g.condition if n in varying)
 
+
+def parts(groups: Sequence[Group]) -> list[list[Group]]:
+    """The groups split by swept values and layout, in group order: the *parts* ``dynrl
+    plot`` draws one at a time."""
+    out: dict[tuple[Any, ...], list[Group]] = {}
+    for g in groups:
+        out.setdefault((g.extras, str(g.layout_path or "")), []).append(g)
+    return list(out.values())
+
+
+def borrowed(part: Sequence[Group], groups: Sequence[Group]) -> list[Group]:
+    """No-change groups of other parts a part's classification falls back on: for each
+    (method, detector) of the part without no-change runs of its own, the first such."""
+    have = {(g.method, g.detector) for g in part if not g.changes}
+    out = []
+    for md in sorted({(g.method, g.detector) for g in part} - have):
+        h = next((x for x in groups if not x.changes and (x.method, x.detector) == md), None)
+        if h is not None:
+            out.append(h)
+    return out

@@ -133,10 +133,13 @@ class Results:
 
         return read_curves([self.run_file[k] for k in keys], keys, columns, episodes, CURVE_DTYPES)
 
-    def _snap_path(self, run_key: str) -> Path:
+    def snapshot_path(self, run_key: str) -> Path:
+        """Where the run's snapshot file is (it may not exist)."""
         from dynrl_cli.experiment import store
 
         return store.snapshot_path(self.run_folder.get(run_key, self.path), run_key)
+
+    _snap_path = snapshot_path
 
     def snapshot(self, run_key: str) -> dict[str, np.ndarray] | None:
         p = self._snap_path(run_key)

@@ -186,9 +186,20 @@ def plot_layout(layout: Layout, ax: Axes | None = None, *, progress: float = 0.0
     return ax
 
 
+def count_colorbar(im: Any, axes: Sequence[Axes], top: float) -> Any:
+    """The colorbar of :func:`plot_policy`'s detection counts (``im``), beside ``axes``,
+    showing counts 0..``top`` (the image's scale reaches further, so cells stay mid-grey
+    at most)."""
+    cb = axes[0].figure.colorbar(im, ax=list(axes), shrink=0.8, pad=0.02)
+    cb.set_label("detections per state")
+    cb.ax.set_ylim(0, max(float(top), 1e-9))
+    return cb
+
+
 def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | None = None, *,
                 progress: float = 0.0, title: str | None = None, vmax: float | None = None,
-                marked: np.ndarray | None = None, goal_moved: bool = False) -> Axes:
+                marked: np.ndarray | None = None, goal_moved: bool = False, colorbar: bool = True,
+                y_ticks: bool = True) -> Axes:
     """Greedy action per state as arrows over per-state detection counts (grey cells).
 
     Args:
@@ -199,6 +210,9 @@ def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | No
             most so that arrows remain visible.
         marked: bool (S,), states outlined (e.g. the states counted as affected).
         goal_moved: draw the moved goal area (``layout.goal_after``) instead of the first.
+        colorbar: give the axes its own colorbar; False when panels share one
+            (:func:`count_colorbar`, as the policy figures do).
+        y_ticks: label the y axis (False: a panel right of one that does).
     """
     ax = new_axes(ax, (5.6, 5.0))
     nx, ny = layout.grid.nx, layout.grid.ny
@@ -208,10 +222,12 @@ def plot_policy(layout: Layout, q: np.ndarray, counts: np.ndarray, ax: Axes | No
     top = max(top, 1e-9)
     im = ax.imshow(cnt, origin="lower", extent=(0, w, 0, h), cmap="Greys", vmin=0, vmax=top * 1.8,
                    interpolation="nearest", zorder=0)
-    cb = ax.figure.colorbar(im, ax=ax, shrink=0.8)
-    cb.set_label("detections per state")
-    cb.ax.set_ylim(0, top)
+    if colorbar:
+        count_colorbar(im, [ax], top)
     _room(layout, ax, grid=True, goal_moved=goal_moved)
+    if not y_ticks:
+        ax.set_yticks([])
+        ax.set_ylabel("")
     c = layout.changing_segment(progress)
     ax.plot([c[0], c[2]], [c[1], c[3]], zorder=4, **CHANGING_WALL)
     qa = np.asarray(q, dtype=np.float64)

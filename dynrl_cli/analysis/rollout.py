@@ -139,7 +139,12 @@ def fig1_data(res: Results, groups: Sequence[Group], max_steps: int, seed: int =
     in that group's own room."""
     src = fig1_source(groups)
     lp = src.layout_path or res.layout_path
-    return facts.ask("fig1", (src.run_keys[0], str(lp), int(max_steps), int(seed)),
+    # the snapshot file's identity is in the key: another folder may hold a run of the
+    # same key (the same config) with other Q-values
+    snap = res.snapshot_path(src.run_keys[0])
+    st = snap.stat() if snap.is_file() else None
+    ident = (str(snap.resolve()), st.st_size, st.st_mtime_ns) if st is not None else (str(snap), 0, 0)
+    return facts.ask("fig1", (src.run_keys[0], *ident, str(lp), int(max_steps), int(seed)),
                      lambda: _fig1_data(res, src, lp, max_steps, seed))
 
 

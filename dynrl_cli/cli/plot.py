@@ -126,6 +126,11 @@ def plot(
 
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150) -> None:
+    from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper
+
+    # the answering process first, before this one loads Matplotlib and the tables
+    helper = Helper.start(res, mp, cp, log_y, figdir, fmt.value, dpi) if len(res.run_names) >= CHILD_MIN_RUNS else None
+
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.paired import format_paired
     from dynrl_cli.analysis.pipeline import Saver, plot_all
@@ -138,7 +143,7 @@ def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dp
 
     one_blas_thread()  # small products only: BLAS threads would just spin
     gc.freeze()  # the libraries' objects: never garbage, so the collections above skip them
-    t = plot_all(res, mp, cp, log_y, save, notes, child=True)
+    t = plot_all(res, mp, cp, log_y, save, notes, child=True, helper=helper)
     groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,
                                                     t.classification)
     for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("paired.csv", prows),

@@ -28,6 +28,7 @@ One function per change kind (see :mod:`dynrl_cli.world.schedule`):
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 
 import numpy as np
 
@@ -36,6 +37,7 @@ from dynrl_cli.world.layout import Layout
 from dynrl_cli.world.schedule import KIND_ABRUPT, KIND_EXTEND, KIND_GOAL, KIND_RETRACT, KINDS
 
 RES = 0.5  # mm, grid spacing of the shortest paths used here
+COARSE = 2.5  # mm, the grid that only guesses where the closure is (see _offset)
 REL_TOL = 0.03  # a path differs when its length changes by more than 3 %
 
 
@@ -47,13 +49,13 @@ def differs(before: float, after: float) -> bool:
 
 
 @functools.lru_cache(maxsize=64)
-def _length(layout_json: str, progress: float, radius: float, goal_moved: bool) -> float:
+def _length(layout_json: str, progress: float, radius: float, goal_moved: bool, res: float = RES) -> float:
     lay = Layout.model_validate_json(layout_json)
     if goal_moved:
         if lay.goal_after is None:
             raise ValueError("change kind 'goal' needs the layout's goal_after")
         lay = lay.model_copy(update={"goal": lay.goal_after})
-    return shortest_path_length(lay, progress, radius, RES)
+    return shortest_path_length(lay, progress, radius, res)
 
 
 def path_length(layout: Layout, progress: float, radius: float, goal_moved: bool = False) -> float:
@@ -72,12 +74,41 @@ def _offset(layout_json: str, kind: int, duration: int, radius: float) -> int | 
     if kind not in (KIND_EXTEND, KIND_RETRACT):
         return None
 
-    def changed(k: int) -> bool:  # the wall of episode start + k, progress k / duration
-        return differs(before, _length(layout_json, k / duration, radius, False))
+    def changed(k: int, res: float = RES) -> bool:  # the wall of episode start + k, progress k / duration
+        ref = before if res == RES else _length(layout_json, 0.0, radius, False, res)
+        return differs(ref, _length(layout_json, k / duration, radius, False, res))
 
     if not changed(duration):
         return None
+    # changed(k) is monotone in k (the wall only grows, so paths only lengthen): the answer
+    # is the first k with changed(k). A bisection on a 5x coarser grid (25x fewer cells)
+    # guesses it; the fine grid then checks the guess and its neighbour, and bisects
+    # between the bounds they give. Any probe order finds the same first k of a monotone
+    # predicate, so the answer is the plain bisection's, with 2-4 fine paths instead of 8.
     lo, hi = 0, duration  # changed(lo) is False (the initial wall), changed(hi) is True
+    guess = _first_changed(lambda k: changed(k, COARSE), duration)
+    if 0 < guess < duration:
+        if changed(guess):
+            hi = guess
+            if guess - 1 > lo and not changed(guess - 1):
+                lo = guess - 1
+        else:
+            lo = guess
+            if guess + 1 < hi and changed(guess + 1):
+                hi = guess + 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if changed(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _first_changed(changed: Callable[[int], bool], duration: int) -> int:
+    """The first k in 1..duration with ``changed(k)`` by bisection (``duration`` if none
+    before it; monotone predicates)."""
+    lo, hi = 0, duration
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if changed(mid):

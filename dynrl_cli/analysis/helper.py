@@ -1,0 +1,296 @@
+"""The helper processes of ``dynrl plot``: one answers the world's questions, one draws
+figures.
+
+The *answering* process (:func:`answer_for`) opens the same results, builds the same
+groups and asks every question the plot will ask of the geometry, the ground truth and
+the simulator (:func:`foresee`); it returns the memo of :mod:`dynrl_cli.analysis.facts`
+and exits, so neither the drawing process nor the drawing helper ever loads numba or
+Pymunk (about 70 MB). The *drawing* helper (:func:`init`, :func:`take_answers`,
+:func:`draw`) is given those answers and then builds and saves any figure it is handed,
+by part and file stem: the figure jobs are enumerated there exactly as in the drawing
+process (:func:`dynrl_cli.analysis.figures.figure_jobs`), from the same groups and
+classifications, so the figures are the same bytes whichever process draws them.
+
+:class:`Helper` is the drawing process's side of both. Nothing here imports Matplotlib
+before a figure is drawn, so ``dynrl plot`` starts the answering process first thing.
+"""
+
+from __future__ import annotations
+
+import pickle
+import threading
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, Future
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from dynrl_cli.analysis import facts
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.analysis.common import MetricParams
+    from dynrl_cli.analysis.loading import Results
+
+#: Runs from which ``dynrl plot`` uses the helper processes (below, their start-up costs
+#: more than they save).
+CHILD_MIN_RUNS = 50
+
+#: A figure to draw: its file stem and the call that builds it (None: nothing to draw).
+Job = tuple[str, "Callable[[], Figure | None]"]
+
+_STATE: dict[str, Any] = {}
+
+
+def foresee(res: Any, groups: Sequence[Any], mp: Any, cp: Any) -> None:
+    """Ask every question ``dynrl plot`` asks of ``groups``, so that
+    :func:`dynrl_cli.analysis.facts.known` holds the answers: the references of each
+    group, its affected and reachable states, the wall's progress at its first run's
+    snapshots, and fig. 1's rollouts."""
+    from dynrl_cli.analysis import adaptation as A
+    from dynrl_cli.analysis.classification import reachable_states
+    from dynrl_cli.analysis.groups import parts
+    from dynrl_cli.analysis.rollout import fig1_data
+
+    for g in groups:
+        A.reference_of(res, g)
+        res.optimal_lengths(g.kind, g.layout_path)
+        res.affected(g.kind, g.layout_path)
+        A.scale(res, g)
+        reachable_states(res, g)
+        snap = res.snapshot(g.run_keys[0])
+        if snap is not None:
+            for e in snap["episodes"]:
+                A.progress_at(g, int(e) + 1)
+    if groups:  # fig. 1 is drawn with the first part (dynrl_cli.analysis.pipeline.plot_all)
+        fig1_data(res, parts(groups)[0], mp.greedy_steps, mp.seed)
+
+
+def answer_for(out: str, controls: list[str], mp: Any, cp: Any) -> bytes:
+    """In the answering process: open the results, build the groups, ask everything;
+    the pickled facts memo."""
+    from dynrl_cli.analysis.common import one_blas_thread
+    from dynrl_cli.analysis.groups import build_groups
+    from dynrl_cli.analysis.loading import load_results
+
+    one_blas_thread()
+    res = load_results(out, controls)
+    foresee(res, build_groups(res, []), mp, cp)
+    return pickle.dumps(facts.known())
+
+
+def init(out: str, controls: list[str], mp: Any, cp: Any, log_y: bool, folder: str, fmt: str,
+         dpi: int) -> None:
+    """In the drawing helper, once: open the results and build the groups as the drawing
+    process does; keep where and how figures are saved."""
+    from dynrl_cli.analysis.common import one_blas_thread
+    from dynrl_cli.analysis.groups import build_groups
+    from dynrl_cli.analysis.loading import load_results
+
+    one_blas_thread()
+    res = load_results(out, controls)
+    _STATE.clear()
+    _STATE.update(res=res, groups=build_groups(res, []), mp=mp, cp=cp, log_y=log_y, folder=Path(folder),
+                  fmt=fmt, dpi=dpi, part=None, jobs={})
+
+
+def take_answers(data: bytes) -> None:
+    """In the drawing helper: install the answering process's memo."""
+    import gc
+
+    facts.install(pickle.loads(data))
+    gc.freeze()  # the libraries' objects: never garbage (as in the drawing process)
+
+
+def _jobs_of(index: int) -> dict[str, Any]:
+    """The figure jobs of part ``index``; the previous part's curves are dropped first."""
+    if _STATE["part"] == index:
+        return _STATE["jobs"]
+    from dynrl_cli.analysis import figures
+    from dynrl_cli.analysis.classification import classify_groups
+    from dynrl_cli.analysis.groups import borrowed, parts, varying_conditions
+
+    res, groups, mp, cp = _STATE["res"], _STATE["groups"], _STATE["mp"], _STATE["cp"]
+    for g in groups:
+        g.release()
+    part = parts(groups)[index]
+    context = [*part, *borrowed(part, groups)]
+    typed = classify_groups(context, cp, res, [], only=part)
+    jobs = figures.figure_jobs(res, part, typed, mp, cp, _STATE["log_y"], varying=varying_conditions(groups),
+                               paper=figures.paper_only(groups), fig1=index == 0)
+    _STATE.update(part=index, jobs=dict(jobs))
+    return _STATE["jobs"]
+
+
+def draw(index: int, name: str) -> bool:
+    """In the helper: build figure ``name`` of part ``index`` and save it; False when it
+    has nothing to show. A write error is raised as the ``OSError`` it is."""
+    from dynrl_cli.analysis.pipeline import save_figure
+
+    fig = _jobs_of(index)[name]()
+    if fig is None:
+        return False
+    save_figure(fig, _STATE["folder"] / f"{name}.{_STATE['fmt']}", _STATE["dpi"])
+    return True
+
+
+# ---------------------------------------------------------------------------------------
+# The drawing process's side
+
+
+def _spawn(initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()) -> Executor | None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    try:
+        return ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=initializer,
+                                   initargs=initargs)
+    except (OSError, RuntimeError):
+        return None
+
+
+class Helper:
+    """Both helper processes, from the drawing process.
+
+    :meth:`start` spawns the answering process at once. :meth:`open` spawns the drawing
+    helper (best while this process waits for the answers: it starts on the core the
+    wait leaves idle); :meth:`install` installs the answers here and hands them on.
+    :meth:`draw_part` then draws a part's jobs here from the front and in the helper
+    from the back, one at a time, fed by a thread so the helper never waits.
+
+    A figure the helper fails to write raises its ``OSError`` here. If a helper itself
+    fails (dies, raises), it is given up: its figures are drawn here and the answers it
+    did not give are computed here, so the results never depend on it.
+    """
+
+    def __init__(self, answers: Future[bytes] | None, answering: Executor | None, spec: tuple[Any, ...]) -> None:
+        self._answers, self._answering, self._spec = answers, answering, spec
+        self._pool: Executor | None = None
+        self._error: OSError | None = None
+        self.drawn = 0  # figures the drawing helper saved
+
+    @classmethod
+    def start(cls, res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool, folder: Path, fmt: str,
+              dpi: int) -> Helper:
+        """Spawn the answering process on ``res``'s folders (if it cannot be started, the
+        answers are computed here)."""
+        where = (str(res.path), [str(c) for c in res.controls])
+        answering = _spawn()
+        answers = None
+        if answering is not None:
+            try:
+                answers = answering.submit(answer_for, *where, mp, cp)
+            except RuntimeError:
+                answering = None
+        return cls(answers, answering, (*where, mp, cp, log_y, str(folder), fmt, dpi))
+
+    def answered(self) -> bool:
+        """Whether the answers are there (or will not come)."""
+        return self._answers is None or self._answers.done()
+
+    def open(self) -> None:
+        """Spawn the drawing helper (once)."""
+        if self._pool is None and self._spec is not None:
+            self._pool = _spawn(init, self._spec)
+            self._spec = None  # type: ignore[assignment]
+
+    def install(self) -> bool:
+        """Wait for the answers and install them here and in the drawing helper; False
+        (nothing installed, the answers are computed here, no drawing helper) if the
+        answering process failed."""
+        try:
+            if self._answers is None:
+                raise RuntimeError("no answering process")
+            data = self._answers.result()
+            facts.install(pickle.loads(data))
+        except Exception:
+            self.stop()
+            return False
+        finally:
+            if self._answering is not None:
+                self._answering.shutdown(wait=False)
+                self._answering = None
+        self.open()
+        if self._pool is not None:
+            try:
+                self._pool.submit(take_answers, data)
+            except RuntimeError:
+                self.stop()
+        return True
+
+    @property
+    def alive(self) -> bool:
+        return self._pool is not None
+
+    def _feed(self, index: int, todo: deque[Job], saved: dict[str, bool], failed: list[Job]) -> None:
+        """The feeding thread: hand the helper the last job left until none is."""
+        while self._pool is not None:
+            try:
+                name, build = todo.pop()
+            except IndexError:
+                return
+            try:
+                saved[name] = bool(self._pool.submit(draw, index, name).result())
+                self.drawn += saved[name]
+            except OSError as exc:
+                self._error = exc
+                return
+            except Exception:  # the helper died or could not draw it: drawn here
+                failed.append((name, build))
+                self.stop()
+                return
+
+    def draw_part(self, index: int, jobs: Sequence[Job], here: Callable[[str, Figure], None], *,
+                  before: Callable[[], None] = lambda: None) -> dict[str, bool]:
+        """Draw part ``index``'s ``jobs``: the helper takes them from the back at once,
+        this process runs ``before`` (the part's tables), then takes them from the front
+        and saves each with ``here``. Returns stem -> whether a figure was written."""
+        todo: deque[Job] = deque(jobs)
+        saved: dict[str, bool] = {}
+        failed: list[Job] = []
+        feeder = None
+        if self._pool is not None:
+            feeder = threading.Thread(target=self._feed, args=(index, todo, saved, failed), daemon=True)
+            feeder.start()
+        try:
+            before()
+            while True:
+                if self._error is not None:
+                    raise self._error
+                try:
+                    name, build = todo.popleft()
+                except IndexError:
+                    break
+                fig = build()
+                saved[name] = fig is not None
+                if fig is not None:
+                    here(name, fig)
+        finally:
+            if feeder is not None:
+                feeder.join()
+        if self._error is not None:
+            raise self._error
+        for name, build in failed:
+            fig = build()
+            saved[name] = fig is not None
+            if fig is not None:
+                here(name, fig)
+        return saved
+
+    def stop(self) -> None:
+        """Give up the helpers (what they held is then done here)."""
+        for pool in (self._pool, self._answering):
+            if pool is not None:
+                pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = self._answering = None
+
+    def close(self) -> None:
+        """Stop both helpers, waiting for the drawing helper's last figure."""
+        if self._answering is not None:
+            self._answering.shutdown(wait=False, cancel_futures=True)
+            self._answering = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
