@@ -11,6 +11,7 @@ import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -50,6 +51,31 @@ from dynrl_cli.world.layout import Layout
 
 __all__ = ["CHANGING_WALL", "REF_LINE", "STYLES", "WALL", "Curve", "new_axes", "plot_curves", "plot_layout",
            "plot_phases", "plot_policy", "progress_at", "style"]
+
+
+#: Resolution of the saved figures (dots per inch).
+DPI = 150
+#: zlib level of the PNGs: 3 instead of Pillow's 6 costs a quarter less time for the same
+#: size within 2 % (measured on the paper's figures: 0.69 s against 0.94 s, 3.7 MB
+#: against 3.8 MB for the 13).
+PNG_COMPRESS = 3
+
+
+def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
+    """Save ``fig`` (format from the suffix) and free its artists at once."""
+    import gc
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    if path.suffix.lower() == ".png":
+        fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS})
+    else:
+        fig.savefig(path, dpi=dpi)
+    # a figure's reference cycles wait for the collector: run it now, cheap once the
+    # libraries' objects are frozen (gc.freeze, in the CLI). Not fig.clear(): it clears
+    # every axes first, which costs as much as creating them.
+    gc.collect()
 
 
 # --- the figures of dynrl plot ---------------------------------------------------------
@@ -229,7 +255,7 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     same = [s for s in snaps if s is not None and np.array_equal(s["episodes"], eps)]
     det = np.mean([s["detections"] for s in same], axis=0)  # (K, S) cumulative
     pick = _snapshot_choice(g, eps)
-    fig = Figure(figsize=(4.9 * len(pick) + 0.9, 5.4), layout="constrained")
+    fig = Figure(figsize=(4.5 * len(pick) + 1.0, 5.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pick)))
     prev, prev_det = -1, np.zeros(det.shape[1])
     counts = []

@@ -64,7 +64,7 @@ def foresee(res: Any, groups: Sequence[Any], mp: Any, cp: Any) -> None:
         if snap is not None:
             for e in snap["episodes"]:
                 A.progress_at(g, int(e) + 1)
-    if groups:  # fig. 1 is drawn with the first part (dynrl_cli.analysis.pipeline.plot_all)
+    if groups:  # fig. 1 is drawn with the first part (the pipeline's plot_all)
         fig1_data(res, parts(groups)[0], mp.greedy_steps, mp.seed)
 
 
@@ -127,7 +127,7 @@ def _jobs_of(index: int) -> dict[str, Any]:
 def draw(index: int, name: str) -> bool:
     """In the helper: build figure ``name`` of part ``index`` and save it; False when it
     has nothing to show. A write error is raised as the ``OSError`` it is."""
-    from dynrl_cli.analysis.pipeline import save_figure
+    from dynrl_cli.analysis.figures import save_figure
 
     fig = _jobs_of(index)[name]()
     if fig is None:

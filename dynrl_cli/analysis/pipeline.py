@@ -19,9 +19,12 @@ from dynrl_cli.analysis import bootstrap, figures, paired, tables
 from dynrl_cli.analysis.classification import classification_rows, classify_groups
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.common import MetricParams
-from dynrl_cli.analysis.figures import Job
+from dynrl_cli.analysis.figures import DPI, PNG_COMPRESS, Job, save_figure
 from dynrl_cli.analysis.groups import Group, borrowed, build_groups, parts, varying_conditions
 from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper
+
+__all__ = ["CHILD_MIN_RUNS", "DPI", "PNG_COMPRESS", "Helper", "PlotTables", "Saver", "plot_all", "prefill_bands",
+           "save_figure"]
 from dynrl_cli.analysis.loading import Results
 
 
@@ -35,31 +38,6 @@ class PlotTables:
     classification: list[dict[str, Any]] = field(default_factory=list)
     groups: list[Group] = field(default_factory=list)
     varying: list[str] = field(default_factory=list)
-
-
-#: Resolution of the saved figures (dots per inch).
-DPI = 150
-#: zlib level of the PNGs: 3 instead of Pillow's 6 costs a quarter less time for the same
-#: size within 2 % (measured on the paper's figures: 0.69 s against 0.94 s, 3.7 MB
-#: against 3.8 MB for the 13).
-PNG_COMPRESS = 3
-
-
-def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
-    """Save ``fig`` (format from the suffix) and free its artists at once."""
-    import gc
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    if path.suffix.lower() == ".png":
-        fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS})
-    else:
-        fig.savefig(path, dpi=dpi)
-    # a figure's reference cycles wait for the collector: run it now, cheap once the
-    # libraries' objects are frozen (gc.freeze, in the CLI). Not fig.clear(): it clears
-    # every axes first, which costs as much as creating them.
-    gc.collect()
 
 
 class Saver:
