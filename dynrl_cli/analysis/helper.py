@@ -17,6 +17,7 @@ before a figure is drawn, so ``dynrl plot`` starts the answering process first t
 
 from __future__ import annotations
 
+import contextlib
 import pickle
 import threading
 from collections import deque
@@ -94,6 +95,10 @@ def init(out: str, controls: list[str], mp: Any, cp: Any, log_y: bool, folder: s
     _STATE.clear()
     _STATE.update(res=res, groups=build_groups(res, []), mp=mp, cp=cp, log_y=log_y, folder=Path(folder),
                   fmt=fmt, dpi=dpi, part=None, jobs={})
+    # the figures' libraries now, while the answers are being computed
+    import matplotlib.backends.backend_agg  # noqa: F401
+
+    import dynrl_cli.analysis.figures  # noqa: F401
 
 
 def take_answers(data: bytes) -> None:
@@ -140,6 +145,18 @@ def draw(index: int, name: str) -> bool:
 # The drawing process's side
 
 
+def run_files(folders: Sequence[Path]) -> int:
+    """How many run files the folders hold (their ``runs/*.parquet``), without opening any:
+    whether a plot is large enough for the helpers, known before the table is read."""
+    from dynrl_cli.experiment.store import RUNS
+
+    n = 0
+    for f in folders:
+        with contextlib.suppress(OSError):
+            n += sum(1 for e in (Path(f) / RUNS).iterdir() if e.name.endswith(".parquet"))
+    return n
+
+
 def _spawn(initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()) -> Executor | None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -172,11 +189,13 @@ class Helper:
         self.drawn = 0  # figures the drawing helper saved
 
     @classmethod
-    def start(cls, res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool, folder: Path, fmt: str,
-              dpi: int) -> Helper:
-        """Spawn the answering process on ``res``'s folders (if it cannot be started, the
-        answers are computed here)."""
-        where = (str(res.path), [str(c) for c in res.controls])
+    def start(cls, res: Results | tuple[Path, Sequence[Path]], mp: MetricParams, cp: ClassifyParams, log_y: bool,
+              folder: Path, fmt: str, dpi: int) -> Helper:
+        """Spawn the answering process on the results folder and its controls (``res``, or
+        the two paths before they are opened); if it cannot be started, the answers are
+        computed here."""
+        path, controls = (res.path, res.controls) if not isinstance(res, tuple) else res
+        where = (str(path), [str(c) for c in controls])
         answering = _spawn()
         answers = None
         if answering is not None:
@@ -191,10 +210,16 @@ class Helper:
         return self._answers is None or self._answers.done()
 
     def open(self) -> None:
-        """Spawn the drawing helper (once)."""
+        """Spawn the drawing helper (once). Its process starts at once (a pool starts its
+        process on the first task: here an empty one), so it is ready when the answers are."""
         if self._pool is None and self._spec is not None:
             self._pool = _spawn(init, self._spec)
             self._spec = None  # type: ignore[assignment]
+            if self._pool is not None:
+                try:
+                    self._pool.submit(int)
+                except RuntimeError:
+                    self.stop()
 
     def install(self) -> bool:
         """Wait for the answers and install them here and in the drawing helper; False

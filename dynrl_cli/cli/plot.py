@@ -106,31 +106,38 @@ def plot(
     """
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper, run_files
 
+    helper = None
+    figdir = out or results / "figures"
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
+        if run_files([results, *(control or [])]) >= CHILD_MIN_RUNS:
+            # the answering process first, while this one reads the table and loads Matplotlib
+            helper = Helper.start((results, control or []), mp, cp, log_y, figdir, fmt.value, dpi)
         res = report.load_results(results, control or [])
     except report.ResultsError as exc:
+        if helper is not None:
+            helper.stop()
         fail(str(exc))
-    figdir = out or results / "figures"
     try:
         figdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        if helper is not None:
+            helper.stop()
         fail(f"cannot create {figdir}: {exc.strerror or exc}")
     if not os.access(figdir, os.W_OK | os.X_OK):
+        if helper is not None:
+            helper.stop()
         fail(f"cannot write in {figdir}: permission denied (give another --out)")
     try:
-        _draw(res, figdir, fmt, log_y, mp, cp, dpi)
+        _draw(res, figdir, fmt, log_y, mp, cp, dpi, helper)
     except OSError as exc:
         fail(os_error(exc))
 
 
-def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150) -> None:
-    from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper
-
-    # the answering process first, before this one loads Matplotlib and the tables
-    helper = Helper.start(res, mp, cp, log_y, figdir, fmt.value, dpi) if len(res.run_names) >= CHILD_MIN_RUNS else None
-
+def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150,
+          helper: Any = None) -> None:
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.paired import format_paired
     from dynrl_cli.analysis.pipeline import Saver, plot_all
