@@ -135,4 +135,4 @@ def progress_at(g: Group, episode: int) -> float:
 
         return float(progress(g.kind, episode, g.start, g.duration, g.hold))
 
-    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute)
+    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute, cheap=True)

@@ -406,6 +406,12 @@ def _per_detector(res: Results, gs: Sequence[Group], typed: Sequence[Typed], sfx
         yield f"policy_{_slug(g.detector)}_{where}{sfx}", partial(figure_policy, res, g, p)
 
 
+def needs_classification(name: str) -> bool:
+    """Whether the job ``name`` of :func:`figure_jobs` draws the classification (its
+    builder holds the classified groups)."""
+    return name.startswith("entropy_")
+
+
 def figure_jobs(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p: MetricParams,
                 cp: ClassifyParams, log_y: bool, *, varying: Sequence[str] | None = None,
                 paper: bool | None = None, fig1: bool = True) -> list[Job]:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from dynrl_cli.analysis import bootstrap, figures, paired, tables
+from dynrl_cli.analysis import bootstrap, facts, figures, paired, tables
 from dynrl_cli.analysis.classification import classification_rows, classify_groups
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.common import MetricParams
@@ -81,17 +81,50 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
     try:
         with bootstrap.remembering():
             groups = build_groups(res, notes)
+            early: dict[str, bool] = {}
             if helper is not None:
                 if groups:
                     prefill_bands(parts(groups)[0], mp, helper.answered)
                 if not helper.answered():
                     helper.open()  # it starts on the core this process leaves idle while it waits
+                if groups and isinstance(save, Saver):
+                    early = draw_early(res, groups, mp, cp, log_y, save, helper.answered)
                 if not helper.install():
                     helper = None
-            return _plot_groups(res, groups, mp, cp, log_y, save, notes, helper)
+            return _plot_groups(res, groups, mp, cp, log_y, save, notes, helper, early)
     finally:
         if helper is not None:
             helper.close()
+
+
+def draw_early(res: Results, groups: list[Group], mp: MetricParams, cp: ClassifyParams, log_y: bool, saver: Saver,
+               stop: Callable[[], bool]) -> dict[str, bool]:
+    """While the helper answers, draw the first part's figures that need no answer from it,
+    until ``stop()``: each job is tried with :func:`facts.known_only`, and one that asks
+    an unknown answer is left for later (the bands it computed are kept). Returns stem ->
+    whether a figure was written, for the jobs done."""
+    part = parts(groups)[0]
+    done: dict[str, bool] = {}
+    with facts.known_only():
+        try:
+            typed = classify_groups([*part, *borrowed(part, groups)], cp, res, [], only=part)
+        except facts.NotYet:
+            typed = None
+        jobs = figures.figure_jobs(res, part, typed or [], mp, cp, log_y, varying=varying_conditions(groups),
+                                   paper=figures.paper_only(groups), fig1=True)
+        for name, build in jobs:
+            if stop():
+                break
+            if typed is None and figures.needs_classification(name):
+                continue
+            try:
+                fig = build()
+            except facts.NotYet:
+                continue
+            done[name] = fig is not None
+            if fig is not None:
+                save_figure(fig, saver.path(name), saver.dpi)
+    return done
 
 
 def prefill_bands(part: Sequence[Group], mp: MetricParams, stop: Callable[[], bool]) -> int:
@@ -114,11 +147,11 @@ def prefill_bands(part: Sequence[Group], mp: MetricParams, stop: Callable[[], bo
 
 
 def _draw_part(index: int, jobs: list[Job], save: Callable[[str, Figure], None], helper: Helper | None,
-               tables_first: Callable[[], None]) -> None:
-    """Compute a part's tables (``tables_first``), then draw its figure jobs; with a
-    drawing helper, it starts on the figures at once and both processes draw. The files
-    are listed in job order whoever drew them."""
-    if helper is None or not helper.alive or not isinstance(save, Saver):
+               tables_first: Callable[[], None], early: dict[str, bool]) -> None:
+    """Compute a part's tables (``tables_first``), then draw its figure jobs (those not
+    drawn ``early``); with a drawing helper, it starts on the figures at once and both
+    processes draw. The files are listed in job order whoever drew them."""
+    if not isinstance(save, Saver) or (not early and (helper is None or not helper.alive)):
         tables_first()
         for name, build in jobs:
             fig = build()
@@ -126,15 +159,29 @@ def _draw_part(index: int, jobs: list[Job], save: Callable[[str, Figure], None],
                 save(name, fig)
         return
     saver = save
-    # the helper takes figures from the back while this process computes the tables
-    todo = list(jobs)
-    saved = helper.draw_part(index, todo, lambda name, fig: save_figure(fig, saver.path(name), saver.dpi),
-                             before=tables_first)
+    todo = [(name, build) for name, build in jobs if name not in early]
+
+    def here(name: str, fig: Figure) -> None:
+        save_figure(fig, saver.path(name), saver.dpi)
+
+    if helper is not None and helper.alive:
+        # the helper takes figures from the back while this process computes the tables
+        saved = helper.draw_part(index, todo, here, before=tables_first)
+    else:
+        tables_first()
+        saved = {}
+        for name, build in todo:
+            fig = build()
+            saved[name] = fig is not None
+            if fig is not None:
+                here(name, fig)
+    saved.update(early)
     saver.written += [saver.path(name).name for name, _ in jobs if saved.get(name)]
 
 
 def _plot_groups(res: Results, groups: list[Group], mp: MetricParams, cp: ClassifyParams, log_y: bool,
-                 save: Callable[[str, Figure], None], notes: list[str], helper: Helper | None = None) -> PlotTables:
+                 save: Callable[[str, Figure], None], notes: list[str], helper: Helper | None = None,
+                 early: dict[str, bool] | None = None) -> PlotTables:
     out = PlotTables(groups=groups, varying=varying_conditions(groups))
     paper = figures.paper_only(groups)
     raw_notes: list[str] = []
@@ -161,7 +208,7 @@ def _plot_groups(res: Results, groups: list[Group], mp: MetricParams, cp: Classi
                                                                strict=True)]
         jobs = figures.figure_jobs(res, part, typed, mp, cp, log_y, varying=out.varying, paper=paper,
                                    fig1=index == 0)
-        _draw_part(index, jobs, save, helper, tables_of_part)
+        _draw_part(index, jobs, save, helper, tables_of_part, (early or {}) if index == 0 else {})
         del typed, jobs
         for g in context:
             g.release()
