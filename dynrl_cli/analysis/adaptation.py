@@ -129,10 +129,10 @@ def run_final(g: Group, p: MetricParams) -> np.ndarray:
 
 def progress_at(g: Group, episode: int) -> float:
     """The changing wall's progress in ``episode`` of ``g``'s runs (memoised:
-    :mod:`dynrl_cli.analysis.facts`)."""
+    :mod:`dynrl_cli.analysis.facts`; the schedule is compiled, so asking it here loads numba)."""
     def compute() -> float:
         from dynrl_cli.world.schedule import progress
 
         return float(progress(g.kind, episode, g.start, g.duration, g.hold))
 
-    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute, cheap=True)
+    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute)

@@ -14,39 +14,83 @@ child did not foresee is answered in-process, so the numbers never depend on the
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import os
+import pickle
 from collections.abc import Callable, Hashable, Iterator
+from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
 
 _MEMO: dict[tuple[Hashable, ...], Any] = {}
 _REFUSE = False
+_DISK: Path | None = None
+_MISS = object()
 
 
 class NotYet(Exception):
     """Raised by :func:`ask` within :func:`known_only` for a question not answered yet."""
 
 
-def ask(what: str, key: tuple[Hashable, ...], compute: Callable[[], T], *, cheap: bool = False) -> T:
-    """The memoised answer to question ``what`` with arguments ``key`` (``compute()`` once).
-
-    Args:
-        cheap: computing it loads nothing (no numba, no Pymunk), so it is computed here
-            even within :func:`known_only`.
-    """
+def ask(what: str, key: tuple[Hashable, ...], compute: Callable[[], T]) -> T:
+    """The memoised answer to question ``what`` with arguments ``key`` (``compute()`` once;
+    first looked up in the folder of :func:`persist`, if any)."""
     k = (what, *key)
     if k not in _MEMO:
-        if _REFUSE and not cheap:
+        if _DISK is not None:
+            hit = _read(k)
+            if hit is not _MISS:
+                _MEMO[k] = hit
+                return hit
+        if _REFUSE:
             raise NotYet(what)
         _MEMO[k] = compute()
+        if _DISK is not None:
+            _write(k, _MEMO[k])
     return _MEMO[k]
+
+
+def persist(folder: Path | None) -> None:
+    """Keep every answer in ``folder`` too, and look there first (None:
+    in memory only). ``dynrl plot``'s answering process does this with
+    :func:`dynrl_cli._jitcache.facts_folder`, so a room's shortest paths, closure and
+    ground truth are computed once per version of the sources, not once per plot. An
+    answer is a pure function of its key (the room's geometry, the change, the snapshot
+    file's identity), so a kept answer is the answer."""
+    global _DISK
+    _DISK = folder
+
+
+def _file(k: tuple[Hashable, ...]) -> Path:
+    assert _DISK is not None
+    return _DISK / (hashlib.sha256(repr(k).encode()).hexdigest()[:32] + ".pkl")
+
+
+def _read(k: tuple[Hashable, ...]) -> Any:
+    try:
+        key, value = pickle.loads(_file(k).read_bytes())
+    except Exception:  # missing, partial or unreadable: computed again
+        return _MISS
+    return value if key == repr(k) else _MISS
+
+
+def _write(k: tuple[Hashable, ...], value: Any) -> None:
+    path = _file(k)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_bytes(pickle.dumps((repr(k), value)))
+        os.replace(tmp, path)  # atomic: a reader sees the whole answer or none
+    except Exception:  # a cache that cannot be written only costs time
+        with contextlib.suppress(OSError):
+            tmp.unlink()
 
 
 @contextlib.contextmanager
 def known_only() -> Iterator[None]:
     """Within it, :func:`ask` raises :class:`NotYet` instead of computing an answer that
-    is not known (unless it is cheap): ``dynrl plot`` draws what it can while its helper
-    is still answering, and nothing it draws then depends on an answer computed here."""
+    is not known: ``dynrl plot`` draws what it can while its helper is still answering,
+    and nothing it draws then depends on an answer computed here."""
     global _REFUSE
     outer, _REFUSE = _REFUSE, True
     try:

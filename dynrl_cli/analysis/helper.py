@@ -72,11 +72,13 @@ def foresee(res: Any, groups: Sequence[Any], mp: Any, cp: Any) -> None:
 def answer_for(out: str, controls: list[str], mp: Any, cp: Any) -> bytes:
     """In the answering process: open the results, build the groups, ask everything;
     the pickled facts memo."""
+    from dynrl_cli._jitcache import facts_folder
     from dynrl_cli.analysis.common import one_blas_thread
     from dynrl_cli.analysis.groups import build_groups
     from dynrl_cli.analysis.loading import load_results
 
     one_blas_thread()
+    facts.persist(facts_folder())  # a room's answers are computed once per version of the sources
     res = load_results(out, controls)
     foresee(res, build_groups(res, []), mp, cp)
     return pickle.dumps(facts.known())
