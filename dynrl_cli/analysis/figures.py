@@ -246,6 +246,30 @@ def figure_compare(res: Results, groups: Sequence[Group], p: MetricParams, log_y
     return _fig(ax)
 
 
+#: The policy figure's frame (inches): margins for the tick labels and axis labels left
+#: and below, the suptitle and two-line panel titles above, the colorbar and its label
+#: right, and the gap between panels.
+POLICY_FRAME = {"left": 0.72, "bottom": 0.55, "top": 0.88, "right": 1.0, "gap": 0.22, "panel": 4.1,
+                "bar": 0.16, "bar_gap": 0.14}
+
+
+def _policy_grid(n: int) -> tuple[Figure, np.ndarray, Axes]:
+    """The policy figure's ``n`` square panels and colorbar axes at fixed positions
+    (:data:`POLICY_FRAME`): the panels are alike (the same room, two-line titles), so
+    their places are known and the figure needs no layout engine, a third of its drawing
+    time otherwise."""
+    f = POLICY_FRAME
+    w = f["left"] + n * f["panel"] + (n - 1) * f["gap"] + f["right"]
+    h = f["bottom"] + f["panel"] + f["top"]
+    fig = Figure(figsize=(w, h))
+    axes = np.array([fig.add_axes((
+        (f["left"] + i * (f["panel"] + f["gap"])) / w, f["bottom"] / h, f["panel"] / w, f["panel"] / h))
+        for i in range(n)])
+    x = f["left"] + n * f["panel"] + (n - 1) * f["gap"] + f["bar_gap"]
+    cax = fig.add_axes((x / w, (f["bottom"] + 0.1 * f["panel"]) / h, f["bar"] / w, 0.8 * f["panel"] / h))
+    return fig, axes, cax
+
+
 def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     """Greedy actions (first seed) over per-state detections (mean over runs) at snapshots."""
     snaps = [res.snapshot(k) for k in g.run_keys]
@@ -255,14 +279,15 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     same = [s for s in snaps if s is not None and np.array_equal(s["episodes"], eps)]
     det = np.mean([s["detections"] for s in same], axis=0)  # (K, S) cumulative
     pick = _snapshot_choice(g, eps)
-    fig = Figure(figsize=(4.5 * len(pick) + 1.0, 5.4), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(pick)))
+    fig, axes, cax = _policy_grid(len(pick))
     prev, prev_det = -1, np.zeros(det.shape[1])
     counts = []
     for k in pick:
         counts.append(det[k] - prev_det)
         prev_det = det[k]
-    top = max(float(np.max(counts)), 1e-9)
+    top = float(np.max(counts))
+    none = top <= 0.0  # e.g. QL: no detector, an empty scale 0..1 rather than 0..1e-9
+    top = 1.0 if none else top
     aff = res.affected(g.kind, g.layout_path) if g.changes else None
     for n, (ax, k, cnt) in enumerate(zip(axes, pick, counts, strict=True)):
         e = int(eps[k])
@@ -273,7 +298,8 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
                           f"detections in episodes {prev + 1}-{e}, mean of {len(same)} runs")
         prev = e
     # the panels share one count scale (vmax=top), so one colorbar serves them all
-    count_colorbar(axes[0].images[0], list(axes), top)
+    count_colorbar(axes[0].images[0], list(axes), top, cax=cax,
+                   label="detections per state (none)" if none else "detections per state")
     note = " (dashed cells: affected, ground truth)" if aff is not None else ""
     who = g.method if g.paper else f"{g.method} {g.detector}"
     fig.suptitle(f"{who}, {g.change_label()}{note}", fontsize=11)

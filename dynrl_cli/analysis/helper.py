@@ -147,6 +147,15 @@ def draw(index: int, name: str) -> bool:
 # The drawing process's side
 
 
+def _answers_kept() -> bool:
+    """Whether answers of this version of the sources are kept on disk (likely, then, that
+    the answering process finds its answers there)."""
+    from dynrl_cli._jitcache import facts_folder
+
+    folder = facts_folder()
+    return folder is not None and any(folder.glob("*.pkl"))
+
+
 def run_files(folders: Sequence[Path]) -> int:
     """How many run files the folders hold (their ``runs/*.parquet``), without opening any:
     whether a plot is large enough for the helpers, known before the table is read."""
@@ -205,7 +214,12 @@ class Helper:
                 answers = answering.submit(answer_for, *where, mp, cp)
             except RuntimeError:
                 answering = None
-        return cls(answers, answering, (*where, mp, cp, log_y, str(folder), fmt, dpi))
+        helper = cls(answers, answering, (*where, mp, cp, log_y, str(folder), fmt, dpi))
+        if answering is not None and _answers_kept():
+            # the answers will come from the disk within a second: the drawing helper is
+            # needed at once (otherwise it starts while this process waits for them)
+            helper.open()
+        return helper
 
     def answered(self) -> bool:
         """Whether the answers are there (or will not come)."""

@@ -186,12 +186,16 @@ def plot_layout(layout: Layout, ax: Axes | None = None, *, progress: float = 0.0
     return ax
 
 
-def count_colorbar(im: Any, axes: Sequence[Axes], top: float) -> Any:
-    """The colorbar of :func:`plot_policy`'s detection counts (``im``), beside ``axes``,
-    showing counts 0..``top`` (the image's scale reaches further, so cells stay mid-grey
-    at most)."""
-    cb = axes[0].figure.colorbar(im, ax=list(axes), shrink=0.8, pad=0.02)
-    cb.set_label("detections per state")
+def count_colorbar(im: Any, axes: Sequence[Axes], top: float, cax: Axes | None = None,
+                   label: str = "detections per state") -> Any:
+    """The colorbar of :func:`plot_policy`'s detection counts (``im``), beside ``axes``
+    (or in ``cax``), showing counts 0..``top`` (the image's scale reaches further, so
+    cells stay mid-grey at most)."""
+    if cax is not None:
+        cb = axes[0].figure.colorbar(im, cax=cax)
+    else:
+        cb = axes[0].figure.colorbar(im, ax=list(axes), shrink=0.8, pad=0.02)
+    cb.set_label(label)
     cb.ax.set_ylim(0, max(float(top), 1e-9))
     return cb
 
