@@ -62,6 +62,17 @@ def persist(folder: Path | None) -> None:
     _DISK = folder
 
 
+@contextlib.contextmanager
+def persisting(folder: Path | None) -> Iterator[None]:
+    """:func:`persist` within the block only."""
+    global _DISK
+    outer, _DISK = _DISK, folder
+    try:
+        yield
+    finally:
+        _DISK = outer
+
+
 def _file(k: tuple[Hashable, ...]) -> Path:
     assert _DISK is not None
     return _DISK / (hashlib.sha256(repr(k).encode()).hexdigest()[:32] + ".pkl")

@@ -182,9 +182,12 @@ def _spawn(initializer: Callable[..., None] | None = None, initargs: tuple[Any, 
 class Helper:
     """Both helper processes, from the drawing process.
 
-    :meth:`start` spawns the answering process at once. :meth:`open` spawns the drawing
-    helper (best while this process waits for the answers: it starts on the core the
-    wait leaves idle); :meth:`install` installs the answers here and hands them on.
+    :meth:`start` spawns the answering process at once, unless this version's answers are
+    kept on disk: then the drawing helper starts at once and :meth:`read_kept` reads the
+    answers here (the answering process starts only if one is missing). :meth:`open`
+    spawns the drawing helper (otherwise while this process waits for the answers: it
+    starts on the core the wait leaves idle); :meth:`install` installs the answers here
+    and hands them on.
     :meth:`draw_part` then draws a part's jobs here from the front and in the helper
     from the back, one at a time, fed by a thread so the helper never waits.
 
@@ -195,6 +198,8 @@ class Helper:
 
     def __init__(self, answers: Future[bytes] | None, answering: Executor | None, spec: tuple[Any, ...]) -> None:
         self._answers, self._answering, self._spec = answers, answering, spec
+        self._data: bytes | None = None  # the answers, when read here from the disk
+        self._deferred: tuple[Any, ...] | None = None  # the answering process's arguments, not started yet
         self._pool: Executor | None = None
         self._error: OSError | None = None
         self.drawn = 0  # figures the drawing helper saved
@@ -207,23 +212,47 @@ class Helper:
         computed here."""
         path, controls = (res.path, res.controls) if not isinstance(res, tuple) else res
         where = (str(path), [str(c) for c in controls])
-        answering = _spawn()
-        answers = None
-        if answering is not None:
-            try:
-                answers = answering.submit(answer_for, *where, mp, cp)
-            except RuntimeError:
-                answering = None
-        helper = cls(answers, answering, (*where, mp, cp, log_y, str(folder), fmt, dpi))
-        if answering is not None and _answers_kept():
-            # the answers will come from the disk within a second: the drawing helper is
-            # needed at once (otherwise it starts while this process waits for them)
+        if _answers_kept():
+            # this version's answers are on disk: likely all of them, read here once the
+            # groups are built (:meth:`read_kept`); the drawing helper is needed at once
+            helper = cls(None, None, (*where, mp, cp, log_y, str(folder), fmt, dpi))
+            helper._deferred = (*where, mp, cp)
             helper.open()
+            return helper
+        helper = cls(None, None, (*where, mp, cp, log_y, str(folder), fmt, dpi))
+        helper._ask(*where, mp, cp)
         return helper
+
+    def _ask(self, *args: Any) -> None:
+        """Start the answering process."""
+        self._answering = _spawn()
+        if self._answering is not None:
+            try:
+                self._answers = self._answering.submit(answer_for, *args)
+            except RuntimeError:
+                self._answering = None
+
+    def read_kept(self, res: Results, groups: Sequence[Any], mp: MetricParams, cp: ClassifyParams) -> bool:
+        """When the answering process was deferred: ask every question from the disk here
+        (nothing is computed); if one is not there, start the answering process now.
+        True when every answer was read."""
+        if self._deferred is None:
+            return False
+        from dynrl_cli._jitcache import facts_folder
+
+        args, self._deferred = self._deferred, None
+        try:
+            with facts.persisting(facts_folder()), facts.known_only():
+                foresee(res, groups, mp, cp)
+        except facts.NotYet:
+            self._ask(*args)
+            return False
+        self._data = pickle.dumps(facts.known())
+        return True
 
     def answered(self) -> bool:
         """Whether the answers are there (or will not come)."""
-        return self._answers is None or self._answers.done()
+        return self._data is not None or self._answers is None or self._answers.done()
 
     def open(self) -> None:
         """Spawn the drawing helper (once). Its process starts at once (a pool starts its
@@ -242,9 +271,12 @@ class Helper:
         (nothing installed, the answers are computed here, no drawing helper) if the
         answering process failed."""
         try:
-            if self._answers is None:
+            if self._data is not None:
+                data = self._data
+            elif self._answers is None:
                 raise RuntimeError("no answering process")
-            data = self._answers.result()
+            else:
+                data = self._answers.result()
             facts.install(pickle.loads(data))
         except Exception:
             self.stop()

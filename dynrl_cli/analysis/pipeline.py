@@ -83,6 +83,7 @@ def plot_all(res: Results, mp: MetricParams, cp: ClassifyParams, log_y: bool,
             groups = build_groups(res, notes)
             early: dict[str, bool] = {}
             if helper is not None:
+                helper.read_kept(res, groups, mp, cp)
                 if groups:
                     prefill_bands(parts(groups)[0], mp, helper.answered)
                 if not helper.answered():
