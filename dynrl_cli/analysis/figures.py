@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -79,6 +80,24 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
 
 
 # --- the figures of dynrl plot ---------------------------------------------------------
+
+def framed(figsize: tuple[float, float], nrows: int = 1, ncols: int = 1, *, left: float = 0.85,
+           right: float = 0.2, bottom: float = 0.55, top: float = 0.45, wgap: float = 0.3, hgap: float = 0.3,
+           sharex: bool = False, **grid: Any) -> tuple[Figure, np.ndarray]:
+    """A figure of ``nrows`` x ``ncols`` axes on a fixed frame: margins and gaps in inches
+    (room for tick labels and axis labels left and below, the title above), so it needs no
+    layout engine (a quarter to a third of a curve figure's drawing time otherwise). The
+    curve figures know their decorations (one-line titles, labels of a few characters), so
+    a frame fits them; ``grid`` goes to the grid spec (``height_ratios``, ``sharex``...)."""
+    w, h = figsize
+    fig = Figure(figsize=figsize)
+    aw = (w - left - right - (ncols - 1) * wgap) / ncols
+    ah = (h - bottom - top - (nrows - 1) * hgap) / nrows
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=sharex, gridspec_kw={
+        "left": left / w, "right": 1 - right / w, "bottom": bottom / h, "top": 1 - top / h,
+        "wspace": wgap / aw, "hspace": hgap / ah, **grid})
+    return fig, axes
+
 
 def _snapshot_choice(g: Group, episodes: np.ndarray) -> list[int]:
     """Indices of up to three snapshots: last before the change, first after it, last."""
@@ -161,7 +180,7 @@ def figure_steps(res: Results, groups: Sequence[Group], p: MetricParams, log_y: 
     Args:
         label: who is shown, in the title (default: the groups' method).
     """
-    ax = new_axes(None, (7.5, 4.5))
+    ax = framed((7.5, 4.5))[1][0, 0]
     who = label or groups[0].method
     plot_curves(_curves(groups, "steps", p, p.smooth), ax, ylabel="steps per episode", log_y=log_y,
                 refs=_refs(res, groups), legend_title=_legend_title(groups, p),
@@ -174,8 +193,8 @@ def figure_detections(groups: Sequence[Group], p: MetricParams, varying: Sequenc
     """Fig. 4: mean detections per episode over runs, one curve per change start and the
     no-change control where the table has it; top on a symmetric-log axis (rare
     detections stay visible, linear below 0.01), bottom the cumulative detections per run."""
-    fig = Figure(figsize=(7.5, 7.0), layout="constrained")
-    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    fig, axes = framed((7.5, 7.0), 2, 1, left=0.95, hgap=0.35, sharex=True, height_ratios=(3, 2))
+    top, bottom = axes[:, 0]
     who = label or groups[0].method
     plot_curves(_curves(groups, "detections", p, p.smooth), top, ylabel="detections per episode",
                 xlabel="", legend_title=_legend_title(groups, p),
@@ -201,8 +220,8 @@ def figure_paired(data: Sequence[PairedCurve], who: str, p: MetricParams, varyin
     """PD - QL paired by seed: left, the smoothed mean per-episode difference of steps
     with its bootstrap band, one curve per change start; right, per change start, the
     difference of the area over the optimum per seed (dots) and its mean with the t interval."""
-    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
-    left, right = fig.subplots(1, 2, width_ratios=(2, 1))
+    fig, axes = framed((11.0, 4.6), 1, 2, wgap=1.25, top=0.5, width_ratios=(2, 1))
+    left, right = axes[0]
     curves = [Curve(f"{d.label} ({d.area_test.pairs} seeds)", d.x, d.mean, d.lo, d.hi, (d.start, d.end))
               for d in data]
     plot_curves(curves, left, ylabel=f"{who} steps per episode",
@@ -237,7 +256,7 @@ def detector_label(g: Group) -> str:
 def figure_compare(res: Results, groups: Sequence[Group], p: MetricParams, log_y: bool,
                    varying: Sequence[str]) -> Figure:
     """Mean steps per episode of every detector on one change (kind and start)."""
-    ax = new_axes(None, (7.5, 4.5))
+    ax = framed((7.5, 4.5))[1][0, 0]
     g0 = groups[0]
     plot_curves(_curves(groups, "steps", p, p.smooth, label=detector_label, one_window=True), ax,
                 ylabel="steps per episode", log_y=log_y, refs=_refs(res, groups),
@@ -314,8 +333,8 @@ def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
     phase reference with the phase boundaries. Bottom: the smoothed derivative dH over
     the examined window of each change, with each one's burst threshold.
     """
-    fig = Figure(figsize=(8.0, 6.5), layout="constrained")
-    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    fig, axes = framed((8.0, 6.5), 2, 1, left=1.0, hgap=0.35, sharex=True, height_ratios=(2, 1))
+    top, bottom = axes[:, 0]
     ref_text = typed[0].reference_text
     # no-change runs are drawn as the phase reference itself
     shown = [t for t in typed if t.group.changes or ref_text != "no-change runs"]
