@@ -340,6 +340,9 @@ class Helper:
                 saved[name] = fig is not None
                 if fig is not None:
                     here(name, fig)
+        except BaseException:
+            todo.clear()  # the helper draws nothing more (it finishes the figure it has)
+            raise
         finally:
             if feeder is not None:
                 feeder.join()
