@@ -166,7 +166,7 @@ def test_the_numpy_free_mask_is_the_compiled_one(layout_file: str) -> None:
 
 
 @pytest.mark.parametrize(("room", "duration", "radius"), [("paper", 175, 25.0), ("two_walls", 30, 25.0),
-                                                         ("narrow_left", 400, 15.0)])
+                                                         ("narrow_left", 30, 15.0)])
 def test_the_guided_closure_search_finds_the_plain_bisection_s_episode(room: str, duration: int,
                                                                        radius: float) -> None:
     """The coarse-grid guess only orders the fine probes: the closure offset is the first

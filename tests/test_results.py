@@ -158,82 +158,93 @@ def test_a_large_table_is_drawn_without_numba_or_pymunk_and_with_the_same_number
         assert (tmp_path / name).read_bytes() == (tmp_path / "f" / name).read_bytes(), name
 
 
-def _helper_case(tmp_path: Path) -> tuple[object, object, object]:
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, list[str], object]:
+    """A small table, and its figures and tables drawn in one process: (folder, figure
+    folder, files in order, tables)."""
+    from dynrl_cli.analysis import pipeline, report
+
+    root = tmp_path_factory.mktemp("drawn")
+    d = root / "r"
+    write_synthetic(d, seeds=4, starts=(20,), episodes=60, duration=10, nochange=True)
+    mp, cp = _small_params()
+    here = root / "here"
+    here.mkdir()
+    plain = pipeline.Saver(here, "png", 40)
+    t = pipeline.plot_all(report.load_results(d), mp, cp, False, plain, [], child=False)  # type: ignore[arg-type]
+    assert len(plain.written) >= 8
+    return d, here, plain.written, t
+
+
+def _small_params() -> tuple[object, object]:
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
 
-    d = tmp_path / "r"
-    write_synthetic(d, seeds=4, starts=(20,), episodes=60, duration=10, nochange=True)
-    mp, cp = report.parse_params(["metric.n_boot=30", "metric.band_boot=20"], report.MetricParams(),
-                                 ClassifyParams())
-    return report.load_results(d), mp, cp
+    return report.parse_params(["metric.n_boot=30", "metric.band_boot=20"], report.MetricParams(),
+                               ClassifyParams())
 
 
-def test_figures_drawn_by_the_helper_are_the_same_bytes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_figures_drawn_by_the_helper_are_the_same_bytes(drawn: tuple[Path, Path, list[str], object],
+                                                        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """With the helper processes, every figure is written once, listed in drawing order,
-    the same bytes as drawn in-process, and the drawing helper drew some of them; the
+    the same bytes as drawn in one process, and the drawing helper drew some of them; the
     tables are the same."""
-    from dynrl_cli.analysis import pipeline
+    from dynrl_cli.analysis import pipeline, report
     from dynrl_cli.analysis.helper import Helper
 
-    res, mp, cp = _helper_case(tmp_path)
+    d, here, written, t1 = drawn
+    mp, cp = _small_params()
+    res = report.load_results(d)
     monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
-    here, there = tmp_path / "here", tmp_path / "there"
-    here.mkdir()
-    there.mkdir()
-    plain = pipeline.Saver(here, "png", 40)
-    t1 = pipeline.plot_all(res, mp, cp, False, plain, [], child=False)  # type: ignore[arg-type]
-    helped = pipeline.Saver(there, "png", 40)
-    h = Helper.start(res, mp, cp, False, there, "png", 40)  # type: ignore[arg-type]
+    helped = pipeline.Saver(tmp_path, "png", 40)
+    h = Helper.start(res, mp, cp, False, tmp_path, "png", 40)  # type: ignore[arg-type]
     t2 = pipeline.plot_all(res, mp, cp, False, helped, [], child=True, helper=h)  # type: ignore[arg-type]
-    assert plain.written == helped.written and len(plain.written) >= 8
+    assert helped.written == written
     assert h.drawn >= 1 and not h.alive
-    for name in plain.written:
-        assert (here / name).read_bytes() == (there / name).read_bytes(), name
-    assert t1.summary == t2.summary or str(t1.summary) == str(t2.summary)
-    assert str(t1.paired) == str(t2.paired) and str(t1.classification) == str(t2.classification)
+    for name in written:
+        assert (here / name).read_bytes() == (tmp_path / name).read_bytes(), name
+    for what in ("summary", "paired", "classification"):
+        assert str(getattr(t1, what)) == str(getattr(t2, what)), what
 
 
-def test_a_helper_that_dies_leaves_its_figures_to_the_drawing_process(tmp_path: Path,
-                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_helper_that_dies_leaves_its_figures_to_the_drawing_process(
+        drawn: tuple[Path, Path, list[str], object], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The drawing helper is killed before it draws: every figure is still written, drawn
     here, the same bytes."""
-    from dynrl_cli.analysis import pipeline
+    from dynrl_cli.analysis import pipeline, report
     from dynrl_cli.analysis.helper import Helper
 
-    res, mp, cp = _helper_case(tmp_path)
+    d, here, written, _ = drawn
+    mp, cp = _small_params()
+    res = report.load_results(d)
     monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
-    here, dead = tmp_path / "here", tmp_path / "dead"
-    here.mkdir()
-    dead.mkdir()
-    plain = pipeline.Saver(here, "png", 40)
-    pipeline.plot_all(res, mp, cp, False, plain, [], child=False)  # type: ignore[arg-type]
-    h = Helper.start(res, mp, cp, False, dead, "png", 40)  # type: ignore[arg-type]
+    h = Helper.start(res, mp, cp, False, tmp_path, "png", 40)  # type: ignore[arg-type]
     h.open()
     assert h._pool is not None
     h._pool.submit(int).result()  # its process is up
     for proc in list(h._pool._processes.values()):  # type: ignore[attr-defined]
         proc.kill()
-    saver = pipeline.Saver(dead, "png", 40)
+    saver = pipeline.Saver(tmp_path, "png", 40)
     pipeline.plot_all(res, mp, cp, False, saver, [], child=True, helper=h)  # type: ignore[arg-type]
-    assert saver.written == plain.written and h.drawn == 0
-    for name in plain.written:
-        assert (here / name).read_bytes() == (dead / name).read_bytes(), name
+    assert saver.written == written and h.drawn == 0
+    for name in written:
+        assert (here / name).read_bytes() == (tmp_path / name).read_bytes(), name
 
 
-def test_the_helpers_write_error_is_raised_as_it_is(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_helpers_write_error_is_raised_as_it_is(drawn: tuple[Path, Path, list[str], object], tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     """A figure the drawing helper cannot write (its folder is gone) raises that
     ``OSError`` in the drawing process."""
-    from dynrl_cli.analysis import pipeline
+    from dynrl_cli.analysis import pipeline, report
     from dynrl_cli.analysis.helper import Helper
 
-    res, mp, cp = _helper_case(tmp_path)
+    d = drawn[0]
+    mp, cp = _small_params()
+    res = report.load_results(d)
     monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
-    ok = tmp_path / "ok"
-    ok.mkdir()
     h = Helper.start(res, mp, cp, False, tmp_path / "missing", "png", 40)  # type: ignore[arg-type]
     with pytest.raises(OSError):
-        pipeline.plot_all(res, mp, cp, False, pipeline.Saver(ok, "png", 40), [], child=True,  # type: ignore[arg-type]
+        pipeline.plot_all(res, mp, cp, False, pipeline.Saver(tmp_path, "png", 40), [], child=True,  # type: ignore[arg-type]
                           helper=h)
     assert not h.alive
 
