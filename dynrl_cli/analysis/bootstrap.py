@@ -4,6 +4,7 @@ per block of resamples), the number of resamples a parameter."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -46,18 +47,26 @@ class Interval:
     hi: float
 
 
-def _rng(seed: Seed) -> np.random.Generator:
-    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-
-
 def resample_weights(n: int, n_resamples: int, seed: Seed = 0) -> FloatArray:
     """Bootstrap weights: each row holds how often each of ``n`` items was drawn, / n.
 
     Returns:
-        shape (n_resamples, n); rows sum to 1.
+        shape (n_resamples, n); rows sum to 1 (a new array: the caller may change it).
     """
-    counts = _rng(seed).multinomial(n, np.full(n, 1.0 / n), size=n_resamples)
+    if isinstance(seed, int | np.integer):
+        return _weights(int(n), int(n_resamples), int(seed)).copy()
+    counts = seed.multinomial(n, np.full(n, 1.0 / n), size=n_resamples)
     return np.asarray(counts / n, dtype=np.float64)
+
+
+@functools.lru_cache(maxsize=64)
+def _weights(n: int, n_resamples: int, seed: int) -> FloatArray:
+    """The weights of an integer seed, drawn once: every interval of a plot resamples the
+    same runs the same way (the same draws as a fresh generator each time)."""
+    counts = np.random.default_rng(seed).multinomial(n, np.full(n, 1.0 / n), size=n_resamples)
+    w = np.asarray(counts / n, dtype=np.float64)
+    w.flags.writeable = False
+    return w
 
 
 def percentile_interval(replicates: np.ndarray, level: float = 0.95) -> tuple[float, float]:
