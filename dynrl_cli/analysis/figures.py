@@ -112,8 +112,10 @@ def figure_layout(layout: Layout, data: LayoutFigure, step_mm: float) -> Figure:
     """Fig. 1: the room before and after the change, with the greedy and the behaviour
     (Boltzmann, heading noise) rollouts of one seed computed beforehand
     (:func:`dynrl_cli.analysis.rollout.fig1_data`), and the start state's Q margin."""
-    fig = Figure(figsize=(11.0, 7.2), layout="constrained")
-    axes = fig.subplots(1, 2)
+    # a fixed frame: three-line panel titles and the suptitle above, the tick labels, the
+    # axis label and a legend of up to three rows below each square panel
+    fig, grid = framed((11.0, 6.9), 1, 2, left=0.75, right=0.3, top=1.1, bottom=1.3, wgap=0.95)
+    axes = grid[0]
     for ax, panel in zip(axes, data.panels, strict=True):
         trajs = []
         for r in panel.rollouts:
