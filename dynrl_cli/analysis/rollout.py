@@ -13,6 +13,7 @@ difference of the two best Q-values of the start state.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -139,12 +140,15 @@ def fig1_data(res: Results, groups: Sequence[Group], max_steps: int, seed: int =
     in that group's own room."""
     src = fig1_source(groups)
     lp = src.layout_path or res.layout_path
-    # the snapshot file's identity is in the key: another folder may hold a run of the
-    # same key (the same config) with other Q-values
+    # the snapshot file's contents are in the key: another folder may hold a run of the
+    # same key (the same config) with other Q-values, and a run made again is the same
     snap = res.snapshot_path(src.run_keys[0])
-    st = snap.stat() if snap.is_file() else None
-    ident = (str(snap.resolve()), st.st_size, st.st_mtime_ns) if st is not None else (str(snap), 0, 0)
-    return facts.ask("fig1", (src.run_keys[0], *ident, str(lp), int(max_steps), int(seed)),
+    try:
+        ident = hashlib.blake2b(snap.read_bytes(), digest_size=16).hexdigest()
+    except OSError:
+        ident = ""
+    return facts.ask("fig1", (src.run_keys[0], ident, lp.read_text() if lp.is_file() else str(lp), int(max_steps),
+                              int(seed)),
                      lambda: _fig1_data(res, src, lp, max_steps, seed))
 
 
