@@ -56,8 +56,8 @@ def persist(folder: Path | None) -> None:
     in memory only). ``dynrl plot``'s answering process does this with
     :func:`dynrl_cli._jitcache.facts_folder`, so a room's shortest paths, closure and
     ground truth are computed once per version of the sources, not once per plot. An
-    answer is a pure function of its key (the room's geometry, the change, the snapshot
-    file's identity), so a kept answer is the answer."""
+    answer is a pure function of its key (the room's geometry, the change, a hash of the
+    snapshot file's contents), so a kept answer is the answer."""
     global _DISK
     _DISK = folder
 
