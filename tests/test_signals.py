@@ -116,3 +116,23 @@ def test_run_prints_the_resume_hint_on_ctrl_c_and_sigterm(tmp_path: Path, sig: s
     word = "interrupted" if sig == signal.SIGINT else "terminated"
     assert f"{word}; 0 of 2 runs are saved in {out}, run the same command to resume" in text, text
     assert "Traceback" not in text and "Aborted" not in text
+
+
+def test_ctrl_c_during_a_plot_with_its_helpers_prints_no_traceback(tmp_path: Path) -> None:
+    """Ctrl-C reaches the whole process group: the plot's helper processes ignore it (the
+    drawing process stops them), so the plot exits with 130, prints no traceback from
+    any process, and leaves none behind."""
+    from dynrl_cli.analysis.synthetic import write_synthetic
+
+    d = tmp_path / "r"
+    assert write_synthetic(d, seeds=13, starts=(20,), episodes=60, duration=10, nochange=True) >= 50
+    log = tmp_path / "log"
+    proc = _dynrl("plot", d, "--out", tmp_path / "f", "--dpi", "20", log=log)
+    _wait_workers(proc, 2)  # a helper (and the resource tracker) are up
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.wait(timeout=60)
+    text = log.read_text()
+    assert proc.returncode in (0, 130), text  # 0: it had just finished
+    assert "Traceback" not in text, text
+    assert _gone(proc.pid), _session(proc.pid)

@@ -21,7 +21,7 @@ import contextlib
 import pickle
 import threading
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -168,6 +168,24 @@ def run_files(folders: Sequence[Path]) -> int:
     return n
 
 
+@contextlib.contextmanager
+def _quiet_children() -> Iterator[None]:
+    """Processes started within it ignore Ctrl-C (SIGINT is ignored across ``exec``): the
+    drawing process alone handles it, stops them and exits; they print no traceback.
+    Process pools start their process at the first task, so the first ``submit`` goes in
+    here (from the main thread; elsewhere, nothing is changed)."""
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _spawn(initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()) -> Executor | None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -228,7 +246,8 @@ class Helper:
         self._answering = _spawn()
         if self._answering is not None:
             try:
-                self._answers = self._answering.submit(answer_for, *args)
+                with _quiet_children():
+                    self._answers = self._answering.submit(answer_for, *args)
             except RuntimeError:
                 self._answering = None
 
@@ -262,7 +281,8 @@ class Helper:
             self._spec = None  # type: ignore[assignment]
             if self._pool is not None:
                 try:
-                    self._pool.submit(int)
+                    with _quiet_children():
+                        self._pool.submit(int)
                 except RuntimeError:
                     self.stop()
 
@@ -310,7 +330,7 @@ class Helper:
             except OSError as exc:
                 self._error = exc
                 return
-            except Exception:  # the helper died or could not draw it: drawn here
+            except BaseException:  # the helper died or could not draw it: drawn here
                 failed.append((name, build))
                 self.stop()
                 return
