@@ -152,7 +152,7 @@ def _draw_part(index: int, jobs: list[Job], save: Callable[[str, Figure], None],
     """Compute a part's tables (``tables_first``), then draw its figure jobs (those not
     drawn ``early``); with a drawing helper, it starts on the figures at once and both
     processes draw. The files are listed in job order whoever drew them."""
-    if not isinstance(save, Saver) or (not early and (helper is None or not helper.alive)):
+    if not isinstance(save, Saver):
         tables_first()
         for name, build in jobs:
             fig = build()

@@ -86,7 +86,7 @@ def _offset(layout_json: str, kind: int, duration: int, radius: float) -> int | 
     # between the bounds they give. Any probe order finds the same first k of a monotone
     # predicate, so the answer is the plain bisection's, with 2-4 fine paths instead of 8.
     lo, hi = 0, duration  # changed(lo) is False (the initial wall), changed(hi) is True
-    guess = _first_changed(lambda k: changed(k, COARSE), duration)
+    guess = _bisect(lambda k: changed(k, COARSE), 0, duration)
     if 0 < guess < duration:
         if changed(guess):
             hi = guess
@@ -96,19 +96,12 @@ def _offset(layout_json: str, kind: int, duration: int, radius: float) -> int | 
             lo = guess
             if guess + 1 < hi and changed(guess + 1):
                 hi = guess + 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if changed(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    return _bisect(changed, lo, hi)
 
 
-def _first_changed(changed: Callable[[int], bool], duration: int) -> int:
-    """The first k in 1..duration with ``changed(k)`` by bisection (``duration`` if none
-    before it; monotone predicates)."""
-    lo, hi = 0, duration
+def _bisect(changed: Callable[[int], bool], lo: int, hi: int) -> int:
+    """The first k in lo+1..hi with ``changed(k)``, by bisection: ``changed`` monotone,
+    taken as False at ``lo`` and True at ``hi``."""
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if changed(mid):
