@@ -17,6 +17,7 @@ folder cannot be written, numba's default (``__pycache__`` beside the sources) i
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import shutil
@@ -29,8 +30,19 @@ _STALE_S = 30 * 24 * 3600
 
 
 def fingerprint(package_dir: Path | None = None) -> str:
-    """A short hash of the package's Python sources (paths and contents) and numba's version."""
-    root = package_dir or Path(__file__).resolve().parent
+    """A short hash of the package's Python sources (paths and contents) and numba's version
+    (the installed package's is computed once per process)."""
+    if package_dir is None:
+        return _own_fingerprint()
+    return _hash_sources(package_dir)
+
+
+@functools.lru_cache(maxsize=1)
+def _own_fingerprint() -> str:
+    return _hash_sources(Path(__file__).resolve().parent)
+
+
+def _hash_sources(root: Path) -> str:
     h = hashlib.sha256()
     with contextlib.suppress(PackageNotFoundError):  # numba is a core dependency
         h.update(version("numba").encode())

@@ -16,9 +16,8 @@ from dynrl_cli.analysis import facts
 @pytest.fixture
 def memo(tmp_path: Path):  # type: ignore[no-untyped-def]
     facts.forget()
-    facts.persist(tmp_path)
-    yield tmp_path
-    facts.persist(None)
+    with facts.persisting(tmp_path):
+        yield tmp_path
     facts.forget()
 
 

@@ -35,7 +35,7 @@ class NotYet(Exception):
 
 def ask(what: str, key: tuple[Hashable, ...], compute: Callable[[], T]) -> T:
     """The memoised answer to question ``what`` with arguments ``key`` (``compute()`` once;
-    first looked up in the folder of :func:`persist`, if any)."""
+    first looked up in the folder of :func:`persisting`, if any)."""
     k = (what, *key)
     if k not in _MEMO:
         if _DISK is not None:
@@ -51,20 +51,14 @@ def ask(what: str, key: tuple[Hashable, ...], compute: Callable[[], T]) -> T:
     return _MEMO[k]
 
 
-def persist(folder: Path | None) -> None:
-    """Keep every answer in ``folder`` too, and look there first (None:
-    in memory only). ``dynrl plot``'s answering process does this with
+@contextlib.contextmanager
+def persisting(folder: Path | None) -> Iterator[None]:
+    """Within it, keep every answer in ``folder`` too, and look there first (None: in
+    memory only). ``dynrl plot``'s answering process asks within it, with
     :func:`dynrl_cli._jitcache.facts_folder`, so a room's shortest paths, closure and
     ground truth are computed once per version of the sources, not once per plot. An
     answer is a pure function of its key (the room's geometry, the change, a hash of the
     snapshot file's contents), so a kept answer is the answer."""
-    global _DISK
-    _DISK = folder
-
-
-@contextlib.contextmanager
-def persisting(folder: Path | None) -> Iterator[None]:
-    """:func:`persist` within the block only."""
     global _DISK
     outer, _DISK = _DISK, folder
     try:

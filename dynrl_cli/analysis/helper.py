@@ -78,9 +78,9 @@ def answer_for(out: str, controls: list[str], mp: Any, cp: Any) -> bytes:
     from dynrl_cli.analysis.loading import load_results
 
     one_blas_thread()
-    facts.persist(facts_folder())  # a room's answers are computed once per version of the sources
     res = load_results(out, controls)
-    foresee(res, build_groups(res, []), mp, cp)
+    with facts.persisting(facts_folder()):  # a room's answers are computed once per version of the sources
+        foresee(res, build_groups(res, []), mp, cp)
     return pickle.dumps(facts.known())
 
 
@@ -147,13 +147,13 @@ def draw(index: int, name: str) -> bool:
 # The drawing process's side
 
 
-def _answers_kept() -> bool:
-    """Whether answers of this version of the sources are kept on disk (likely, then, that
-    the answering process finds its answers there)."""
+def _kept_answers() -> Path | None:
+    """The folder of this version's kept answers when it holds some (likely, then, that
+    every answer is there), else None."""
     from dynrl_cli._jitcache import facts_folder
 
     folder = facts_folder()
-    return folder is not None and any(folder.glob("*.pkl"))
+    return folder if folder is not None and any(folder.glob("*.pkl")) else None
 
 
 def run_files(folders: Sequence[Path]) -> int:
@@ -186,6 +186,18 @@ def _quiet_children() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
+def draw_here(jobs: Sequence[Job], here: Callable[[str, Figure], None]) -> dict[str, bool]:
+    """Build each job's figure in this process and give it to ``here``; stem -> whether a
+    figure was drawn."""
+    saved: dict[str, bool] = {}
+    for name, build in jobs:
+        fig = build()
+        saved[name] = fig is not None
+        if fig is not None:
+            here(name, fig)
+    return saved
+
+
 def _spawn(initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()) -> Executor | None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -214,10 +226,13 @@ class Helper:
     did not give are computed here, so the results never depend on it.
     """
 
-    def __init__(self, answers: Future[bytes] | None, answering: Executor | None, spec: tuple[Any, ...]) -> None:
-        self._answers, self._answering, self._spec = answers, answering, spec
+    def __init__(self, spec: tuple[Any, ...]) -> None:
+        self._spec: tuple[Any, ...] | None = spec  # the drawing helper's arguments, until it starts
+        self._answers: Future[bytes] | None = None
+        self._answering: Executor | None = None
         self._data: bytes | None = None  # the answers, when read here from the disk
-        self._deferred: tuple[Any, ...] | None = None  # the answering process's arguments, not started yet
+        # the kept answers' folder and the answering process's arguments, while it is deferred
+        self._deferred: tuple[Path, tuple[Any, ...]] | None = None
         self._pool: Executor | None = None
         self._error: OSError | None = None
         self.drawn = 0  # figures the drawing helper saved
@@ -230,15 +245,15 @@ class Helper:
         computed here."""
         path, controls = (res.path, res.controls) if not isinstance(res, tuple) else res
         where = (str(path), [str(c) for c in controls])
-        if _answers_kept():
+        helper = cls((*where, mp, cp, log_y, str(folder), fmt, dpi))
+        kept = _kept_answers()
+        if kept is not None:
             # this version's answers are on disk: likely all of them, read here once the
             # groups are built (:meth:`read_kept`); the drawing helper is needed at once
-            helper = cls(None, None, (*where, mp, cp, log_y, str(folder), fmt, dpi))
-            helper._deferred = (*where, mp, cp)
+            helper._deferred = (kept, (*where, mp, cp))
             helper.open()
-            return helper
-        helper = cls(None, None, (*where, mp, cp, log_y, str(folder), fmt, dpi))
-        helper._ask(*where, mp, cp)
+        else:
+            helper._ask(*where, mp, cp)
         return helper
 
     def _ask(self, *args: Any) -> None:
@@ -257,11 +272,9 @@ class Helper:
         True when every answer was read."""
         if self._deferred is None:
             return False
-        from dynrl_cli._jitcache import facts_folder
-
-        args, self._deferred = self._deferred, None
+        (kept, args), self._deferred = self._deferred, None
         try:
-            with facts.persisting(facts_folder()), facts.known_only():
+            with facts.persisting(kept), facts.known_only():
                 foresee(res, groups, mp, cp)
         except facts.NotYet:
             self._ask(*args)
@@ -278,7 +291,7 @@ class Helper:
         process on the first task: here an empty one), so it is ready when the answers are."""
         if self._pool is None and self._spec is not None:
             self._pool = _spawn(init, self._spec)
-            self._spec = None  # type: ignore[assignment]
+            self._spec = None
             if self._pool is not None:
                 try:
                     with _quiet_children():
@@ -368,11 +381,7 @@ class Helper:
                 feeder.join()
         if self._error is not None:
             raise self._error
-        for name, build in failed:
-            fig = build()
-            saved[name] = fig is not None
-            if fig is not None:
-                here(name, fig)
+        saved.update(draw_here(failed, here))
         return saved
 
     def stop(self) -> None:

@@ -21,7 +21,7 @@ from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.common import MetricParams
 from dynrl_cli.analysis.figures import DPI, PNG_COMPRESS, Job, save_figure
 from dynrl_cli.analysis.groups import Group, borrowed, build_groups, parts, varying_conditions
-from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper
+from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper, draw_here
 
 __all__ = ["CHILD_MIN_RUNS", "DPI", "PNG_COMPRESS", "Helper", "PlotTables", "Saver", "plot_all", "prefill_bands",
            "save_figure"]
@@ -154,10 +154,7 @@ def _draw_part(index: int, jobs: list[Job], save: Callable[[str, Figure], None],
     processes draw. The files are listed in job order whoever drew them."""
     if not isinstance(save, Saver):
         tables_first()
-        for name, build in jobs:
-            fig = build()
-            if fig is not None:
-                save(name, fig)
+        draw_here(jobs, save)
         return
     saver = save
     todo = [(name, build) for name, build in jobs if name not in early]
@@ -170,12 +167,7 @@ def _draw_part(index: int, jobs: list[Job], save: Callable[[str, Figure], None],
         saved = helper.draw_part(index, todo, here, before=tables_first)
     else:
         tables_first()
-        saved = {}
-        for name, build in todo:
-            fig = build()
-            saved[name] = fig is not None
-            if fig is not None:
-                here(name, fig)
+        saved = draw_here(todo, here)
     saved.update(early)
     saver.written += [saver.path(name).name for name, _ in jobs if saved.get(name)]
 
