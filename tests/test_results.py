@@ -189,18 +189,21 @@ def test_figures_drawn_by_the_helper_are_the_same_bytes(drawn: tuple[Path, Path,
     """With the helper processes, every figure is written once, listed in drawing order,
     the same bytes as drawn in one process, and the drawing helper drew some of them; the
     tables are the same."""
-    from dynrl_cli.analysis import pipeline, report
+    from dynrl_cli.analysis import facts, pipeline, report
     from dynrl_cli.analysis.helper import Helper
 
     d, here, written, t1 = drawn
     mp, cp = _small_params()
     res = report.load_results(d)
     monkeypatch.setattr(pipeline, "CHILD_MIN_RUNS", 1)
+    # a fresh process's memo: with the in-process plot's answers still in it, the drawing
+    # process would draw every figure while it waits for the answering process
+    facts.forget()
     helped = pipeline.Saver(tmp_path, "png", 40)
     h = Helper.start(res, mp, cp, False, tmp_path, "png", 40)  # type: ignore[arg-type]
     t2 = pipeline.plot_all(res, mp, cp, False, helped, [], child=True, helper=h)  # type: ignore[arg-type]
     assert helped.written == written
-    assert h.drawn >= 1 and not h.alive
+    assert h.failure is None and h.drawn >= 1 and not h.alive, repr(h.failure)
     for name in written:
         assert (here / name).read_bytes() == (tmp_path / name).read_bytes(), name
     for what in ("summary", "paired", "classification"):

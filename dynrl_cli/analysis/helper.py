@@ -236,6 +236,7 @@ class Helper:
         self._pool: Executor | None = None
         self._error: OSError | None = None
         self.drawn = 0  # figures the drawing helper saved
+        self.failure: BaseException | None = None  # why the helpers were given up, if they were
 
     @classmethod
     def start(cls, res: Results | tuple[Path, Sequence[Path]], mp: MetricParams, cp: ClassifyParams, log_y: bool,
@@ -296,8 +297,8 @@ class Helper:
                 try:
                     with _quiet_children():
                         self._pool.submit(int)
-                except RuntimeError:
-                    self.stop()
+                except RuntimeError as exc:
+                    self.stop(exc)
 
     def install(self) -> bool:
         """Wait for the answers and install them here and in the drawing helper; False
@@ -311,8 +312,8 @@ class Helper:
             else:
                 data = self._answers.result()
             facts.install(pickle.loads(data))
-        except Exception:
-            self.stop()
+        except Exception as exc:
+            self.stop(exc)
             return False
         finally:
             if self._answering is not None:
@@ -322,8 +323,8 @@ class Helper:
         if self._pool is not None:
             try:
                 self._pool.submit(take_answers, data)
-            except RuntimeError:
-                self.stop()
+            except RuntimeError as exc:
+                self.stop(exc)
         return True
 
     @property
@@ -343,9 +344,9 @@ class Helper:
             except OSError as exc:
                 self._error = exc
                 return
-            except BaseException:  # the helper died or could not draw it: drawn here
+            except BaseException as exc:  # the helper died or could not draw it: drawn here
                 failed.append((name, build))
-                self.stop()
+                self.stop(exc)
                 return
 
     def draw_part(self, index: int, jobs: Sequence[Job], here: Callable[[str, Figure], None], *,
@@ -384,8 +385,11 @@ class Helper:
         saved.update(draw_here(failed, here))
         return saved
 
-    def stop(self) -> None:
-        """Give up the helpers (what they held is then done here)."""
+    def stop(self, why: BaseException | None = None) -> None:
+        """Give up the helpers (what they held is then done here); ``why`` is kept in
+        :attr:`failure`."""
+        if why is not None and self.failure is None:
+            self.failure = why
         for pool in (self._pool, self._answering):
             if pool is not None:
                 pool.shutdown(wait=False, cancel_futures=True)
