@@ -1,10 +1,11 @@
 """``dynrl bench``: the batch engine against a straightforward reference loop, side by side.
 
 The reference is the design the engine replaces, written competently: one Pymunk space
-per run, stepped for every agent move (the pre-solve step, ``substeps`` steps and the
-settle steps, the same physics settings), the agent and the detector in plain Python with lists. It draws its
-random numbers from the same per-run streams, in the same blocks, so the two should give
-the same episodes (and at least the same mean steps within sampling error).
+of walls per run, every agent move made with Pymunk's Python API (the same query-based
+move, :meth:`~dynrl_cli.world.physics.ContactSpace.move`, without the engine's free-move
+shortcut), the agent and the detector in plain Python with lists. It draws its random
+numbers from the same per-run streams, in the same blocks, so the two should give the
+same episodes, bit for bit.
 """
 
 from __future__ import annotations
@@ -16,13 +17,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pymunk
 
 from dynrl_cli.experiment.engine import RNG_BLOCK, Engine, WorldSpec, run_streams
 from dynrl_cli.experiment.runner import peak_rss_mb
 from dynrl_cli.experiment.spec import RunSpec, make_spec
 from dynrl_cli.world.layout import GOAL_REWARD, Layout
-from dynrl_cli.world.physics import MAX_SLOTS, SETTLE_STEPS, SOLVER_ITERATIONS
+from dynrl_cli.world.physics import MAX_SLOTS, ContactSpace
 from dynrl_cli.world.schedule import progress
 
 
@@ -81,26 +81,11 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
     """Steps per episode of one run with the straightforward loop (method QL or PD with the
     paper's detector options)."""
     lay: Layout = world.layout
-    space = pymunk.Space()
-    space.collision_slop = world.collision_slop_mm
-    space.collision_bias = 0.0
-    space.iterations = SOLVER_ITERATIONS
-    for x1, y1, x2, y2 in lay.fixed_segments():
-        seg = pymunk.Segment(space.static_body, (x1, y1), (x2, y2), 0.0)
-        seg.elasticity = seg.friction = 0.0
-        space.add(seg)
+    space = ContactSpace(lay, 1, world.radius_mm)
     c0 = lay.changing_segment(0.0)
-    wall = pymunk.Segment(space.static_body, (c0[0], c0[1]), (c0[2], c0[3]), 0.0)
-    wall.elasticity = wall.friction = 0.0
-    space.add(wall)
-    body = pymunk.Body(1.0, float("inf"))
-    circle = pymunk.Circle(body, world.radius_mm)
-    circle.elasticity = circle.friction = 0.0
-    space.add(body, circle)
     nx, ny = lay.grid.nx, lay.grid.ny
     w, h = lay.room.width, lay.room.height
     g = lay.goal
-    n_sub = world.substeps
     q = [[spec.agent.q_init] * 8 for _ in range(nx * ny)]
     dets = [_RefDetector() for _ in range(nx * ny)]
     ru, rn = run_streams(spec.seed)
@@ -115,8 +100,7 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
         cw = lay.changing_segment(progress(ch.kind, ep, ch.start_episode,
                                            ch.duration_episodes))
         if (cw[2], cw[3]) != last_wall:
-            wall.unsafe_set_endpoints((cw[0], cw[1]), (cw[2], cw[3]))
-            space.reindex_shape(wall)
+            space.set_changing_wall(0, cw)
             last_wall = (cw[2], cw[3])
         x, y = lay.start
         steps = 0
@@ -140,16 +124,7 @@ def reference_run(world: WorldSpec, spec: RunSpec) -> np.ndarray:
                     break
             theta = a * (2.0 * math.pi / 8) + sigma * z
             dx, dy = world.step_mm * math.cos(theta), world.step_mm * math.sin(theta)
-            body.position = (x, y)
-            body.velocity = (0.0, 0.0)
-            body.force = (dx / n_sub, dy / n_sub)  # the pre-solve step makes it the velocity
-            space.step(1.0)
-            for _ in range(n_sub):
-                space.step(1.0)
-            body.velocity = (0.0, 0.0)
-            for _ in range(SETTLE_STEPS):
-                space.step(1.0)
-            x, y = body.position
+            x, y = space.move(0, x, y, dx, dy)
             greedy = qs[a] >= m
             reached = g.x_min <= x <= g.x_max and g.y_min <= y <= g.y_max
             s2 = min(ny - 1, max(0, int(y * ny / h))) * nx + min(nx - 1, max(0, int(x * nx / w)))

@@ -10,7 +10,6 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
 import re
 from pathlib import Path
 from typing import Any, Literal
@@ -166,6 +165,10 @@ class ChangeConfig(_Model):
                                description="retract: episodes the wall stays extended.")
 
 
+#: World keys of earlier versions (the solver's settings), refused with a message that says so.
+REMOVED_WORLD_KEYS = ("substeps", "collision_slop_mm")
+
+
 class WorldConfig(_Model):
     """The room and the agent's body."""
 
@@ -175,24 +178,17 @@ class WorldConfig(_Model):
                                      description="Std. dev. of Gaussian heading noise, radians.")
     step_mm: float = Field(25.0, gt=0.0, le=100.0, description="Length of one move, mm.")
     agent_radius_mm: float = Field(25.0, gt=0.0, le=100.0, description="Agent radius, mm.")
-    substeps: int = Field(20, ge=1, le=100,
-                          description="Pymunk sub-steps per move; a contact that starts during a "
-                                      "move is found up to step_mm / substeps late, and one "
-                                      "sub-step must be shorter than agent_radius_mm, or the disc "
-                                      "can pass through a wall.")
-    collision_slop_mm: float = Field(0.01, ge=0.0, le=1.0,
-                                     description="Overlap Pymunk tolerates at a contact, mm.")
 
-    @model_validator(mode="after")
-    def _no_tunnelling(self) -> WorldConfig:
-        sub = self.step_mm / self.substeps
-        if sub >= self.agent_radius_mm:
-            need = math.floor(self.step_mm / self.agent_radius_mm) + 1
-            raise ValueError(
-                f"one physics sub-step, step_mm / substeps = {sub:g} mm, must be shorter than "
-                f"agent_radius_mm ({self.agent_radius_mm:g} mm), or the agent can pass through "
-                f"walls; set substeps to at least {need}")
-        return self
+    @model_validator(mode="before")
+    @classmethod
+    def _no_solver_settings(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for key in REMOVED_WORLD_KEYS:
+                if key in data:
+                    raise ValueError(
+                        f"{key} is no longer a setting: contact is exact (Pymunk's collision "
+                        f"queries, no solver and no sub-steps); delete world.{key}")
+        return data
 
 
 class RecordConfig(_Model):

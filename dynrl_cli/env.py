@@ -1,9 +1,10 @@
 """The dynamic path-planning room as a Gymnasium environment (one run, batch of one).
 
-It uses the same pieces as the batch engine: the free-move test and exact integration
-of :mod:`dynrl_cli.world.motion`, and Pymunk through
-:class:`dynrl_cli.world.physics.BatchPhysics` for moves that touch a wall. The changing
-wall follows its schedule over the episodes counted across ``reset`` calls.
+It uses the same pieces as the batch engine: the free-move test of
+:mod:`dynrl_cli.world.motion`, and Pymunk's queries through
+:class:`dynrl_cli.world.physics.ContactSpace` for moves that may touch a wall (the same
+compiled move the engine makes). The changing wall follows its schedule over the
+episodes counted across ``reset`` calls.
 
 The arguments are checked against the same ranges as the configuration schema
 (:mod:`dynrl_cli.config`): :func:`check_env_args` builds the config models from them.
@@ -21,8 +22,8 @@ from gymnasium import spaces
 from pydantic import ValidationError
 
 from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
-from dynrl_cli.world.motion import cell_of, free_move, geometry_array, move_is_free
-from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
+from dynrl_cli.world.motion import cell_of, geometry_array, move_is_free
+from dynrl_cli.world.physics import NATIVE, ContactSpace, native_move
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 from dynrl_cli.world.validate import validate_layout
 
@@ -37,7 +38,6 @@ ARG_FIELDS: dict[str, tuple[str, str]] = {
     "max_steps": ("", "max_steps"),
     "step_mm": ("world", "step_mm"),
     "agent_radius_mm": ("world", "agent_radius_mm"),
-    "substeps": ("world", "substeps"),
 }
 
 
@@ -116,7 +116,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ``change_start_episode`` (1500), ``change_duration_episodes`` (175),
     ``change_kind`` ("extend", "abrupt", "retract", "goal" or "none"),
     ``change_hold_episodes`` (500, for "retract"), ``heading_noise_rad`` (0.1),
-    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (20).
+    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25).
 
     Each is checked against the range of its configuration field (``change.*``,
     ``world.*``, ``max_steps``; see :func:`check_env_args`); a bad value raises
@@ -137,14 +137,13 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
                  change_duration_episodes: int = 175, change_kind: str = "extend",
                  change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
-                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = DEFAULT_SUBSTEPS,
+                 step_mm: float = 25.0, agent_radius_mm: float = 25.0,
                  render_mode: str | None = None) -> None:
         cfg = check_env_args(
             "DynamicPathPlanningEnv", change_start_episode=change_start_episode,
             change_duration_episodes=change_duration_episodes, change_kind=change_kind,
             change_hold_episodes=change_hold_episodes, heading_noise_rad=heading_noise_rad,
-            max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm,
-            substeps=substeps)
+            max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm)
         ch, w = cfg.change, cfg.world
         agent_radius_mm = float(w.agent_radius_mm)
         self.layout = load_layout(layout or DEFAULT_LAYOUT)
@@ -159,11 +158,12 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self.sigma = float(w.heading_noise_rad)
         self.max_steps = int(cfg.max_steps)
         self.step_mm = float(w.step_mm)
-        self.substeps = int(w.substeps)
         self.render_mode = render_mode
         lay = self.layout
-        self.physics = BatchPhysics(lay, 1, agent_radius_mm, self.substeps)
-        self._g = geometry_array(lay, self.step_mm, agent_radius_mm, self.substeps)
+        self.physics = ContactSpace(lay, 1, agent_radius_mm)
+        self._h = self.physics.handles if NATIVE else None
+        self._fword = self.physics.filter_word(0)
+        self._g = geometry_array(lay, self.step_mm, agent_radius_mm)
         self._segs = lay.fixed_segments()
         self.action_space = spaces.Discrete(8)
         self.observation_space = spaces.Box(
@@ -198,7 +198,6 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._goal = (self.layout.goal_after if moved and self.layout.goal_after is not None
                       else self.layout.goal)
         self.physics.set_changing_wall(0, self._wall)
-        self.physics.reset_slot(0, self.layout.start)
         self._pos = np.array(self.layout.start, dtype=np.float64)
         self._steps = 0
         self._over = False
@@ -217,9 +216,13 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         dx, dy = self.step_mm * math.cos(theta), self.step_mm * math.sin(theta)
         x, y = float(self._pos[0]), float(self._pos[1])
         if move_is_free(self._g, self._segs, self._wall, x, y, dx, dy):
-            self._pos = np.array(free_move(x, y, dx, dy, self.substeps))
-        else:
-            self._pos = self.physics.move(self._pos[None, :], np.array([[dx, dy]]))[0]
+            self._pos = np.array((x + dx, y + dy))
+        elif self._h is not None:
+            ph = self.physics
+            self._pos = np.array(native_move(self._h, ph.hits, ph.normals, ph.point_info, self._fword,
+                                             ph.radius, x, y, dx, dy))
+        else:  # pragma: no cover - platforms without the compiled calls
+            self._pos = np.array(self.physics.move(0, x, y, dx, dy))
         self._steps += 1
         gl = self._goal
         terminated = bool(gl.x_min <= self._pos[0] <= gl.x_max

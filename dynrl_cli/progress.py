@@ -28,7 +28,7 @@ def kernel_is_compiled() -> bool:
     d = os.environ.get("NUMBA_CACHE_DIR")
     if not d:
         return True  # the user's own cache setting: nothing to say
-    return any(Path(d).rglob("kernel.run_rounds*.nbi"))
+    return any(Path(d).rglob("kernel.advance*.nbi"))
 
 
 def _duration(s: float) -> str:

@@ -3,22 +3,19 @@
 ``gymnasium.make_vec("dynrl/DynamicPathPlanning-v0", num_envs=N,
 vectorization_mode="vector_entry_point")`` builds :class:`DynamicPathPlanningVectorEnv`.
 One step of all ``N`` sub-envs is one compiled call (:func:`_step_all`): every heading,
-the free-move test and exact integration of :mod:`dynrl_cli.world.motion`, the
-Pymunk move (:func:`~dynrl_cli.world.physics.native_round`) of each sub-env whose move
-can touch a wall, and every goal test, step cap, reward and grid cell. Python only
-draws heading noise in blocks, resets ended episodes and copies the results out.
+the free-move test of :mod:`dynrl_cli.world.motion`, the query-based move
+(:func:`~dynrl_cli.world.physics.native_move`) of each sub-env whose move may touch a
+wall, and every goal test, step cap, reward and grid cell. Python only draws heading
+noise in blocks, resets ended episodes and copies the results out.
 
-Each sub-env has its own Pymunk space (one agent in it), as the single env has: Chipmunk
-keeps contact history (cached arbiters whose impulses warm-start the next contact, aged
-by the space's steps), so in a shared space an agent's history would also be aged by its
-neighbours' moves, and its trajectory would no longer be guaranteed to be the single
-env's. (A shared space of 31, the engine's way, was also measured slower here: see the
-performance docs.) Any ``N`` works.
+Each sub-env has its own Pymunk space of walls (its changing wall follows its own
+episodes). A move is a pure function of the position, the displacement and the walls, so
+a sub-env moves exactly as the single env does. Any ``N`` works.
 
 Sub-env ``i`` is the single :class:`~dynrl_cli.env.DynamicPathPlanningEnv` with the
 same arguments and the same seed, move for move: the same heading-noise stream (drawn
 in blocks from the same generator), the same schedule over its own episodes, the same
-Pymunk calls on a space built the same way. Autoreset follows Gymnasium 1.x's default
+Pymunk queries on a space built the same way. Autoreset follows Gymnasium 1.x's default
 ``AutoresetMode.NEXT_STEP``: the step after an episode ends resets that sub-env (its
 action is ignored, reward 0, the observation and ``info`` of the reset).
 """
@@ -35,52 +32,29 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba.core import types
-from numba.extending import intrinsic
 
 from dynrl_cli.env import check_env_args, check_episode
 from dynrl_cli.world import motion as M
 from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
-from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, N_H, BatchPhysics, native_round
+from dynrl_cli.world.physics import N_H, NATIVE, ContactSpace, native_move
 from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
 from dynrl_cli.world.validate import validate_layout
 
 NOISE_BLOCK = 1024  # heading-noise draws taken from each sub-env's generator at a time
 
-# columns of the address array ``mem`` (n, N_MEM): where each sub-env's Pymunk buffers live,
-# its row of the move buffer, its row of the output positions, and the three ``num`` fields
-# (int32 x 4 each) that native_round resets. Addresses rather than a numba typed List of
-# arrays: unboxing five typed Lists cost about 6 us per step, more than the rest of the call.
-M_PV, M_GOT, M_NPV, M_NV, M_NP = range(5)
-N_MEM = 5
-
-
-def _as_ptr_typer(typingctx, addr, ty):  # type: ignore[no-untyped-def]
-    """The int64 address ``addr`` as a pointer to the dtype ``ty`` (for ``nb.carray``)."""
-    ptr = types.CPointer(ty.dtype)
-    sig = ptr(types.int64, ty)
-
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-        return builder.inttoptr(args[0], context.get_value_type(ptr))
-
-    return sig, codegen
-
-
-_as_ptr: Any = intrinsic(_as_ptr_typer)
 
 
 @nb.njit(cache=True)
 def _moves(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, pos: np.ndarray,
            actions: np.ndarray, moving: np.ndarray, noise: np.ndarray, cursor: np.ndarray,
-           sigma: float, step_len: float, n_sub: int, disp: np.ndarray,
-           blocked: np.ndarray) -> int:
-    """The heading and move of every moving sub-env, as the single env computes them;
-    free moves are made here, the others are marked ``blocked`` with their ``disp``.
-    Returns the number of blocked moves."""
-    n_blocked = 0
+           sigma: float, step_len: float, h: np.ndarray, fwords: np.ndarray, hits: np.ndarray,
+           nrm: np.ndarray, pq: np.ndarray) -> None:
+    """The heading and move of every moving sub-env, as the single env computes them: a
+    free move ends at p + d, any other is sub-env i's query-based move in its own space
+    (handles ``h[i]``, filter word ``fwords[i]``; ``hits``, ``nrm``, ``pq`` are scratch)."""
     dtheta = math.pi / 4
+    radius = g[M.G_RADIUS]
     for i in range(pos.shape[0]):
-        blocked[i] = False
         if not moving[i]:
             continue
         theta = actions[i] * dtheta + sigma * noise[i, cursor[i]]
@@ -90,42 +64,12 @@ def _moves(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, pos: np.ndarray,
         x = pos[i, 0]
         y = pos[i, 1]
         if M.move_is_free(g, segs, walls[i], x, y, dx, dy):
-            nx, ny = M.free_move(x, y, dx, dy, n_sub)
+            pos[i, 0] = x + dx
+            pos[i, 1] = y + dy
+        else:
+            nx, ny = native_move(h[i], hits, nrm, pq, fwords[i], radius, x, y, dx, dy)
             pos[i, 0] = nx
             pos[i, 1] = ny
-        else:
-            disp[i, 0] = dx
-            disp[i, 1] = dy
-            blocked[i] = True
-            n_blocked += 1
-    return n_blocked
-
-
-@nb.njit(cache=True)
-def _rounds(blocked: np.ndarray, pos: np.ndarray, disp: np.ndarray, n_sub: int, h: np.ndarray,
-            mem: np.ndarray) -> bool:
-    """The Pymunk move of every blocked sub-env in its own space: what
-    :meth:`~dynrl_cli.world.physics.BatchPhysics.move` does (fill the move buffer, one
-    :func:`~dynrl_cli.world.physics.native_round`, read the position), for all of them in
-    one compiled call. ``mem`` holds the addresses of each space's buffers (``M_*``).
-    Returns False if Pymunk moved an output buffer."""
-    for i in range(blocked.shape[0]):
-        if not blocked[i]:
-            continue
-        m = mem[i]
-        pv = nb.carray(_as_ptr(m[M_PV], np.float64), 4)
-        pv[0] = pos[i, 0]
-        pv[1] = pos[i, 1]
-        pv[2] = disp[i, 0] / n_sub
-        pv[3] = disp[i, 1] / n_sub
-        if not native_round(h[i], nb.carray(_as_ptr(m[M_NPV], np.int32), 4),
-                            nb.carray(_as_ptr(m[M_NV], np.int32), 4),
-                            nb.carray(_as_ptr(m[M_NP], np.int32), 4)):
-            return False
-        got = nb.carray(_as_ptr(m[M_GOT], np.float64), 2)
-        pos[i, 0] = got[0]
-        pos[i, 1] = got[1]
-    return True
 
 
 @nb.njit(cache=True)
@@ -146,28 +90,25 @@ def _outcome(g: np.ndarray, pos: np.ndarray, goals: np.ndarray, moving: np.ndarr
         rewards[i] = GOAL_REWARD if term else 0.0
 
 
-BAD_ACTION, BUFFER_MOVED, ANY_DONE, NEED_NOISE = 1, 2, 4, 8  # flags of _step_all
+BAD_ACTION, ANY_DONE, NEED_NOISE = 1, 4, 8  # flags of _step_all
 
 
 @nb.njit(cache=True)
 def _step_all(g: np.ndarray, segs: np.ndarray, walls: np.ndarray, goals: np.ndarray,
               pos: np.ndarray, actions: np.ndarray, moving: np.ndarray, noise: np.ndarray,
-              cursor: np.ndarray, sigma: float, step_len: float, n_sub: int, max_steps: int,
-              disp: np.ndarray, blocked: np.ndarray, steps: np.ndarray, terminated: np.ndarray,
-              truncated: np.ndarray, rewards: np.ndarray, state: np.ndarray, h: np.ndarray,
-              mem: np.ndarray) -> int:
-    """One step of every sub-env in one compiled call: :func:`_moves`, :func:`_rounds`
-    and :func:`_outcome`. Returns flags: ``BAD_ACTION`` (nothing was changed),
-    ``BUFFER_MOVED``, ``ANY_DONE`` (an episode ended), ``NEED_NOISE`` (a sub-env used
-    its last noise draw)."""
+              cursor: np.ndarray, sigma: float, step_len: float, max_steps: int,
+              steps: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+              rewards: np.ndarray, state: np.ndarray, h: np.ndarray, fwords: np.ndarray,
+              hits: np.ndarray, nrm: np.ndarray, pq: np.ndarray) -> int:
+    """One step of every sub-env in one compiled call: :func:`_moves` and
+    :func:`_outcome`. Returns flags: ``BAD_ACTION`` (nothing was changed), ``ANY_DONE``
+    (an episode ended), ``NEED_NOISE`` (a sub-env used its last noise draw)."""
     for i in range(actions.shape[0]):
         if actions[i] < 0 or actions[i] > 7:
             return BAD_ACTION
     flags = 0
-    n_blocked = _moves(g, segs, walls, pos, actions, moving, noise, cursor, sigma, step_len,
-                       n_sub, disp, blocked)
-    if n_blocked > 0 and not _rounds(blocked, pos, disp, n_sub, h, mem):
-        return BUFFER_MOVED
+    _moves(g, segs, walls, pos, actions, moving, noise, cursor, sigma, step_len, h, fwords, hits,
+           nrm, pq)
     _outcome(g, pos, goals, moving, steps, max_steps, terminated, truncated, rewards, state)
     for i in range(pos.shape[0]):
         if terminated[i] or truncated[i]:
@@ -196,7 +137,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                  change_start_episode: int = 1500, change_duration_episodes: int = 175,
                  change_kind: str = "extend", change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
-                 step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = DEFAULT_SUBSTEPS,
+                 step_mm: float = 25.0, agent_radius_mm: float = 25.0,
                  render_mode: str | None = None) -> None:
         who = "DynamicPathPlanningVectorEnv"
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
@@ -206,8 +147,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             who, change_start_episode=change_start_episode,
             change_duration_episodes=change_duration_episodes, change_kind=change_kind,
             change_hold_episodes=change_hold_episodes, heading_noise_rad=heading_noise_rad,
-            max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm,
-            substeps=substeps)
+            max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm)
         ch, w = cfg.change, cfg.world
         lay = load_layout(layout or DEFAULT_LAYOUT)
         validate_layout(lay, w.agent_radius_mm)
@@ -223,7 +163,6 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self.sigma = float(w.heading_noise_rad)
         self.max_steps = int(cfg.max_steps)
         self.step_mm = float(w.step_mm)
-        self.substeps = int(w.substeps)
         self.render_mode = render_mode
         self.autoreset_mode = AutoresetMode.NEXT_STEP
         self.metadata = dict(self.metadata)
@@ -234,16 +173,16 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             low=np.zeros(2), high=np.array([lay.room.width, lay.room.height]), dtype=np.float64)
         self.observation_space = batch_space(self.single_observation_space, n)
 
-        self._g = M.geometry_array(lay, self.step_mm, w.agent_radius_mm, self.substeps)
+        self._g = M.geometry_array(lay, self.step_mm, w.agent_radius_mm)
         self._segs = lay.fixed_segments()
-        self.physics = [BatchPhysics(lay, 1, w.agent_radius_mm, self.substeps) for _ in range(n)]
-        self._fast = all(p.fast for p in self.physics)
-        # what _rounds needs of each space; a row is renewed when its body is replaced
-        self._h = np.zeros((n, N_H), dtype=np.int64)
-        self._mem = np.zeros((n, N_MEM), dtype=np.int64)
-        if self._fast:
-            for i in range(n):
-                self._native(i)
+        self.physics = [ContactSpace(lay, 1, w.agent_radius_mm) for _ in range(n)]
+        self._fast = NATIVE
+        # what _moves needs of each space: its handles and filter word, and scratch buffers
+        self._h = (np.array([p.handles for p in self.physics], dtype=np.int64) if NATIVE
+                   else np.zeros((n, N_H), dtype=np.int64))
+        self._fwords = np.array([p.filter_word(0) for p in self.physics], dtype=np.int64)
+        p0 = self.physics[0]
+        self._scratch = (p0.hits, p0.normals, p0.point_info)
         self._start = np.array(lay.start, dtype=np.float64)
         self._pos = np.tile(self._start, (n, 1))
         self._walls = np.tile(lay.changing_segment(0.0), (n, 1))
@@ -256,8 +195,6 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._autoreset = np.zeros(n, dtype=np.bool_)
-        self._disp = np.zeros((n, 2))
-        self._blocked = np.zeros(n, dtype=np.bool_)
         self._noise = np.zeros((n, NOISE_BLOCK))
         self._cursor = np.full(n, NOISE_BLOCK, dtype=np.int64)
         self._rngs: list[np.random.Generator | None] = [None] * n
@@ -288,28 +225,10 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         gl = lay.goal_after if (goal_moved(self.change_kind, e, self.change_start)
                                 and lay.goal_after is not None) else lay.goal
         self._goals[i] = (gl.x_min, gl.y_min, gl.x_max, gl.y_max)
-        phys = self.physics[i]
-        phys.set_changing_wall(0, wall)
-        phys.reset_slot(0, lay.start)  # a fresh body, as the single env's reset gives
-        if self._fast:
-            self._native(i)
+        self.physics[i].set_changing_wall(0, wall)
         self._pos[i] = self._start
         self._steps[i] = 0
         self._state[i] = M.cell_of(self._g, self._start[0], self._start[1])
-
-    def _native(self, i: int) -> None:
-        """Sub-env i's rows of the handle and address arrays, read from its space. The
-        arrays they point into belong to ``self.physics[i]`` and stay valid until its
-        body is replaced, when this is called again."""
-        phys = self.physics[i]
-        h, n_pv, n_v, n_p, got = phys.native()
-        r = int(phys.rows[0])
-        pv = phys.pv
-        for a in (pv, got, n_pv, n_v, n_p):  # rows of C-contiguous arrays: what _rounds reads
-            assert a.flags.c_contiguous
-        self._h[i] = h
-        self._mem[i] = (pv[r].ctypes.data, got[r].ctypes.data, n_pv.ctypes.data,
-                        n_v.ctypes.data, n_p.ctypes.data)
 
     def _infos(self) -> dict[str, Any]:
         mask = self._info_mask  # every key is set for every sub-env: one read-only mask
@@ -380,21 +299,19 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         if self._fast:
             flags = _step_all(self._g, self._segs, self._walls, self._goals, self._pos, acts,
                               moving, self._noise, self._cursor, self.sigma, self.step_mm,
-                              self.substeps, self.max_steps, self._disp, self._blocked,
-                              self._steps, self._terminated, self._truncated, self._rewards,
-                              self._state, self._h, self._mem)
+                              self.max_steps, self._steps, self._terminated, self._truncated,
+                              self._rewards, self._state, self._h, self._fwords, *self._scratch)
             if flags & BAD_ACTION:
                 raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
-            if flags & BUFFER_MOVED:
-                raise RuntimeError("Pymunk moved its output buffer")
-        else:
+        else:  # pragma: no cover - platforms without the compiled calls: Pymunk's Python API
             if acts.min() < 0 or acts.max() > 7:
                 raise ValueError(f"actions must be {self.num_envs} ints in 0..7, got {actions!r}")
-            if _moves(self._g, self._segs, self._walls, self._pos, acts, moving, self._noise,
-                      self._cursor, self.sigma, self.step_mm, self.substeps, self._disp,
-                      self._blocked):
-                for i in np.flatnonzero(self._blocked):
-                    self._pos[i] = self.physics[i].move(self._pos[i:i + 1], self._disp[i:i + 1])[0]
+            for i in np.flatnonzero(moving):
+                theta = acts[i] * (math.pi / 4) + self.sigma * self._noise[i, self._cursor[i]]
+                self._cursor[i] += 1
+                x, y = float(self._pos[i, 0]), float(self._pos[i, 1])
+                self._pos[i] = self.physics[i].move(0, x, y, self.step_mm * math.cos(theta),
+                                                    self.step_mm * math.sin(theta))
             _outcome(self._g, self._pos, self._goals, moving, self._steps, self.max_steps,
                      self._terminated, self._truncated, self._rewards, self._state)
             flags = ANY_DONE | NEED_NOISE  # check both next time

@@ -102,7 +102,7 @@ def test_env_arguments_are_checked_like_the_config(tmp_path: Path) -> None:
            ({"change_start_episode": -3}, "change_start_episode"),
            ({"change_start_episode": 1.5}, "change_start_episode"),
            ({"change_start_episode": True}, "change_start_episode"),
-           ({"substeps": 0}, "substeps"), ({"change_kind": "melt"}, "change_kind")]
+           ({"change_kind": "melt"}, "change_kind")]
     for kwargs, name in bad:
         with pytest.raises(ValueError, match=name):
             gym.make(ENV_ID, **kwargs)

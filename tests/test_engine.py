@@ -131,33 +131,24 @@ def test_policy_cache_matches_q_table_bit_for_bit() -> None:
     assert checked > 100
 
 
-def test_compiled_pymunk_rounds_equal_python_rounds() -> None:
-    # The engine calls Chipmunk from its compiled loop; driving the rounds from Python
-    # through pymunk's public API must give the same runs, including while the wall
-    # moves (rounds that return to Python to move it) and when the compiled loop stops
-    # after a few rounds to report progress.
+def test_the_engine_equals_the_reference_loop_on_pymunks_python_api() -> None:
+    # The engine calls Pymunk's queries from compiled code (and skips them for free moves);
+    # the benchmark's reference loop makes every move through Pymunk's Python API. The
+    # runs must be the same, episode by episode, while the wall moves; progress flows
+    # during the run and adds up to the steps taken.
+    from dynrl_cli.bench import reference_run
+
     specs = [_spec(s, m, settings={"episodes": 12, "change.start_episode": 3,
-                                   "change.duration_episodes": 4}) for s in range(6)
+                                   "change.duration_episodes": 4}) for s in range(5)
              for m in ("QL", "PD")]
-    results = {}
-    for native, rounds in ((False, 0), (True, 2000), (True, 3)):
-        eng = Engine(WorldSpec(LAYOUT), n_slots=5)
-        eng.native, eng.native_rounds = native, rounds
-        eng.physics.fast = native  # the Python-driven rounds take the public pymunk API
-        calls: list[int] = []
-
-        def progress(steps: int, episodes: int, runs: int, calls: list[int] = calls) -> None:
-            calls.append(steps)
-
-        results[(native, rounds)] = {r.spec.key: r for r in eng.run(
-            specs, on_progress=progress, progress_every_s=0.0)}
-        assert sum(calls) == sum(int(r.steps.sum()) for r in results[(native, rounds)].values())
-        assert len(calls) > 10  # progress flows during the run, not only at its end
-    ref = results[(False, 0)]
-    for key in ((True, 2000), (True, 3)):
-        assert results[key].keys() == ref.keys()
-        for k, r in ref.items():
-            assert _same(results[key][k], r), (key, k)
+    eng = Engine(WorldSpec(LAYOUT), n_slots=4)
+    calls: list[int] = []
+    res = {r.spec.key: r for r in eng.run(specs, on_progress=lambda s, e, r: calls.append(s),
+                                          progress_every_s=0.0)}
+    assert sum(calls) == sum(int(r.steps.sum()) for r in res.values())
+    assert len(calls) > 3
+    for spec in specs:
+        assert np.array_equal(reference_run(WorldSpec(LAYOUT), spec), res[spec.key].steps), spec.key
 
 
 def test_a_run_built_by_hand_is_the_default_config_run() -> None:

@@ -213,9 +213,9 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`seeds: seeds must be < 2**63`": lambda c: (c.show(f"seeds=[{2**63}]"), ["seeds: seeds must be < 2**63"]),
     "`name: must be 1 to 100 letters, digits, '.', '_' or '-', ...`":
         lambda c: (c.show("name=a/../../x"), ["name: must be 1 to 100 letters, digits, '.', '_' or '-'"]),
-    "`world: one physics sub-step, step_mm / substeps = S mm, must be shorter than agent_radius_mm (R mm), ...`":
-        lambda c: (c.show("world.substeps=1"), ["world: one physics sub-step, step_mm / substeps = 25 mm, "
-                                                "must be shorter than agent_radius_mm (25 mm)"]),
+    "`world: substeps is no longer a setting: contact is exact (...); delete world.substeps`":
+        lambda c: (c.show("world.substeps=20"), ["world: substeps is no longer a setting: contact is exact",
+                                                 "delete world.substeps"]),
     "`Input should be a valid dictionary or instance of ...`":
         lambda c: (c.show("agent=3"), ["Input should be a valid dictionary or instance of"]),
     "`Input should be a valid list`": lambda c: (c.show("seeds=3"), ["seeds: Input should be a valid list"]),

@@ -47,21 +47,16 @@ def _err(data: dict, where: str = "f.yaml") -> str:
 # class 1: settings that validate but give wrong results
 
 
-@pytest.mark.parametrize("world", [{"substeps": 1}, {"step_mm": 50.0, "substeps": 2},
-                                   {"step_mm": 60.0, "substeps": 2},
-                                   {"agent_radius_mm": 1.0, "step_mm": 20.0}])
-def test_a_sub_step_as_long_as_the_radius_is_refused(world: dict) -> None:
+@pytest.mark.parametrize("world", [{"substeps": 20}, {"collision_slop_mm": 0.01},
+                                   {"step_mm": 60.0, "substeps": 2}])
+def test_the_solvers_old_settings_are_refused_with_a_message_that_says_so(world: dict) -> None:
     msg = _err({"world": world})
-    assert "world: one physics sub-step" in msg and "must be shorter than agent_radius_mm" in msg
-    need = int(msg.split("substeps to at least ")[1].split()[0])
-    fixed = {**world, "substeps": need}
-    cfg = validate_run_config({"world": fixed}, "f.yaml")  # the advice given is enough
-    assert cfg.world.step_mm / cfg.world.substeps < cfg.world.agent_radius_mm
-
-
-def test_the_default_world_has_a_safe_sub_step() -> None:
-    w = WorldConfig()
-    assert w.step_mm / w.substeps < w.agent_radius_mm
+    key = "substeps" if "substeps" in world else "collision_slop_mm"
+    assert f"world: {key} is no longer a setting: contact is exact" in msg
+    assert f"delete world.{key}" in msg
+    # a long step needs no sub-steps any more: the casts are exact whatever its length
+    cfg = validate_run_config({"world": {"step_mm": 60.0}}, "f.yaml")
+    assert cfg.world.step_mm == 60.0
 
 
 @pytest.mark.parametrize(("key", "value"), [
@@ -69,7 +64,7 @@ def test_the_default_world_has_a_safe_sub_step() -> None:
     ("agent.alpha", math.nan), ("agent.gamma", math.nan), ("world.heading_noise_rad", math.nan),
     ("world.step_mm", math.inf), ("world.agent_radius_mm", math.nan),
     ("detector.theta_m", math.inf), ("detector.page_hinkley.threshold", math.inf),
-    ("detector.adwin.delta", math.nan), ("world.collision_slop_mm", math.nan),
+    ("detector.adwin.delta", math.nan),
 ])
 def test_nan_and_inf_are_refused_with_the_field_named(key: str, value: float) -> None:
     data = apply_overrides({}, [f"{key}={value!s}".replace("nan", ".nan").replace("inf", ".inf")])
@@ -129,9 +124,9 @@ def test_an_int_is_a_valid_float_and_a_plain_name_passes() -> None:
 
 def test_the_env_can_reuse_the_schema_checks() -> None:
     """check_fields validates any argument set as a config section, naming the field."""
-    assert check_fields(WorldConfig, "env", step_mm=10.0, substeps=2).step_mm == 10.0  # type: ignore[attr-defined]
+    assert check_fields(WorldConfig, "env", step_mm=10.0).step_mm == 10.0  # type: ignore[attr-defined]
     for bad, needle in [({"step_mm": -1.0}, "step_mm"), ({"heading_noise_rad": math.nan}, "finite"),
-                        ({"agent_radius_mm": 1.0}, "sub-step"), ({"substeps": 2.5}, "substeps")]:
+                        ({"substeps": 2.5}, "substeps is no longer a setting")]:
         with pytest.raises(ConfigError, match=needle):
             check_fields(WorldConfig, "env", **bad)
     with pytest.raises(ConfigError, match="env: q_init: Input should be a finite number"):

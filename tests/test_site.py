@@ -67,7 +67,7 @@ def test_api_pages_link_cross_references(site: Path) -> None:
         n_links += html.count('class="autorefs autorefs-internal"')
     assert n_links >= 50
     env = (site / "api" / "env.html").read_text()
-    assert 'href="physics.html#dynrl_cli.world.physics.BatchPhysics"' in env
+    assert 'href="physics.html#dynrl_cli.world.physics.ContactSpace"' in env
 
 
 def _python_blocks(page: Path) -> list[str]:

@@ -238,7 +238,7 @@ def test_plan_tasks_packs_full_batches_of_one_world() -> None:
 
 
 def test_plan_tasks_never_mixes_worlds(tmp_path: Path) -> None:
-    s = load_sweep(write_sweep(tmp_path, grid={"world.substeps": [2, 3], "agent.method": ["QL", "PD"]},
+    s = load_sweep(write_sweep(tmp_path, grid={"world.step_mm": [20.0, 25.0], "agent.method": ["QL", "PD"]},
                                seeds=list(range(20))))
     tasks = parallel.plan_tasks(s.runs(), 1)
     assert len({r.world_key for r in s.runs()}) == 2

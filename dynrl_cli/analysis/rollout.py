@@ -79,8 +79,7 @@ def rollout(res: Results, g: Group, q: np.ndarray, episode: int, max_steps: int,
     env = DynamicPathPlanningEnv(
         layout=layout_path or g.layout_path or res.layout_path, heading_noise_rad=noise,
         change_start_episode=g.start, change_duration_episodes=g.duration, change_kind=g.kind,
-        max_steps=max_steps, step_mm=res.step_mm, agent_radius_mm=res.radius,
-        substeps=int(res.world.get("substeps", 2)))
+        max_steps=max_steps, step_mm=res.step_mm, agent_radius_mm=res.radius)
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed, options={"episode": episode})
     first = int(info["state"])

@@ -1,9 +1,9 @@
-"""The lockstep batch engine: up to 31 runs share one Pymunk space and one compiled kernel.
+"""The batch engine: up to 31 runs share one Pymunk space of walls and one compiled kernel.
 
-:class:`Engine` keeps a queue of :class:`RunSpec` and a set of slots. Each round the
-kernel advances every slot until it needs Pymunk; then one batched Pymunk call resolves
-the contacts of all waiting slots at once. A slot whose run has finished is refilled
-from the queue, so batches stay full until the queue is empty.
+:class:`Engine` keeps a queue of :class:`RunSpec` and a set of slots. The kernel advances
+every slot until it needs fresh random numbers or has finished its run; its moves query
+the space from compiled code. A slot whose run has finished is refilled from the queue,
+so batches stay full until the queue is empty.
 
 Every run draws its random numbers from its own streams, seeded by
 ``SeedSequence(seed)`` (one child stream for action selection, one for heading noise,
@@ -35,10 +35,9 @@ from dynrl_cli.experiment.spec import (
 from dynrl_cli.world.groundtruth import affected_by_change
 from dynrl_cli.world.layout import Layout
 from dynrl_cli.world.motion import geometry_array
-from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, MAX_SLOTS, BatchPhysics
+from dynrl_cli.world.physics import MAX_SLOTS, ContactSpace
 
 RNG_BLOCK = 4096
-NATIVE_ROUNDS = 2000  # Pymunk rounds per compiled call, between progress reports
 MAX_EVENTS = 32768  # detection events logged per run (episode, state); counts stay exact beyond
 N_ACTIONS = 8
 
@@ -50,8 +49,6 @@ class WorldSpec:
     layout: Layout
     step_mm: float = 25.0
     radius_mm: float = 25.0
-    substeps: int = DEFAULT_SUBSTEPS
-    collision_slop_mm: float = 0.01
 
 
 @dataclass
@@ -109,10 +106,9 @@ class Engine:
         self.n_slots = B = n_slots
         S = lay.n_states
         A = N_ACTIONS
-        self.physics = BatchPhysics(lay, B, world.radius_mm, world.substeps,
-                                    world.collision_slop_mm)
+        self.physics = ContactSpace(lay, B, world.radius_mm)
         self._full: np.ndarray | None = None  # the kernel's ``full`` argument (K.Full)
-        self.g = geometry_array(lay, world.step_mm, world.radius_mm, world.substeps)
+        self.g = geometry_array(lay, world.step_mm, world.radius_mm)
         self.segs = lay.fixed_segments()
         self.si = np.zeros((B, K.N_SI), dtype=np.int64)
         self.si[:, K.SI_STATUS] = K.EMPTY
@@ -148,9 +144,6 @@ class Engine:
         self._rngs: list[tuple[np.random.Generator, np.random.Generator] | None] = [None] * B
         self._specs: list[RunSpec | None] = [None] * B
         self._t0 = [0.0] * B
-        #: run the Pymunk rounds from the compiled loop (False: from Python, as a check)
-        self.native = True
-        self.native_rounds = NATIVE_ROUNDS
 
     def _alloc_adwin(self, n_states: int) -> None:
         """ADWIN's bucket rows are large (ROWS x 6 per state); only allocated when a run
@@ -212,7 +205,6 @@ class Engine:
         if self._full is None and needs_full([spec]):
             raise RuntimeError("internal error: a run that needs the full kernel in a lean batch")
         K.begin_episode(self.g, self._state(), b, self._full)
-        self.physics.reset_slot(b, self.world.layout.start)
         self._rngs[b] = run_streams(spec.seed)
         self._refill(b)
         self._specs[b] = spec
@@ -272,7 +264,6 @@ class Engine:
         )
         self._specs[b] = None
         self.si[b, K.SI_STATUS] = K.EMPTY
-        self.physics.reset_slot(b, self.physics.park_position(b))
         return res
 
     def run(self, specs: Iterable[RunSpec],
@@ -290,18 +281,15 @@ class Engine:
         if need_e > self.rec_i.shape[1] or need_k > self.snap_eps.shape[1]:
             self._alloc_records(max(need_e, self.rec_i.shape[1]),
                                 max(need_k, self.snap_eps.shape[1]))
-        si, sf = self.si, self.sf
+        si = self.si
         B = self.n_slots
         for b in range(B):
             if queue and si[b, K.SI_STATUS] == K.EMPTY:
                 self._load(b, queue.popleft())
         phys = self.physics
-        advance = K.advance
-        park = np.array([phys.park_position(b) for b in range(B)])
+        h, walls, fwords = phys.handles, phys.wall_shapes, phys.filter_words
+        hits, nrm, pq = phys.hits, phys.normals, phys.point_info
         status = si[:, K.SI_STATUS]
-        rows, pv = phys.rows, phys.pv
-        got = np.zeros((pv.shape[0], 2))
-        has_got = False
         pending_steps = 0
         done_since = 0
         eps_harvested = 0
@@ -319,24 +307,9 @@ class Engine:
             done_since = 0
             last = time.perf_counter()
 
-        native = self.native and phys.fast
-        # the changing walls move from the compiled loop (empty: from Python, below)
-        walls = phys.wall_shapes if native else np.zeros(0, dtype=np.int64)
-        step_first = False
         while True:
-            if native:
-                h, n_pv, n_v, n_p, got = phys.native()
-                taken, flags, has_got = K.run_rounds(
-                    self.g, self.segs, self._state(), self.unif, self.norm, got, rows, pv,
-                    park, has_got, step_first, h, n_pv, n_v, n_p, walls, self.native_rounds,
-                    self._full)
-                step_first = False
-                if flags & K.F_MOVED:
-                    raise RuntimeError("Pymunk moved its output buffer; cannot continue")
-            else:
-                taken, flags = advance(self.g, self.segs, self._state(), self.unif, self.norm,
-                                       got, rows, pv, park, has_got, self._full)
-                has_got = False
+            taken, flags = K.advance(self.g, self.segs, self._state(), self.unif, self.norm, h,
+                                     hits, nrm, pq, walls, fwords, self._full)
             pending_steps += int(taken)
             if on_progress is not None and time.perf_counter() - last >= progress_every_s:
                 report()
@@ -353,21 +326,7 @@ class Engine:
                     yield res
                     if queue:
                         self._load(slot, queue.popleft())
-                rows, pv = phys.rows, phys.pv  # bodies were replaced: new native order
                 continue
-            if has_got:  # the compiled loop used up its rounds; its last results wait
-                continue
-            if not flags & K.F_WAIT:
-                break
-            if flags & K.F_DIRTY:
-                dirty = si[:, K.SI_WALL_DIRTY]
-                for slot in np.flatnonzero(dirty).tolist():
-                    phys.set_changing_wall(slot, sf[slot, K.SF_W0:K.SF_W3 + 1])
-                dirty[:] = 0
-            if native:
-                step_first = True
-            else:
-                got = phys.step_rows()
-                has_got = True
+            break
         if on_progress is not None:
             report()

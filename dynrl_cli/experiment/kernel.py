@@ -1,13 +1,12 @@
 """The compiled heart of the batch engine: agent, detector and bookkeeping of every slot.
 
 :func:`advance` moves each slot on by as many agent steps as it can without Python:
-it finishes a move whose contact Pymunk has just resolved, then keeps choosing actions
-and moving through every move that cannot touch a wall (the free-move test and its exact
-integration of :mod:`dynrl_cli.world.motion`), until the slot needs Pymunk (status
-WAIT_PHYS), fresh random numbers (NEED_RNG), or has finished its run (DONE). Slots never
-interact, so a run's trajectory does not depend on its neighbours. :func:`run_rounds`
-alternates :func:`advance` and the batched Pymunk round (moving a changing wall first
-when a new episode moved it) until Python is needed.
+it keeps choosing actions and moving, a move that cannot touch a wall by the free-move
+test of :mod:`dynrl_cli.world.motion` (it ends at p + d) and any other by Pymunk's
+queries (:func:`~dynrl_cli.world.physics.native_move`, called from here), until the slot
+needs fresh random numbers (NEED_RNG) or has finished its run (DONE). A move is a pure
+function of the slot's position, displacement and walls, so a run's trajectory does not
+depend on its neighbours.
 
 All state lives in arrays indexed by slot, passed around as one tuple ``st`` (see
 :data:`STATE_FIELDS`); the column constants below name their columns.
@@ -42,15 +41,14 @@ from dynrl_cli.world.motion import (
     G_GX0,
     G_NX,
     G_NY,
+    G_RADIUS,
     G_STEP,
-    G_SUBSTEPS,
     G_SX,
     G_SY,
-    free_move,
     move_is_free,
 )
 from dynrl_cli.world.motion import cell as _cell
-from dynrl_cli.world.physics import native_round, native_set_wall
+from dynrl_cli.world.physics import native_move, native_set_wall
 from dynrl_cli.world.schedule import goal_moved, wall_progress
 
 #: The ``full`` argument of the kernel's functions. ``None`` gives the *lean* kernel:
@@ -258,29 +256,28 @@ def _detect(pi: np.ndarray, pf: np.ndarray, dfl: np.ndarray, dint: np.ndarray,
     return False
 
 
-# flags returned by advance (and run_rounds: F_MOVED, Pymunk's output array moved)
-F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY, F_MOVED = 1, 2, 4, 8, 16
+# flags returned by advance
+F_NEED_RNG, F_DONE = 1, 2
 
 
 @nb.njit(cache=True)
 def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: np.ndarray,
-            norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
-            park: np.ndarray, has_got: bool, full: Full) -> tuple[int, int]:
+            norm: np.ndarray, hnd: np.ndarray, hits: np.ndarray, nrm: np.ndarray, pq: np.ndarray,
+            walls: np.ndarray, fwords: np.ndarray, full: Full) -> tuple[int, int]:
     """Advance every slot as far as it can go without Python (``full``: see :data:`Full`).
 
-    When ``has_got``, the slots waiting on Pymunk first finish their move with the
-    positions ``got[rows[b]]``. At the end, ``pv`` (the physics move buffer, one row per
-    body) holds the next move of every waiting slot and parks the others.
+    ``hnd``, ``hits``, ``nrm``, ``pq``, ``walls`` and ``fwords`` are the contact space's
+    handles, scratch buffers, each slot's changing-wall shapes and filter word
+    (:class:`~dynrl_cli.world.physics.ContactSpace`). A slot's changing wall that a new
+    episode moved is moved in the space before the slot's next queried move.
 
-    One agent step, in order: finish the pending move (Q update, entropy sample and
-    detector, end of episode), then choose the next action and either move freely or
-    wait for Pymunk. The per-step work is written out here, on arrays taken from ``st``
-    once, rather than in functions that take ``st``: passing the state tuple to a
-    function costs more than the step itself.
+    One agent step, in order: choose the action and move, then finish the move (Q update,
+    entropy sample and detector, end of episode). The per-step work is written out here,
+    on arrays taken from ``st`` once, rather than in functions that take ``st``: passing
+    the state tuple to a function costs more than the step itself.
 
     Returns:
-        (steps taken, flags): F_NEED_RNG, F_DONE, F_WAIT, F_DIRTY (a waiting slot's wall
-        moved since Pymunk last saw it) or-ed together.
+        (steps taken, flags): F_NEED_RNG, F_DONE or-ed together.
     """
     si, sf, pi, pf, Q = st[0], st[1], st[2], st[3], st[4]
     dfl, dint, ring, det_count = st[5], st[6], st[7], st[8]
@@ -289,7 +286,7 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                                                           st[21], st[22], st[23])
     rxi, rxf, rcnt, last, m_s2, m_r, obs, punif = (st[24], st[25], st[26], st[27], st[28],
                                                    st[29], st[30], st[32])
-    n_sub = int(g[G_SUBSTEPS])
+    radius = g[G_RADIUS]
     n_act = Q.shape[2]
     dtheta = 2.0 * math.pi / n_act
     step_len = g[G_STEP]
@@ -299,12 +296,6 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
         pending = False
         nx = 0.0
         ny = 0.0
-        if has_got and si[b, SI_STATUS] == WAIT_PHYS:
-            si[b, SI_STATUS] = RUNNING
-            r = rows[b]
-            nx = got[r, 0]
-            ny = got[r, 1]
-            pending = True
         if si[b, SI_STATUS] != RUNNING:
             continue
         tau = pf[b, PF_TAU]
@@ -387,84 +378,21 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
             dy = step_len * math.sin(theta)
             si[b, SI_PEND_S] = s
             si[b, SI_PEND_A] = a
-            sf[b, SF_DX] = dx
-            sf[b, SF_DY] = dy
             if move_is_free(g, segs, wall, x, y, dx, dy):
-                nx, ny = free_move(x, y, dx, dy, n_sub)
-                pending = True
+                nx = x + dx
+                ny = y + dy
             else:
-                si[b, SI_STATUS] = WAIT_PHYS
-                break
+                if si[b, SI_WALL_DIRTY] == 1:
+                    native_set_wall(hnd, walls[b, 0], walls[b, 1], sf[b, SF_W0], sf[b, SF_W1],
+                                    sf[b, SF_W2], sf[b, SF_W3])
+                    si[b, SI_WALL_DIRTY] = 0
+                nx, ny = native_move(hnd, hits, nrm, pq, fwords[b], radius, x, y, dx, dy)
+            pending = True
     flags = 0
     for b in range(si.shape[0]):
         stat = si[b, SI_STATUS]
-        r = rows[b]
-        if stat == WAIT_PHYS:
-            flags |= F_WAIT
-            if si[b, SI_WALL_DIRTY] == 1:
-                flags |= F_DIRTY
-            pv[r, 0] = sf[b, SF_X]
-            pv[r, 1] = sf[b, SF_Y]
-            pv[r, 2] = sf[b, SF_DX] / n_sub
-            pv[r, 3] = sf[b, SF_DY] / n_sub
-        else:
-            if stat == NEED_RNG:
-                flags |= F_NEED_RNG
-            elif stat == DONE:
-                flags |= F_DONE
-            pv[r, 0] = park[b, 0]
-            pv[r, 1] = park[b, 1]
-            pv[r, 2] = 0.0
-            pv[r, 3] = 0.0
+        if stat == NEED_RNG:
+            flags |= F_NEED_RNG
+        elif stat == DONE:
+            flags |= F_DONE
     return taken, flags
-
-
-@nb.njit(cache=True)
-def run_rounds(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: np.ndarray,
-               norm: np.ndarray, got: np.ndarray, rows: np.ndarray, pv: np.ndarray,
-               park: np.ndarray, has_got: bool, step_first: bool, h: np.ndarray,
-               n_pv: np.ndarray, n_v: np.ndarray, n_p: np.ndarray, walls: np.ndarray,
-               max_rounds: int, full: Full) -> tuple[int, int, bool]:
-    """:func:`advance` and the Pymunk round (:func:`~dynrl_cli.world.physics.native_round`)
-    in turn, without returning to Python, until Python is needed: fresh random numbers,
-    a finished run, or no slot left waiting; or until ``max_rounds`` rounds are done (so
-    the caller can report progress).
-
-    A changing wall that moved since Pymunk last saw it (a new episode while the wall
-    moves) is moved here, before the round, in slot order
-    (:func:`~dynrl_cli.world.physics.native_set_wall` on ``walls``, each slot's wall
-    shape); with ``walls`` empty the call returns F_DIRTY instead and Python moves it.
-
-    ``step_first`` makes a Pymunk round before the first advance (after Python moved a
-    wall). ``got`` is the array the round writes the new positions into.
-
-    Returns:
-        (steps taken, flags of the last advance, whether ``got`` holds a round's results
-        that the next call must hand to advance: True only when ``max_rounds`` ran out).
-    """
-    total = 0
-    if step_first:
-        if not native_round(h, n_pv, n_v, n_p):
-            return total, F_MOVED, False
-        has_got = True
-    si, sf = st[0], st[1]
-    flags = 0
-    for _ in range(max_rounds):
-        taken, flags = advance(g, segs, st, unif, norm, got, rows, pv, park, has_got, full)
-        total += taken
-        has_got = False
-        if flags & (F_NEED_RNG | F_DONE) or not flags & F_WAIT:
-            return total, flags, False
-        if flags & F_DIRTY:
-            if walls.shape[0] == 0:
-                return total, flags, False
-            for b in range(si.shape[0]):
-                if si[b, SI_WALL_DIRTY] == 1:
-                    native_set_wall(h, walls[b], sf[b, SF_W0], sf[b, SF_W1], sf[b, SF_W2],
-                                    sf[b, SF_W3])
-                    si[b, SI_WALL_DIRTY] = 0
-            flags &= ~F_DIRTY
-        if not native_round(h, n_pv, n_v, n_p):
-            return total, F_MOVED, False
-        has_got = True
-    return total, flags, has_got

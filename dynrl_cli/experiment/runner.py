@@ -61,14 +61,12 @@ class PreparedConfig:
 
     def world(self) -> WorldSpec:
         w = self.cfg.world
-        return WorldSpec(self.layout, w.step_mm, w.agent_radius_mm, w.substeps,
-                         w.collision_slop_mm)
+        return WorldSpec(self.layout, w.step_mm, w.agent_radius_mm)
 
     def runs(self) -> list[PreparedRun]:
         world = self.world()
         w = self.cfg.world
-        wkey = hashlib.sha256(repr((self.layout_text, w.step_mm, w.agent_radius_mm,
-                                    w.substeps, w.collision_slop_mm)).encode()).hexdigest()
+        wkey = hashlib.sha256(repr((self.layout_text, w.step_mm, w.agent_radius_mm)).encode()).hexdigest()
         cfg_json = json.dumps(self.resolved(), sort_keys=True)
         return [PreparedRun(spec_for(self.cfg, seed, f"{self.hash}-s{seed}"), world,
                             self.columns, self.hash, wkey, cfg_json) for seed in self.cfg.seeds]

@@ -57,7 +57,7 @@ def cached(full: bool = LEAN) -> bool:
     from dynrl_cli.experiment import kernel
 
     try:
-        disp: Any = kernel.run_rounds
+        disp: Any = kernel.advance
         index = disp._cache._cache_file._load_index()
         sigs = [key[0] for key in index]
         return any(isinstance(sig[-1], types.NoneType) != full for sig in sigs)
