@@ -24,8 +24,11 @@ def test_sweep_with_stderr_in_a_file_writes_progress_lines_while_it_runs(tmp_pat
             "world": {"layout": str(PAPER_LAYOUT)}}
     (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
     sw = tmp_path / "sw.yaml"
-    sw.write_text(yaml.safe_dump({"base": "base.yaml", "grid": {"episodes": [40, 400]},
-                                  "seeds": [0, 1, 2]}))
+    # short runs that are not a prefix of the long ones (another alpha), so they finish
+    # well before them even on an engine that makes the long ones in a second
+    sw.write_text(yaml.safe_dump({"base": "base.yaml", "seeds": [0, 1, 2],
+                                  "variants": {"short": {"episodes": 40, "agent.alpha": 0.2},
+                                               "long": {"episodes": 20000}}}))
     log = tmp_path / "stderr.log"
     exe = [str(DYNRL)] if DYNRL.is_file() else [sys.executable, "-m", "dynrl_cli.cli"]
     cmd = [*exe, "sweep", "-c", str(sw), "-o", str(tmp_path / "out"), "-w", "1"]
@@ -35,15 +38,15 @@ def test_sweep_with_stderr_in_a_file_writes_progress_lines_while_it_runs(tmp_pat
                              timeout=600)
     text = log.read_text()
     assert res.returncode == 0, text
-    assert [ln for ln in text.splitlines() if not ln.startswith("warning:")][0] == "sw: 6 runs, 1,320 episodes"
+    assert [ln for ln in text.splitlines() if not ln.startswith("warning:")][0] == "sw: 6 runs, 60,120 episodes"
     lines = [m for m in (LINE.match(ln) for ln in text.splitlines()) if m]
     assert len(lines) >= 3, text
     done = [int(m[1].replace(",", "")) for m in lines]
-    assert done == sorted(done) and any(0 < d < 1320 for d in done), text  # seen mid-way
-    # the three 40-episode runs finish long before the 400-episode ones: runs are counted
+    assert done == sorted(done) and any(0 < d < 60120 for d in done), text  # seen mid-way
+    # the three 40-episode runs finish long before the 20,000-episode ones: runs are counted
     # as they finish, so some line shows a part of the runs done
     assert any(0 < int(m[3]) < 6 for m in lines), text
-    assert "sw: done, 1,320/1,320 episodes, runs 6/6" in text
+    assert "sw: done, 60,120/60,120 episodes, runs 6/6" in text
     assert "\x1b[" not in text  # no terminal control codes in a file
 
 

@@ -313,11 +313,14 @@ class Engine:
             pending_steps += int(taken)
             if on_progress is not None and time.perf_counter() - last >= progress_every_s:
                 report()
+            if not flags:
+                break
+            # both in one pass: a finished run is harvested (and its slot refilled) at
+            # once, not after every other slot has finished too
             if flags & K.F_NEED_RNG:
                 for slot in np.flatnonzero(status == K.NEED_RNG).tolist():
                     self._refill(slot, spent_only=True)
                     si[slot, K.SI_STATUS] = K.RUNNING
-                continue
             if flags & K.F_DONE:
                 for slot in np.flatnonzero(status == K.DONE).tolist():
                     res = self._harvest(slot)
@@ -326,7 +329,5 @@ class Engine:
                     yield res
                     if queue:
                         self._load(slot, queue.popleft())
-                continue
-            break
         if on_progress is not None:
             report()
