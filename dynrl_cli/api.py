@@ -177,7 +177,7 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
             bad input, a folder that holds other results or is in use, a failed write.
         RunInterrupted: on Ctrl-C (or SIGTERM in the CLI), with what is saved.
     """
-    from dynrl_cli import __version__
+    from dynrl_cli._version import __version__
     from dynrl_cli.config import config_warnings
     from dynrl_cli.experiment import runner, store
     from dynrl_cli.experiment.parallel import write_run

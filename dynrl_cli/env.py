@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 from pydantic import ValidationError
 
+from dynrl_cli._gymreg import register as _register_env
 from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
 from dynrl_cli.world.motion import cell_of, free_move, geometry_array, move_is_free
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
@@ -235,3 +236,6 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
 
         return render_rgb(self.layout, self._wall, self._pos, self.physics.radius,
                           goal=self._goal)
+
+
+_register_env()  # dynrl/DynamicPathPlanning-v0, in whatever order the modules were imported

@@ -9,10 +9,11 @@
       analysis                              reading results, metrics, figures
       experiment; env, vector_env           configs -> runs -> results; the Gymnasium envs
       agents, world                         the learner, the detector; the room
-      config, yamlio, _jitcache, _lazygym   the schema and helpers everything may use
+      config, yamlio, _jitcache, _version,  the schema and helpers everything may use
+      _gymreg
 
-  Importing the package itself (``from dynrl_cli import __version__``) is allowed
-  everywhere: its ``__init__`` loads the API only on first use.
+  The package itself (its ``__init__``, which re-exports the API) is in the front layer
+  like any top-level module: below it, the version comes from ``dynrl_cli._version``.
 
   A module may import its own layer or any lower one. ``if TYPE_CHECKING:`` imports are
   exempt from the layering (they are never executed) but not from the circle check.
@@ -34,7 +35,7 @@ PKG = Path(__file__).resolve().parents[1] / "dynrl_cli"
 RANK = {"base": 0, "world": 1, "agents": 1, "experiment": 2, "env": 2, "analysis": 3, "front": 4,
         "cli": 5}
 #: Top-level modules everything may import: the schema, the YAML reader, lazy helpers.
-BASE = {"dynrl_cli.config", "dynrl_cli.yamlio", "dynrl_cli._jitcache", "dynrl_cli._lazygym"}
+BASE = {"dynrl_cli.config", "dynrl_cli.yamlio", "dynrl_cli._jitcache", "dynrl_cli._version", "dynrl_cli._gymreg"}
 #: The Gymnasium envs: built on world and agents, used by analysis (its rollouts).
 ENV = {"dynrl_cli.env", "dynrl_cli.vector_env"}
 
@@ -108,7 +109,7 @@ def graph() -> tuple[dict[str, set[str]], list[str]]:
         me = module_name(f)
         for dep, line, typing_only in imports_of(f, modules):
             edges[me].add(dep)
-            if typing_only or dep == "dynrl_cli":
+            if typing_only:
                 continue
             if RANK[layer(dep)] > RANK[layer(me)]:
                 bad.append(f"{f.relative_to(PKG.parent)}:{line}: {me} ({layer(me)}) imports "
@@ -132,8 +133,6 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
         stack.append(v)
         on.add(v)
         for w in sorted(edges[v]):
-            if w == "dynrl_cli":  # the package's lazy API re-exports: not a dependency
-                continue
             if w not in index:
                 visit(w)
                 low[v] = min(low[v], low[w])

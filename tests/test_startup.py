@@ -34,16 +34,26 @@ def test_version_and_help_import_none_of_the_heavy_packages() -> None:
         assert out.splitlines()[-1] == "LOADED []", (flag, out[-300:])
 
 
-def test_env_registers_when_gymnasium_is_imported_after_dynrl() -> None:
-    out = _python(
-        "import sys\n"
-        "import dynrl_cli\n"
-        "print('gymnasium' in sys.modules)\n"
-        "import gymnasium\n"
-        "print('dynrl/DynamicPathPlanning-v0' in gymnasium.registry)\n"
-        "env = gymnasium.make('dynrl/DynamicPathPlanning-v0')\n"
-        "print(env.unwrapped.__class__.__name__)\n")
-    assert out.splitlines() == ["False", "True", "DynamicPathPlanningEnv"]
+def test_env_registers_in_every_documented_import_order() -> None:
+    """Gymnasium first, then dynrl_cli; dynrl_cli.env in any order; and Gymnasium's
+    ``module:id`` form after a bare ``import dynrl_cli`` (which leaves Gymnasium unloaded)."""
+    make = ("env = gymnasium.make('{}')\n"
+            "print(env.unwrapped.__class__.__name__)\n")
+    assert _python("import gymnasium\nimport dynrl_cli\n"
+                   + make.format("dynrl/DynamicPathPlanning-v0")).splitlines() == ["DynamicPathPlanningEnv"]
+    assert _python("import dynrl_cli.env\nimport gymnasium\n"
+                   + make.format("dynrl/DynamicPathPlanning-v0")).splitlines() == ["DynamicPathPlanningEnv"]
+    out = _python("import sys\nimport dynrl_cli\nprint('gymnasium' in sys.modules)\nimport gymnasium\n"
+                  "print('dynrl/DynamicPathPlanning-v0' in gymnasium.registry)\n"
+                  + make.format("dynrl_cli.env:dynrl/DynamicPathPlanning-v0"))
+    assert out.splitlines() == ["False", "False", "DynamicPathPlanningEnv"]
+
+
+def test_no_import_hook_is_installed() -> None:
+    """Importing the package and the CLI leaves sys.meta_path as Python made it."""
+    out = _python("import sys\nbefore = list(sys.meta_path)\n"
+                  "import dynrl_cli, dynrl_cli.cli\nprint(sys.meta_path == before)\n")
+    assert out == "True"
 
 
 def test_compile_command_leaves_the_cache_warm() -> None:
@@ -68,47 +78,6 @@ def test_whole_process_bench_times_a_real_run() -> None:
     # the reference's cost is per step: scaled to the engine's steps
     assert abs(d["reference_s_for_engine_steps"]
                - d["reference_s"] / d["reference_steps"] * d["engine_steps"]) < 1e-9
-
-
-def test_numba_starts_without_scipy_linalg_and_blas_still_works() -> None:
-    """Numba's first use does not import scipy.linalg; np.dot of floats (which asks
-    whether BLAS is there) still compiles and agrees with NumPy, importing it then."""
-    out = _python(
-        "import sys\n"
-        "import dynrl_cli\n"
-        "import numba, numpy as np\n"
-        "f = numba.njit(lambda a: a.sum())\n"
-        "f(np.ones(3))\n"
-        "print('scipy.linalg' in sys.modules)\n"
-        "g = numba.njit(lambda a, b: np.dot(a, b))\n"
-        "a, b = np.arange(4.0), np.linspace(0, 1, 4)\n"
-        "print(g(a, b) == np.dot(a, b), 'scipy.linalg' in sys.modules)\n")
-    assert out.splitlines()[-2:] == ["False", "True True"]
-
-
-def test_fast_exit_runs_atexit_flushes_and_keeps_the_status(tmp_path) -> None:
-    mark = tmp_path / "atexit"
-    proc = _proc("import atexit, sys\n"
-                 "from dynrl_cli.cli import fast_exit\n"
-                 f"atexit.register(lambda: open({str(mark)!r}, 'w').write('ran'))\n"
-                 "sys.stdout.write('unflushed')\n"
-                 "fast_exit(3)\n")
-    assert proc.returncode == 3
-    assert proc.stdout == "unflushed"
-    assert mark.read_text() == "ran"
-
-
-def test_fast_exit_waits_for_a_live_thread(tmp_path) -> None:
-    """With a non-daemon thread still running, the exit is Python's own, which joins it."""
-    mark = tmp_path / "thread"
-    proc = _proc("import threading, time\n"
-                 "from dynrl_cli.cli import fast_exit\n"
-                 f"threading.Thread(target=lambda: (time.sleep(0.3), open({str(mark)!r}, 'w')"
-                 ".write('done'))).start()\n"
-                 "fast_exit('bye')\n")
-    assert proc.returncode == 1
-    assert "bye" in proc.stderr
-    assert mark.read_text() == "done"
 
 
 def test_the_command_exits_with_its_status() -> None:

@@ -16,7 +16,7 @@ from typing import Annotated
 
 import typer
 
-from dynrl_cli import __version__
+from dynrl_cli._version import __version__
 from dynrl_cli.cli import bench, compile, config_show, findings, layout, plot, run, sweep
 
 app = typer.Typer(
@@ -91,43 +91,5 @@ def main() -> None:
 
 
 def entry() -> None:
-    """Console-script entry point: :func:`main`, then :func:`fast_exit`."""
-    try:
-        main()
-    except SystemExit as exc:
-        fast_exit(exc.code)
-    fast_exit(0)
-
-
-def fast_exit(code: object) -> None:
-    """End the process with ``code`` without the interpreter's teardown.
-
-    After a command that used the engine, Python's teardown (freeing numba's compiled
-    functions and their LLVM objects one by one, then every module) takes 0.2-0.5 s, a
-    quarter of a short ``dynrl run``. Everything a normal exit does that matters is done
-    first: the ``atexit`` handlers (multiprocessing's children, logging) run and both
-    streams are flushed; results are already on disk (written atomically, closed). When a
-    non-daemon thread is still alive, or ``DYNRL_SLOW_EXIT`` is set, it exits normally.
-    """
-    import atexit
-    import os
-    import threading
-
-    if code is None:
-        status = 0
-    elif isinstance(code, int):
-        status = code
-    else:  # SystemExit("message"): printed, status 1, as Python does
-        print(code, file=sys.stderr)
-        status = 1
-    others = [t for t in threading.enumerate()
-              if t is not threading.main_thread() and t.is_alive() and not t.daemon]
-    if others or os.environ.get("DYNRL_SLOW_EXIT"):
-        sys.exit(status)
-    atexit._run_exitfuncs()
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-    except (OSError, ValueError):  # a closed pipe: nothing more can be said
-        status = status or 1
-    os._exit(status)
+    """Console-script entry point: :func:`main`, ending the process the normal way."""
+    main()

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from dynrl_cli import __version__
+from dynrl_cli._version import __version__
 from dynrl_cli.config import RunConfig, config_hash, resolve_layout_path
 from dynrl_cli.experiment import arrays, store, warmup
 from dynrl_cli.experiment.engine import Engine, RunResult, WorldSpec

@@ -33,7 +33,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field, ValidationError, field_validator
 
-from dynrl_cli import __version__
+from dynrl_cli._version import __version__
 from dynrl_cli.config import (
     ConfigError,
     RunConfig,
