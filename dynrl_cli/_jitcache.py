@@ -89,22 +89,3 @@ def _remove_stale(root: Path, keep: Path) -> None:
                 shutil.rmtree(d, ignore_errors=True)
         except OSError:  # pragma: no cover - another process removed it first
             pass
-
-
-def facts_folder() -> Path | None:
-    """Where ``dynrl plot``'s answers from the world are kept for this version of the
-    sources: ``$XDG_CACHE_HOME/dynrl/facts/<fingerprint>`` (the fingerprint of
-    :func:`fingerprint`, so an edit of any source starts afresh; folders unused for 30
-    days are removed). None when ``DYNRL_FACTS_CACHE`` is ``0`` or ``off`` or no folder
-    can be written."""
-    if os.environ.get("DYNRL_FACTS_CACHE", "").lower() in ("0", "off", "no", "false"):
-        return None
-    try:
-        root = cache_root().parent / "facts"
-        folder = root / fingerprint()
-        folder.mkdir(parents=True, exist_ok=True)
-        os.utime(folder)
-    except (OSError, RuntimeError):
-        return None
-    _remove_stale(root, keep=folder)
-    return folder

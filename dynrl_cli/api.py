@@ -219,8 +219,22 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
     except KeyboardInterrupt as exc:
         raise RunInterrupted(f"{n_saved} of {len(runs)} runs are saved in {out_p}",
                              terminated=type(exc).__name__ == "Terminated") from None
-    return RunOutcome(out_p, prep, len(runs), len(runs) - len(todo), steps,
-                      time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    write_facts(out_p, echo)
+    return RunOutcome(out_p, prep, len(runs), len(runs) - len(todo), steps, seconds)
+
+
+def write_facts(out: Path, echo: Echo = _quiet_echo) -> None:
+    """What the analysis needs of the world (references, closure, ground truth, fig. 1's
+    rollouts), computed here, where the engine is loaded, and written into ``out`` as
+    ``facts.json`` (:mod:`dynrl_cli.analysis.worldfacts`), so ``dynrl plot`` only reads."""
+    from dynrl_cli.analysis.common import ResultsError
+    from dynrl_cli.analysis.gather import write_for
+
+    try:
+        write_for(out)
+    except ResultsError as exc:  # the results are saved; plot computes the facts then
+        echo(f"note: the world's facts of {out} were not written ({exc})")
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -383,7 +397,9 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
             raise RunInterrupted(f"{n_done} of {n_total} runs are saved in {out_p}",
                                  terminated=type(exc).__name__ == "Terminated") from None
     steps = bars[0].steps if bars else 0
-    return SweepOutcome(out_p, sw, n_total, steps, time.perf_counter() - t0)
+    seconds = time.perf_counter() - t0
+    write_facts(out_p, echo)
+    return SweepOutcome(out_p, sw, n_total, steps, seconds)
 
 
 def sweep(config: str | Path | Mapping[str, Any], *, out: str | Path,

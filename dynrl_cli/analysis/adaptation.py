@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
+from dynrl_cli.analysis import worldfacts as W
 from dynrl_cli.analysis.common import MetricParams
 from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
@@ -29,9 +29,19 @@ def block_key(g: Group) -> tuple[object, ...]:
 
 
 def reference_of(res: Results, g: Group) -> ChangeReference:
-    """Optimal steps before/after ``g``'s change and its closure episode (geometry)."""
-    return change_reference(res.layout_of(g.layout_path), g.kind, g.start, g.duration, g.hold,
-                            res.radius, res.step_mm, g.episodes)
+    """Optimal steps before/after ``g``'s change and its closure episode (geometry), from
+    the results' facts (:mod:`dynrl_cli.analysis.worldfacts`)."""
+    lay = res.layout_of(g.layout_path)
+    key = {"layout": res.facts.layout(lay), "kind": g.kind, "start": int(g.start), "duration": int(g.duration),
+           "hold": int(g.hold), "radius_mm": W.num(res.radius), "step_mm": W.num(res.step_mm),
+           "episodes": int(g.episodes)}
+    return res.facts.answer(
+        "reference", key,
+        lambda: change_reference(lay, g.kind, g.start, g.duration, g.hold, res.radius, res.step_mm, g.episodes),
+        lambda r: {"before_steps": W.num(r.before), "after_steps": W.num(r.after), "closure_episode": r.closure,
+                   "reopen_episode": r.reopen},
+        lambda a: ChangeReference(W.unnum(a["before_steps"]), W.unnum(a["after_steps"]), int(a["closure_episode"]),
+                                  int(a["reopen_episode"])))
 
 
 def optimum_curve(ref: ChangeReference, episodes: int) -> np.ndarray:
@@ -128,11 +138,15 @@ def run_final(g: Group, p: MetricParams) -> np.ndarray:
 
 
 def progress_at(g: Group, episode: int) -> float:
-    """The changing wall's progress in ``episode`` of ``g``'s runs (memoised:
-    :mod:`dynrl_cli.analysis.facts`; the schedule is compiled, so asking it here loads numba)."""
+    """The changing wall's progress in ``episode`` of ``g``'s runs, from the results'
+    facts (the schedule is compiled: computing it loads numba)."""
     def compute() -> float:
         from dynrl_cli.world.schedule import progress
 
         return float(progress(g.kind, episode, g.start, g.duration, g.hold))
 
-    return facts.ask("progress", (g.kind, int(episode), g.start, g.duration, g.hold), compute)
+    if g.source is None:
+        return compute()
+    key = {"kind": g.kind, "episode": int(episode), "start": int(g.start), "duration": int(g.duration),
+           "hold": int(g.hold)}
+    return float(g.source.facts.answer("progress", key, compute, W.num, W.unnum))

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
+from dynrl_cli.analysis import worldfacts as W
 from dynrl_cli.analysis.classify import BASES, Classification, ClassifyParams, classify
 from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
@@ -59,7 +59,8 @@ def reachable_states(res: Results, g: Group) -> np.ndarray:
 
         return np.asarray(optimal_actions(lay, 0.0, r, step) >= 0)
 
-    return facts.ask("reachable", (lay.model_dump_json(), r, step), compute)
+    return res.facts.answer("reachable", {"layout": res.facts.layout(lay), "radius_mm": W.num(r),
+                                          "step_mm": W.num(step)}, compute, W.encode_mask, W.decode_mask)
 
 
 def _tau(res: Results) -> float:

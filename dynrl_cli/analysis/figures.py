@@ -463,8 +463,7 @@ def figure_jobs(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p
                 cp: ClassifyParams, log_y: bool, *, varying: Sequence[str] | None = None,
                 paper: bool | None = None, fig1: bool = True) -> list[Job]:
     """Every figure of ``dynrl plot`` as (file stem, builder), in drawing order; nothing is
-    computed until a builder is called, so another process can enumerate the same jobs
-    and draw some of them (:mod:`dynrl_cli.analysis.helper`). A builder returns None
+    computed until a builder is called. A builder returns None
     when its figure has nothing to show (no snapshots, no seed in common). Arguments as
     :func:`build_figures`."""
     if varying is None:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from dynrl_cli.analysis import facts
+from dynrl_cli.analysis import worldfacts
 from dynrl_cli.analysis.common import ALIASES, DEFAULT_LAYOUT, MAYBE_REDUNDANT, REQUIRED, ResultsError, _fmt
 from dynrl_cli.world.layout import Layout
 
@@ -55,6 +55,9 @@ class Results:
     """The results folder of each run (its snapshots are there), by run key."""
     controls: list[Path] = field(default_factory=list)
     """The other folders read with :attr:`path` (``--control``)."""
+    facts: worldfacts.Facts = field(default_factory=worldfacts.Facts)
+    """What the analysis needs of the world, read from the folders' ``facts.json``
+    (:mod:`dynrl_cli.analysis.worldfacts`)."""
     _affected: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _layouts: dict[str, Layout] = field(default_factory=dict, repr=False)
     _paths: dict[str, tuple[float, float, float]] = field(default_factory=dict, repr=False)
@@ -88,11 +91,19 @@ class Results:
         """Shortest paths (mm) with the initial wall, the final wall, and to ``goal_after``."""
         key = str(layout_path or "")
         if key not in self._paths:
-            from dynrl_cli.analysis.reference import path_length
-
             lay, r = self.layout_of(layout_path), self.radius
-            self._paths[key] = (path_length(lay, 0.0, r), path_length(lay, 1.0, r),
-                                path_length(lay, 0.0, r, goal_after=True))
+
+            def compute() -> tuple[float, float, float]:
+                from dynrl_cli.analysis.reference import path_length
+
+                return (path_length(lay, 0.0, r), path_length(lay, 1.0, r), path_length(lay, 0.0, r, goal_after=True))
+
+            self._paths[key] = self.facts.answer(
+                "lengths", {"layout": self.facts.layout(lay), "radius_mm": worldfacts.num(r)}, compute,
+                lambda v: {"start_mm": worldfacts.num(v[0]), "final_mm": worldfacts.num(v[1]),
+                           "goal_after_mm": worldfacts.num(v[2])},
+                lambda a: (worldfacts.unnum(a["start_mm"]), worldfacts.unnum(a["final_mm"]),
+                           worldfacts.unnum(a["goal_after_mm"])))
         return self._paths[key]
 
     def optimal_lengths(self, kind: str, layout_path: Path | None = None) -> tuple[float, float]:
@@ -121,8 +132,10 @@ class Results:
             if kind == "none" or (kind == "goal" and lay.goal_after is None):
                 m = np.zeros(lay.n_states, dtype=bool)
             else:
-                m = facts.ask("affected", (lay.model_dump_json(), kind, r, step),
-                              lambda: _affected_states(lay, kind, r, step))
+                m = self.facts.answer(
+                    "affected", {"layout": self.facts.layout(lay), "kind": kind, "radius_mm": worldfacts.num(r),
+                                 "step_mm": worldfacts.num(step)},
+                    lambda: _affected_states(lay, kind, r, step), worldfacts.encode_mask, worldfacts.decode_mask)
             self._affected[key] = m
         return self._affected[key]
 
@@ -242,7 +255,7 @@ def load_results(out: str | Path, controls: Sequence[str | Path] = ()) -> Result
                    first.astype(np.int32), keys, {k: r["file"] for k, r in zip(keys, index, strict=True)},
                    {k: int(r["episodes"]) for k, r in zip(keys, index, strict=True)},
                    {k: Path(r["folder"]) for k, r in zip(keys, index, strict=True)},
-                   [Path(c) for c in controls])
+                   [Path(c) for c in controls], worldfacts.read([d, *(Path(c) for c in controls)]))
 
 
 def _column(values: list[Any]) -> np.ndarray:

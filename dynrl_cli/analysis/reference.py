@@ -13,7 +13,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dynrl_cli.analysis import facts
 from dynrl_cli.world.layout import Layout
 
 #: Two shortest paths (mm) this close count as the same.
@@ -21,18 +20,13 @@ SAME_MM = 1e-6
 
 def path_length(layout: Layout, progress: float, radius: float, goal_after: bool = False) -> float:
     """Shortest path (mm) of the agent centre with the changing wall at ``progress``
-    (to ``goal_after`` if asked), memoised (:mod:`dynrl_cli.analysis.facts`)."""
+    (to ``goal_after`` if asked), by the world's geometry (which loads numba)."""
     if goal_after and layout.goal_after is None:
         return math.nan
+    from dynrl_cli.world.geometry import shortest_path_length
 
-    def compute() -> float:
-        from dynrl_cli.world.geometry import shortest_path_length
-
-        lay = layout.model_copy(update={"goal": layout.goal_after}) if goal_after else layout
-        return float(shortest_path_length(lay, progress, radius))
-
-    return facts.ask("path", (layout.model_dump_json(), round(float(progress), 12), float(radius), goal_after),
-                     compute)
+    lay = layout.model_copy(update={"goal": layout.goal_after}) if goal_after else layout
+    return float(shortest_path_length(lay, progress, radius))
 
 
 @dataclass(frozen=True)
@@ -74,16 +68,10 @@ def change_reference(layout: Layout, kind: str, start: int, duration: int, hold:
     """The optimal steps before/after a change and its closure episode, by bisection over
     the episodes of the change (the path length is monotone in the wall's progress).
 
-    For ``none`` before = after and closure = ``episodes`` (nothing closes). Memoised
-    (:mod:`dynrl_cli.analysis.facts`).
+    For ``none`` before = after and closure = ``episodes`` (nothing closes). Computed by
+    the world's functions (numba); the analysis reads it from the results' facts
+    (:func:`dynrl_cli.analysis.adaptation.reference_of`).
     """
-    return facts.ask("reference", (layout.model_dump_json(), kind, int(start), int(duration), int(hold),
-                                   float(radius), float(step), int(episodes)),
-                     lambda: _change_reference(layout, kind, start, duration, hold, radius, step, episodes))
-
-
-def _change_reference(layout: Layout, kind: str, start: int, duration: int, hold: int,
-                      radius: float, step: float, episodes: int) -> ChangeReference:
     from dynrl_cli.world import closure as world_closure
     from dynrl_cli.world.schedule import progress
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from dynrl_cli.analysis import facts
+from dynrl_cli.analysis import worldfacts as W
 from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
 
@@ -147,9 +147,35 @@ def fig1_data(res: Results, groups: Sequence[Group], max_steps: int, seed: int =
         ident = hashlib.blake2b(snap.read_bytes(), digest_size=16).hexdigest()
     except OSError:
         ident = ""
-    return facts.ask("fig1", (src.run_keys[0], ident, lp.read_text() if lp.is_file() else str(lp), int(max_steps),
-                              int(seed)),
-                     lambda: _fig1_data(res, src, lp, max_steps, seed))
+    room = lp.read_text() if lp.is_file() else str(lp)
+    key = {"run_key": src.run_keys[0], "snapshot_blake2b": ident,
+           "layout_file_sha256": hashlib.sha256(room.encode()).hexdigest()[:32], "max_steps": int(max_steps),
+           "seed": int(seed)}
+    return res.facts.answer("fig1", key, lambda: _fig1_data(res, src, lp, max_steps, seed), _encode_fig1,
+                            lambda a: _decode_fig1(a, lp))
+
+
+def _encode_fig1(f: LayoutFigure) -> dict[str, Any]:
+    def roll(r: Rollout) -> dict[str, Any]:
+        xy = np.asarray(r.xy)
+        return {"policy": r.policy, "reached": bool(r.reached), "max_steps": int(r.max_steps),
+                "xy_dtype": str(xy.dtype), "xy_mm": [[W.num(v) for v in p] for p in xy.tolist()]}
+
+    return {"source": f.source, "seed": int(f.seed),
+            "panels": [{"after": p.after, "progress": W.num(p.progress), "episode": p.episode,
+                        "margin": W.num(p.margin), "length_mm": W.num(p.length_mm),
+                        "rollouts": [roll(r) for r in p.rollouts]} for p in f.panels]}
+
+
+def _decode_fig1(a: dict[str, Any], lp: Path) -> LayoutFigure:
+    def roll(r: dict[str, Any]) -> Rollout:
+        xy = np.array([[W.unnum(v) for v in p] for p in r["xy_mm"]], dtype=r["xy_dtype"]).reshape(-1, 2)
+        return Rollout(str(r["policy"]), xy, bool(r["reached"]), int(r["max_steps"]))
+
+    panels = tuple(Panel(bool(p["after"]), W.unnum(p["progress"]), None if p["episode"] is None else int(p["episode"]),
+                         tuple(roll(r) for r in p["rollouts"]), W.unnum(p["margin"]), W.unnum(p["length_mm"]))
+                   for p in a["panels"])
+    return LayoutFigure(lp, str(a["source"]), int(a["seed"]), panels)
 
 
 def _fig1_data(res: Results, src: Group, lp: Path, max_steps: int, seed: int) -> LayoutFigure:

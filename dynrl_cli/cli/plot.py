@@ -106,38 +106,26 @@ def plot(
     """
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
-    from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper, run_files
 
-    helper = None
     figdir = out or results / "figures"
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
-        if run_files([results, *(control or [])]) >= CHILD_MIN_RUNS:
-            # the answering process first, while this one reads the table and loads Matplotlib
-            helper = Helper.start((results, control or []), mp, cp, log_y, figdir, fmt.value, dpi)
         res = report.load_results(results, control or [])
     except report.ResultsError as exc:
-        if helper is not None:
-            helper.stop()
         fail(str(exc))
     try:
         figdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        if helper is not None:
-            helper.stop()
         fail(f"cannot create {figdir}: {exc.strerror or exc}")
     if not os.access(figdir, os.W_OK | os.X_OK):
-        if helper is not None:
-            helper.stop()
         fail(f"cannot write in {figdir}: permission denied (give another --out)")
     try:
-        _draw(res, figdir, fmt, log_y, mp, cp, dpi, helper)
+        _draw(res, figdir, fmt, log_y, mp, cp, dpi)
     except OSError as exc:
         fail(os_error(exc))
 
 
-def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150,
-          helper: Any = None) -> None:
+def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150) -> None:
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.paired import format_paired
     from dynrl_cli.analysis.pipeline import Saver, plot_all
@@ -150,7 +138,7 @@ def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dp
 
     one_blas_thread()  # small products only: BLAS threads would just spin
     gc.freeze()  # the libraries' objects: never garbage, so the collections above skip them
-    t = plot_all(res, mp, cp, log_y, save, notes, child=True, helper=helper)
+    t = plot_all(res, mp, cp, log_y, save, notes)
     groups, varying, rows, ranking, prows, crows = (t.groups, t.varying, t.summary, t.ranking, t.paired,
                                                     t.classification)
     for stem, data in (("summary.csv", rows), ("ranking.csv", ranking), ("paired.csv", prows),

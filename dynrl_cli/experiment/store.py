@@ -43,6 +43,9 @@ from dynrl_cli.experiment import arrays, lock
 
 RUNS = "runs"
 SNAPSHOTS = "snapshots"
+#: What the analysis needs of the world, written at the end of a run or sweep
+#: (:mod:`dynrl_cli.analysis.worldfacts`).
+FACTS = "facts.json"
 CONFIG = "config.yaml"
 MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run; not under runs/, which holds only Parquet
 MANIFEST = "manifest.jsonl"
@@ -342,8 +345,9 @@ def clear_results(out: Path) -> None:
 
     for sub in (RUNS, SNAPSHOTS, MANIFEST_ROWS):
         shutil.rmtree(out / sub, ignore_errors=True)
-    with contextlib.suppress(FileNotFoundError):
-        (out / MANIFEST).unlink()
+    for name in (MANIFEST, FACTS):
+        with contextlib.suppress(FileNotFoundError):
+            (out / name).unlink()
 
 
 def remove_stale_temp_files(out: Path) -> int:
