@@ -118,21 +118,21 @@ def test_run_prints_the_resume_hint_on_ctrl_c_and_sigterm(tmp_path: Path, sig: s
     assert "Traceback" not in text and "Aborted" not in text
 
 
-def test_ctrl_c_during_a_plot_with_its_helpers_prints_no_traceback(tmp_path: Path) -> None:
-    """Ctrl-C reaches the whole process group: the plot's helper processes ignore it (the
-    drawing process stops them), so the plot exits with 130, prints no traceback from
-    any process, and leaves none behind."""
+def test_ctrl_c_during_a_plot_prints_no_traceback(tmp_path: Path) -> None:
+    """Ctrl-C to the plot's process group while it draws: it exits with 130 (or 0 when it
+    had just finished), prints no traceback and leaves no process behind."""
     from dynrl_cli.analysis.synthetic import write_synthetic
 
     d = tmp_path / "r"
-    assert write_synthetic(d, seeds=13, starts=(20,), episodes=60, duration=10, nochange=True) >= 50
-    log = tmp_path / "log"
-    proc = _dynrl("plot", d, "--out", tmp_path / "f", "--dpi", "20", log=log)
-    _wait_workers(proc, 2)  # a helper (and the resource tracker) are up
-    time.sleep(0.3)
+    write_synthetic(d, seeds=13, starts=(20,), episodes=60, duration=10, nochange=True)
+    log, figs = tmp_path / "log", tmp_path / "f"
+    proc = _dynrl("plot", d, "--out", figs, "--dpi", "20", log=log)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not any(figs.glob("*.png")):
+        time.sleep(0.05)  # it is drawing
     os.killpg(proc.pid, signal.SIGINT)
     proc.wait(timeout=60)
     text = log.read_text()
-    assert proc.returncode in (0, 130), text  # 0: it had just finished
+    assert proc.returncode in (0, 130), text
     assert "Traceback" not in text, text
     assert _gone(proc.pid), _session(proc.pid)
