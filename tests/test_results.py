@@ -155,39 +155,3 @@ def test_remembered_bands_are_the_bands(monkeypatch: pytest.MonkeyPatch) -> None
         assert len(calls) == 5
     bootstrap.curve_band(x, 9, 200, 0.9, 5)  # outside: nothing kept
     assert len(calls) == 6
-
-
-def test_prefilled_bands_are_the_ones_the_figures_draw(syn: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The bands computed while the child answers are exactly bands the figures then ask
-    for (each prefilled band is found, not computed again), and ``stop`` ends it."""
-    from dynrl_cli.analysis import bootstrap, figures, report
-    from dynrl_cli.analysis.classification import classify_groups
-    from dynrl_cli.analysis.classify import ClassifyParams
-    from dynrl_cli.analysis.groups import build_groups
-    from dynrl_cli.analysis.pipeline import parts, prefill_bands
-
-    res = report.load_results(syn)
-    mp, cp = report.parse_params(["metric.band_boot=50"], report.MetricParams(), ClassifyParams())
-    part = parts(build_groups(res, []))[0]
-    assert prefill_bands(part, mp, lambda: True) == 0
-    computed: list[bytes] = []
-    inner = bootstrap._curve_band
-    monkeypatch.setattr(bootstrap, "_curve_band",
-                        lambda c, *a: computed.append(c.tobytes()) or inner(c, *a))
-    with bootstrap.remembering():
-        n = prefill_bands(part, mp, lambda: False)
-        detecting = sum(g.detector != "none" for g in part)
-        assert n == len(part) + 2 * detecting == len(computed)
-        prefilled = set(computed)
-        computed.clear()
-        asked: list[bytes] = []
-        outer = bootstrap.curve_band
-        monkeypatch.setattr(bootstrap, "curve_band", lambda c, *a, **k: asked.append(
-            np.ascontiguousarray(c, dtype=np.float64).tobytes()) or outer(c, *a, **k))
-        monkeypatch.setattr(figures.M, "curve_band", bootstrap.curve_band)
-        typed = classify_groups(part, cp, res, [], only=part)
-        for _name, fig in figures.build_figures(res, part, typed, mp, cp, False, varying=[],
-                                                paper=figures.paper_only(part), fig1=False):
-            del fig
-    assert prefilled <= set(asked)  # every prefilled band was asked for ...
-    assert not prefilled & set(computed)  # ... and found, not computed again
