@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -86,3 +87,118 @@ def test_closure_and_optimum_from_the_geometry() -> None:
     assert ret.closure == ref.closure and 375 < ret.reopen <= 550
     assert M.excess_over(np.full(1000, 40.0), 100, np.where(np.arange(1000) >= ref.closure, ref.after, ref.before)) \
         == pytest.approx((ref.closure - 100) * (40 - ref.before) + (1000 - ref.closure) * (40 - ref.after))
+
+
+# --- scipy in place of the hand-written statistics: the same numbers ----------------------
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "figures"
+
+
+def _old_paired_t(d: np.ndarray, level: float = 0.95) -> tuple[float, float, float, float]:
+    """The formulas stats.paired_t had before it called scipy.stats (mean, lo, hi, p)."""
+    from scipy.special import stdtr, stdtrit
+
+    n, m = d.size, float(d.mean())
+    se = float(d.std(ddof=1)) / math.sqrt(n)
+    half = float(stdtrit(n - 1, 0.5 + level / 2)) * se
+    return m, m - half, m + half, float(2 * stdtr(n - 1, -abs(m / se)))
+
+
+def _old_welch_t(x: np.ndarray, y: np.ndarray, level: float = 0.95) -> tuple[float, float, float, float]:
+    from scipy.special import stdtr, stdtrit
+
+    m = float(y.mean() - x.mean())
+    va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
+    se = math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va ** 2 / (x.size - 1) + vb ** 2 / (y.size - 1))
+    half = float(stdtrit(df, 0.5 + level / 2)) * se
+    return m, m - half, m + half, float(2 * stdtr(df, -abs(m / se)))
+
+
+def _old_rank(v: np.ndarray, higher_is_better: bool) -> np.ndarray:
+    key = -v if higher_is_better else v
+    out = np.full(v.shape, np.nan)
+    ok = ~np.isnan(key)
+    k = key[ok]
+    out[ok] = [1.0 + float(np.sum(k < x)) for x in k]
+    return out
+
+
+def _same_printed(a: float, b: float) -> bool:
+    """Equal as the tables print them (``.6g``) and within 1e-9 of each other."""
+    return f"{a:.6g}" == f"{b:.6g}" and (a == b or abs(a - b) <= 1e-9 * max(abs(a), abs(b)))
+
+
+def test_scipy_tests_give_the_numbers_of_the_formulas_they_replace() -> None:
+    """On many random samples (sizes, scales and ties as in the tables), ttest_rel and
+    ttest_ind(equal_var=False) with their confidence intervals print as the hand-written
+    t formulas did, at the tables' 6 significant digits and the findings' 1 decimal."""
+    rng = np.random.default_rng(7)
+    for i in range(600):
+        n = int(rng.integers(2, 41))
+        scale = 10 ** rng.uniform(-2, 4)
+        d = rng.normal(rng.normal() * scale, scale, n)
+        if i % 5 == 0:
+            d = np.round(d)  # step counts: ties
+        if d.std(ddof=1) == 0:
+            continue
+        got = S.paired_t(d)
+        want = _old_paired_t(d)
+        for g, w in zip((got.diff, got.lo, got.hi, got.p), want, strict=True):
+            assert _same_printed(g, w) and f"{g:+.1f}" == f"{w:+.1f}", (i, g, w)
+        y = rng.normal(rng.normal() * scale, scale * rng.uniform(0.3, 3), int(rng.integers(2, 31)))
+        got = S.welch_t(d, y)
+        want = _old_welch_t(d, y)
+        for g, w in zip((got.diff, got.lo, got.hi, got.p), want, strict=True):
+            assert _same_printed(g, w) and f"{g:+.1f}" == f"{w:+.1f}", (i, g, w)
+
+
+def test_mad_and_ranks_from_scipy_are_the_hand_written_ones() -> None:
+    from dynrl_cli.analysis.classify import robust_sd
+
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        x = rng.normal(0, 10 ** rng.uniform(-3, 3), int(rng.integers(1, 200)))
+        assert robust_sd(x) == float(1.4826 * np.median(np.abs(x - np.median(x))))
+        v = np.round(rng.normal(0, 3, int(rng.integers(1, 12))))
+        v[rng.random(v.size) < 0.2] = np.nan
+        v[rng.random(v.size) < 0.1] = np.inf
+        for hi in (False, True):
+            np.testing.assert_array_equal(M.rank(v, hi), _old_rank(v, hi))
+    np.testing.assert_array_equal(M.rank([2.0, 1.0, 1.0, np.inf, np.nan]), [3.0, 1.0, 1.0, 4.0, np.nan])
+
+
+def _ulp(text: str) -> float:
+    """Half a unit in the last digit of a number as printed (``.6g``)."""
+    mant = text.lower().split("e")[0].lstrip("+-")
+    exp = int(text.lower().split("e")[1]) if "e" in text.lower() else 0
+    decimals = len(mant.split(".")[1]) if "." in mant else 0
+    return 0.5 * 10.0 ** (exp - decimals)
+
+
+@pytest.mark.parametrize("path", sorted(DOCS.glob("*/paired.csv")), ids=lambda p: p.parent.name)
+def test_every_committed_t_row_is_reproduced_to_its_printed_digits(path: Path) -> None:
+    """Each t row of the committed paired.csv: a sample of ``pairs`` differences with the
+    printed mean and the spread the printed interval implies, put through paired_t (now
+    scipy), gives the printed diff, diff_lo, diff_hi and p to their printed digits (the
+    inputs' own rounding bounds how far p can move)."""
+    import csv
+
+    rows = [r for r in csv.DictReader(path.open()) if r["interval"] == "t" and r["p"] not in ("", "0")]
+    assert rows
+    for r in rows:
+        n = int(r["pairs"])
+        m, lo, hi = float(r["diff"]), float(r["diff_lo"]), float(r["diff_hi"])
+        tq = float(sps.t.ppf(0.975, n - 1))
+        z = np.r_[np.ones(n // 2), -np.ones(n - n // 2)]
+        z = (z - z.mean()) / z.std(ddof=1)  # mean 0, sd 1
+        sd = (hi - lo) / 2 / tq * math.sqrt(n)
+        x = S.paired_t(m + sd * z)
+        tol = _ulp(r["diff_lo"]) + _ulp(r["diff_hi"]) + _ulp(r["diff"])
+        assert abs(x.diff - m) <= _ulp(r["diff"]) and abs(x.lo - lo) <= tol and abs(x.hi - hi) <= tol, r
+        # p over every sample the printed (rounded) numbers allow
+        spread = (_ulp(r["diff_lo"]) + _ulp(r["diff_hi"])) / 2 / tq * math.sqrt(n)
+        ps = [S.paired_t(mm + ss * z).p for mm in (m - _ulp(r["diff"]), m + _ulp(r["diff"]))
+              for ss in (sd - spread, sd + spread)]
+        p = float(r["p"])
+        assert min(ps) - _ulp(r["p"]) <= p <= max(ps) + _ulp(r["p"]), (r, ps)

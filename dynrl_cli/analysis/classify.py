@@ -78,12 +78,15 @@ class ClassifyParams:
 
 
 def robust_sd(x: np.ndarray) -> float:
-    """1.4826 * median absolute deviation of x (shape (N,)): the sd if x were normal,
-    but unmoved by a few large values (such as the rise itself)."""
+    """1.4826 * median absolute deviation of x (shape (N,),
+    :func:`scipy.stats.median_abs_deviation`): the sd if x were normal, but unmoved by a
+    few large values (such as the rise itself)."""
+    from scipy.stats import median_abs_deviation
+
     a = np.asarray(x, dtype=np.float64).ravel()
     if a.size == 0:
         return 0.0
-    return float(1.4826 * np.median(np.abs(a - np.median(a))))
+    return float(1.4826 * median_abs_deviation(a))
 
 
 def noise_levels(smoothed: np.ndarray, window: int) -> tuple[float, float]:

@@ -345,17 +345,20 @@ def false_alarm_rate(detections: np.ndarray, start: int, per: float = 1000.0) ->
 
 
 def rank(values: Sequence[float] | np.ndarray, higher_is_better: bool = False) -> FloatArray:
-    """Competition ranks (1 = best; ties share the best rank of the tie: 1, 1, 3).
+    """Competition ranks (1 = best; ties share the best rank of the tie: 1, 1, 3), by
+    :func:`scipy.stats.rankdata` (``method="min"``).
 
     ``inf`` ranks as the worst value (``-inf`` when higher is better); NaN gets no rank
     (NaN in the result).
     """
+    from scipy.stats import rankdata
+
     v = np.asarray(values, dtype=np.float64)
     key = -v if higher_is_better else v
     out = np.full(v.shape, np.nan)
     ok = ~np.isnan(key)
-    k = key[ok]
-    out[ok] = [1.0 + float(np.sum(k < x)) for x in k]
+    if ok.any():
+        out[ok] = rankdata(key[ok], method="min")
     return out
 
 

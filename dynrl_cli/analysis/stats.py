@@ -10,6 +10,7 @@ difference of each seed's value, then a test on those differences. Definitions:
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -37,26 +38,16 @@ class Paired:
 NAN_PAIRED = Paired(math.nan, math.nan, math.nan, math.nan, 0, "")
 
 
-def t_quantile(q: float, df: float) -> float:
-    """Quantile of Student's t distribution with ``df`` degrees of freedom."""
-    from scipy.special import stdtrit
-
-    return float(stdtrit(df, q))
-
-
-def t_two_sided_p(t: float, df: float) -> float:
-    """Two-sided p-value of a t statistic with ``df`` degrees of freedom."""
-    from scipy.special import stdtr
-
-    return float(2 * stdtr(df, -abs(t)))
-
-
 def paired_t(diffs: np.ndarray, level: float = 0.95) -> Paired:
-    """Mean of per-seed differences with a t interval and a two-sided paired t-test.
+    """Mean of per-seed differences with a t interval and a two-sided paired t-test
+    (:func:`scipy.stats.ttest_rel` of the values, i.e. the one-sample t-test of their
+    differences, and its ``confidence_interval``).
 
     NaNs are left out. With one difference the interval is empty (NaN) and p is NaN;
     with identical differences the interval is the point and p is 0 (or 1 if all zero).
     """
+    from scipy.stats import ttest_rel
+
     d = np.asarray(diffs, dtype=np.float64).ravel()
     d = d[np.isfinite(d)]
     n = d.size
@@ -65,29 +56,34 @@ def paired_t(diffs: np.ndarray, level: float = 0.95) -> Paired:
     m = float(d.mean())
     if n == 1:
         return Paired(m, math.nan, math.nan, math.nan, 1, "t")
-    sd = float(d.std(ddof=1))
-    if sd == 0.0:
+    if float(d.std(ddof=1)) == 0.0:
         return Paired(m, m, m, 1.0 if m == 0 else 0.0, n, "t")
-    se = sd / math.sqrt(n)
-    half = t_quantile(0.5 + level / 2, n - 1) * se
-    return Paired(m, m - half, m + half, t_two_sided_p(m / se, n - 1), n, "t")
+    with warnings.catch_warnings():  # near-identical differences: the numbers say it, not a warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = ttest_rel(d, np.zeros(n))
+        ci = res.confidence_interval(level)
+    return Paired(m, float(ci.low), float(ci.high), float(res.pvalue), n, "t")
 
 
 def welch_t(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Paired:
-    """mean(b) - mean(a) with a Welch t interval and test (for samples without common seeds)."""
+    """mean(b) - mean(a) with a Welch t interval and test (for samples without common
+    seeds): :func:`scipy.stats.ttest_ind` with ``equal_var=False`` and its
+    ``confidence_interval``."""
+    from scipy.stats import ttest_ind
+
     x = np.asarray(a, dtype=np.float64).ravel()
     y = np.asarray(b, dtype=np.float64).ravel()
     x, y = x[np.isfinite(x)], y[np.isfinite(y)]
     if x.size < 2 or y.size < 2:
         return NAN_PAIRED
     m = float(y.mean() - x.mean())
-    va, vb = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
-    se = math.sqrt(va + vb)
-    if se == 0.0:
+    if x.var(ddof=1) / x.size + y.var(ddof=1) / y.size == 0.0:
         return Paired(m, m, m, 1.0 if m == 0 else 0.0, min(x.size, y.size), "welch")
-    df = (va + vb) ** 2 / (va ** 2 / (x.size - 1) + vb ** 2 / (y.size - 1))
-    half = t_quantile(0.5 + level / 2, df) * se
-    return Paired(m, m - half, m + half, t_two_sided_p(m / se, df), min(x.size, y.size), "welch")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = ttest_ind(y, x, equal_var=False)
+        ci = res.confidence_interval(level)
+    return Paired(m, float(ci.low), float(ci.high), float(res.pvalue), min(x.size, y.size), "welch")
 
 
 def common_seeds(seeds_a: Sequence[int] | np.ndarray, seeds_b: Sequence[int] | np.ndarray
