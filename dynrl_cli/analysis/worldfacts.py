@@ -12,7 +12,7 @@ neither numba nor Pymunk.
 
 A results folder written before facts were kept has no such file: ``dynrl plot``
 computes its facts once (that process then loads the engine) and writes them beside the
-results, with a note. The file is JSON (schema: docs/results-folder.md, "facts.json"):
+results, with a note. The file is JSON (schema: docs/sweep.md, "facts.json"):
 each fact is a *question*, its *key* (the arguments it depends on, the room named by the
 hash of its layout) and its *answer*.
 """
@@ -133,11 +133,13 @@ def save(folder: Path, facts: Facts, note: str | None = None) -> Path:
     notes = list(old.get("notes") or [])
     if note and note not in notes:
         notes.append(note)
-    out = {"format": FORMAT, "version": VERSION, "written_by": f"dynrl {__version__}",
-           "schema": "docs/results-folder.md#factsjson", "notes": notes,
-           "layouts": {k: layouts[k] for k in sorted(layouts)},
-           "facts": [rows[k] for k in sorted(rows)]}
-    store.write_text(json.dumps(out, indent=1, sort_keys=False) + "\n", path)
+    head = {"format": FORMAT, "version": VERSION, "written_by": f"dynrl {__version__}",
+            "schema": "docs/sweep.md#factsjson", "notes": notes,
+            "layouts": {k: layouts[k] for k in sorted(layouts)}}
+    # one fact a line: readable, and a diff of two folders' facts is a diff of lines
+    text = json.dumps(head, indent=1)[:-2] + ',\n "facts": [\n'
+    text += ",\n".join("  " + json.dumps(rows[k]) for k in sorted(rows)) + "\n ]\n}\n"
+    store.write_text(text, path)
     return path
 
 
