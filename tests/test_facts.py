@@ -72,6 +72,7 @@ def _outputs(d: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
 
 
+@pytest.mark.slow
 def test_a_sweep_writes_its_facts_and_plot_reads_them_without_the_engine(folders: tuple[Path, Path],
                                                                          tmp_path: Path) -> None:
     changes, control = folders
