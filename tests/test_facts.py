@@ -159,3 +159,12 @@ def test_a_file_of_another_format_or_version_is_not_read(tmp_path: Path) -> None
     (tmp_path / W.FILE).write_text(json.dumps({"format": W.FORMAT, "version": W.VERSION, "facts": [entry]}))
     got = W.read([tmp_path]).answer("progress", {"episode": 3, "kind": "extend"}, lambda: 9.0, W.num, W.unnum)
     assert got == 0.5
+
+
+def test_a_damaged_entry_is_computed_again(tmp_path: Path) -> None:
+    entry = {"question": "affected", "key": {"kind": "extend"}, "answer": {"states": [1, 2]}}  # no n_states
+    (tmp_path / W.FILE).write_text(json.dumps({"format": W.FORMAT, "version": W.VERSION, "facts": [entry]}))
+    facts = W.read([tmp_path])
+    got = facts.answer("affected", {"kind": "extend"}, lambda: np.array([True, False]), W.encode_mask, W.decode_mask)
+    np.testing.assert_array_equal(got, [True, False])
+    assert len(facts.computed) == 1

@@ -80,9 +80,12 @@ class Facts:
         """The answer to ``question`` with ``key``: read (``decode``d) if known, else
         ``compute()``d, ``encode``d and kept in :attr:`computed`."""
         k = _key_text(question, key)
-        hit = self.read.get(k) or self.computed.get(k)
+        hit = self.computed.get(k) or self.read.get(k)
         if hit is not None:
-            return decode(hit["answer"])
+            try:
+                return decode(hit["answer"])
+            except (KeyError, TypeError, ValueError, IndexError):  # a damaged entry: computed again
+                pass
         value = compute()
         self.computed[k] = {"question": question, "key": key, "answer": encode(value)}
         return decode(self.computed[k]["answer"])  # the same value as read back later
