@@ -52,6 +52,33 @@ def control_of(g: Group, groups: Sequence[Group]) -> Group | None:
     return next((h for h in cands if h.start == g.start), cands[0])
 
 
+def closed_kind(g: Group) -> str | None:
+    """The kind of the post-change-room control of ``g``'s change: ``abrupt`` (the wall at
+    its final length from episode 0) for the wall changes, ``goal`` (the moved goal from
+    episode 0) for a moved goal; None for a retract, whose room returns, and no change."""
+    if not g.changes or g.closed_room:
+        return None
+    return {"extend": "abrupt", "abrupt": "abrupt", "goal": "goal"}.get(g.kind)
+
+
+def closed_controls(g: Group, groups: Sequence[Group]) -> list[Group]:
+    """The post-change-room controls of ``g``'s change in ``groups`` (:attr:`Group.closed_room`,
+    the same final room and swept values), QL's (detector ``none``) first."""
+    kind = closed_kind(g)
+    if kind is None:
+        return []
+    cands = [h for h in groups if h.closed_room and h.kind == kind and h.extras == g.extras
+             and h.layout_path == g.layout_path]
+    return sorted(cands, key=lambda h: (h.detector != "none", h.method))
+
+
+def closed_control_of(g: Group, groups: Sequence[Group]) -> Group | None:
+    """The one post-change-room control every method of ``g``'s change is measured
+    against: QL's when the table has it, else the first (None without any)."""
+    c = closed_controls(g, groups)
+    return c[0] if c else None
+
+
 def scale(res: Results, g: Group) -> float:
     """rho: a level in the room before the change carried over to the room the runs end in
     (the ratio of the shortest paths after / before; 1 without a change, or when a retract
@@ -70,22 +97,33 @@ class RecoveryLevel:
 
     level: float
     basis: str
-    """``no-change final level x rho`` or ``pre-change level x rho (QL)`` / ``(all)``."""
+    """``post-change control final level (QL)`` (or its method), else ``no-change final
+    level x rho`` or ``pre-change level x rho (QL)`` / ``(all)``."""
 
 
 def recovery_levels(res: Results, groups: Sequence[Group], p: MetricParams
                     ) -> dict[tuple[object, ...], RecoveryLevel]:
     """One recovery level per change block, common to all its groups.
 
-    With no-change runs of the block's swept values in the table: rho times the final
-    level (last ``tail`` episodes of the smoothed mean curve) of all of them pooled.
-    Otherwise rho times the pre-change level of the block's QL runs (detector ``none``),
-    or of all its runs if it has no QL.
+    With a post-change-room control of the change in the table (:func:`closed_control_of`:
+    the same seeds learning the changed room from episode 0, QL's preferred): its final
+    level (last ``tail`` episodes of the smoothed mean curve), what an agent settles at
+    in that room. Otherwise, with no-change runs of the block's swept values: rho times
+    their pooled final level (an extrapolation: it ignores that the changed room may be
+    harder to learn to the same precision). Otherwise rho times the pre-change level of
+    the block's QL runs (detector ``none``), or of all its runs if it has no QL.
+    A post-change-room control itself gets no level.
     """
     out: dict[tuple[object, ...], RecoveryLevel] = {}
     for g in groups:
         k = block_key(g)
-        if not g.changes or k in out:
+        if not g.changes or g.closed_room or k in out:
+            continue
+        closed = closed_control_of(g, groups)
+        if closed is not None:
+            f = float(M.final_level(M.smooth(closed.steps.mean(0), p.smooth), p.tail))
+            who = "QL" if closed.detector == "none" else f"{closed.method} {closed.detector}"
+            out[k] = RecoveryLevel(f, f"post-change control final level ({who})")
             continue
         rho = scale(res, g)
         ctl = [h for h in groups if not h.changes and h.extras == g.extras and h.layout_path == g.layout_path]
@@ -120,6 +158,41 @@ def run_area_vs_control(g: Group, ctl: Group | None) -> tuple[np.ndarray, np.nda
     ia, ib = common_seeds(g.seeds, ctl.seeds)
     t = min(g.episodes, ctl.episodes)
     return g.seeds[ia], M.excess_vs(g.steps[ia, :t], ctl.steps[ib, :t], g.start)
+
+
+def closure_window(g: Group, ref: ChangeReference, width: int) -> tuple[int, int]:
+    """Episodes [closure, closure + width) of ``g``'s change, cut to its runs (empty when
+    the closure is not within them)."""
+    lo = min(int(ref.closure), g.episodes)
+    return lo, min(lo + int(width), g.episodes)
+
+
+def run_area_window(g: Group, ref: ChangeReference, width: int) -> np.ndarray:
+    """(R,) per run: sum over the ``width`` episodes from the closure of max(0, steps -
+    optimum): the area over a fixed window, the same length for every change start (NaN
+    when the window is not complete within the runs)."""
+    lo, hi = closure_window(g, ref, width)
+    if hi - lo < width:
+        return np.full(len(g.run_keys), np.nan)
+    o = optimum_curve(ref, g.episodes)
+    return np.asarray(np.clip(g.steps[:, lo:hi] - o[lo:hi], 0.0, None).sum(axis=1))
+
+
+def run_area_window_vs_closed(g: Group, closed: Group | None, ref: ChangeReference, width: int
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """(seeds, values): per common seed, the sum over the ``width`` episodes from the
+    closure of steps minus the same seed's post-change-room control at the same episode:
+    what having learned the old room first costs against learning the changed room from
+    the start (empty without a control, or when the window is not complete)."""
+    if closed is None:
+        return np.array([], dtype=int), np.array([])
+    from dynrl_cli.analysis.stats import common_seeds
+
+    lo, hi = closure_window(g, ref, width)
+    if hi - lo < width or closed.episodes < hi:
+        return np.array([], dtype=int), np.array([])
+    ia, ib = common_seeds(g.seeds, closed.seeds)
+    return g.seeds[ia], np.asarray((g.steps[ia, lo:hi] - closed.steps[ib, lo:hi]).sum(axis=1), dtype=np.float64)
 
 
 def run_final(g: Group, p: MetricParams) -> np.ndarray:

@@ -162,7 +162,8 @@ def classification_rows(typed: Sequence[Typed], varying: Sequence[str]) -> list[
                              "change_start": g.start, "change_duration": g.duration}
         r.update({n: v for n, v in g.condition if n in varying and n != "change_duration"})
         r.update({
-            "type": c.label if g.changes else f"{c.label} (control: no change)",
+            "type": (f"{c.label} (control: changed room from episode 0)" if g.closed_room
+                     else c.label if g.changes else f"{c.label} (control: no change)"),
             "entropy_basis": t.basis,
             "influence": "a" if c.rise.influenced else "b",
             "process": ("1" if c.rise.impulsive else "2") if c.rise.influenced else "",

@@ -45,6 +45,8 @@ class MetricParams:
     """Recovery: the smoothed steps stay within (1 + tol) * reference."""
     window_post: int = 200
     """Episodes after the change (after t_EE for extend) that still belong to its window."""
+    area_window: int = 1000
+    """Episodes from the closure summed by the fixed-window areas (``area_window``...)."""
     n_boot: int = 2000
     """Bootstrap resamples for the summary intervals."""
     band_boot: int = 1000
@@ -57,8 +59,8 @@ class MetricParams:
     """Step limit of a greedy trajectory in fig1."""
 
     def __post_init__(self) -> None:
-        if self.smooth < 1 or self.pre_window < 1 or self.tail < 1 or self.greedy_steps < 1:
-            raise ValueError("smooth, pre_window, tail and greedy_steps must be >= 1")
+        if min(self.smooth, self.pre_window, self.tail, self.greedy_steps, self.area_window) < 1:
+            raise ValueError("smooth, pre_window, tail, greedy_steps and area_window must be >= 1")
         if self.tol < 0 or self.window_post < 0:
             raise ValueError("tol and window_post must be >= 0")
         if self.n_boot < 1 or self.band_boot < 1 or not 0 < self.level < 1:

@@ -19,7 +19,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from dynrl_cli.analysis import metrics as M
-from dynrl_cli.analysis.adaptation import progress_at
+from dynrl_cli.analysis.adaptation import progress_at, reference_of
 from dynrl_cli.analysis.classify import ClassifyParams
 from dynrl_cli.analysis.paired import PairedCurve, paired_curves
 from dynrl_cli.analysis.plots import (
@@ -133,19 +133,49 @@ def figure_layout(layout: Layout, data: LayoutFigure, step_mm: float) -> Figure:
     return fig
 
 
+def closure_of(res: Results | None, g: Group) -> float | None:
+    """The closure episode of ``g``'s change (the first whose shortest path differs from
+    the pre-change one) when it falls within the runs; None without a change or ``res``."""
+    if res is None or not g.changes or g.closed_room:
+        return None
+    c = reference_of(res, g).closure
+    return float(c) if c < g.episodes else None
+
+
 def _curves(groups: Sequence[Group], attr: str, p: MetricParams, window: int,
             label: Callable[[Group], str] = Group.change_label, one_window: bool = False,
-            arrays: Sequence[np.ndarray] | None = None) -> list[Curve]:
+            arrays: Sequence[np.ndarray] | None = None, res: Results | None = None) -> list[Curve]:
     """Mean curves with bands; ``one_window``: shade the change window of the first only
     (for curves that share one change); ``arrays``: the (R, T) data of each group instead
-    of its attribute ``attr``."""
+    of its attribute ``attr``; ``res``: mark each change's closure episode."""
     out = []
     for i, g in enumerate(groups):
         data = getattr(g, attr) if arrays is None else arrays[i]
         mean, lo, hi = M.curve_band(data, window, p.band_boot, p.level, p.seed)
         x = np.arange(g.episodes)
         shade = g.changes and g.start < g.episodes and not (one_window and i > 0)
-        out.append(Curve(label(g), x, mean, lo, hi, (g.start, g.end) if shade else None))
+        out.append(Curve(label(g), x, mean, lo, hi, (g.start, g.end) if shade else None,
+                         closure_of(res, g) if shade else None))
+    return out
+
+
+def binned_curves(groups: Sequence[Group], p: MetricParams, width: int, res: Results | None = None
+                  ) -> list[Curve]:
+    """Detections per run in consecutive bins of ``width`` episodes (mean over runs, with
+    a bootstrap band over runs), drawn as steps: a rare detection is a low bar over its
+    bin, not a spike."""
+    out = []
+    for g in groups:
+        d = np.asarray(g.detections, dtype=np.float64)
+        t = g.episodes
+        edges = np.arange(0, t, width)
+        sums = np.add.reduceat(d[:, :t], edges, axis=1)  # (R, bins)
+        mean, lo, hi = M.curve_band(sums, 1, p.band_boot, p.level, p.seed)
+        x = np.r_[edges, t].astype(np.float64)
+        shade = g.changes and g.start < t
+        out.append(Curve(g.change_label(), x, np.r_[mean, mean[-1]], np.r_[lo, lo[-1]], np.r_[hi, hi[-1]],
+                         (g.start, g.end) if shade else None, closure_of(res, g) if shade else None,
+                         drawstyle="steps-post"))
     return out
 
 
@@ -175,40 +205,59 @@ def _legend_title(groups: Sequence[Group], p: MetricParams) -> str:
     return f"mean of {n} runs, moving average {p.smooth} ep.,\n{p.level:.0%} bootstrap band"
 
 
+def _closed_ref(closed: Group | None, p: MetricParams) -> list[tuple[str, float]]:
+    """The closed room's level as a reference line: the final level (last ``tail``
+    episodes of the smoothed mean) of the post-change-room control."""
+    if closed is None:
+        return []
+    lev = float(M.final_level(M.smooth(closed.steps.mean(0), p.smooth), p.tail))
+    who = "QL" if closed.detector == "none" else closed.method
+    return [(f"changed room from episode 0 ({who}): final level {lev:.0f}", lev)]
+
+
 def figure_steps(res: Results, groups: Sequence[Group], p: MetricParams, log_y: bool,
-                 varying: Sequence[str], *, label: str | None = None) -> Figure:
-    """Figs. 2/3: mean steps per episode over runs, one curve per change start.
+                 varying: Sequence[str], *, label: str | None = None, closed: Group | None = None) -> Figure:
+    """Figs. 2/3: mean steps per episode over runs, one curve per change start, each
+    change's closure marked.
 
     Args:
         label: who is shown, in the title (default: the groups' method).
+        closed: the post-change-room control whose final level is drawn (the asymptote).
     """
     ax = framed((7.5, 4.5))[1][0, 0]
     who = label or groups[0].method
-    plot_curves(_curves(groups, "steps", p, p.smooth), ax, ylabel="steps per episode", log_y=log_y,
-                refs=_refs(res, groups), legend_title=_legend_title(groups, p),
+    plot_curves(_curves(groups, "steps", p, p.smooth, res=res), ax, ylabel="steps per episode", log_y=log_y,
+                refs=_refs(res, groups) + _closed_ref(closed, p), legend_title=_legend_title(groups, p),
                 title=_title(f"{who}: steps to the goal", groups, varying))
     return _fig(ax)
 
 
+#: Width (episodes) of the bins of fig. 4's detection rate.
+DETECTION_BIN = 25
+
+
 def figure_detections(groups: Sequence[Group], p: MetricParams, varying: Sequence[str], *,
-                      label: str | None = None) -> Figure:
-    """Fig. 4: mean detections per episode over runs, one curve per change start and the
-    no-change control where the table has it; top on a symmetric-log axis (rare
-    detections stay visible, linear below 0.01), bottom the cumulative detections per run."""
+                      label: str | None = None, res: Results | None = None) -> Figure:
+    """Fig. 4: detections per run in bins of :data:`DETECTION_BIN` episodes (mean over
+    runs, bootstrap band, linear axis), one curve per change start and the no-change
+    control where the table has it, each closure marked (with ``res``); bottom the
+    cumulative detections per run."""
     fig, axes = framed((7.5, 7.0), 2, 1, left=0.95, hgap=0.35, sharex=True, height_ratios=(3, 2))
     top, bottom = axes[:, 0]
     who = label or groups[0].method
-    plot_curves(_curves(groups, "detections", p, p.smooth), top, ylabel="detections per episode",
-                xlabel="", legend_title=_legend_title(groups, p),
+    n = len(groups[0].run_keys)
+    plot_curves(binned_curves(groups, p, DETECTION_BIN, res), top,
+                ylabel=f"detections per run\nper {DETECTION_BIN} episodes", xlabel="", markers=False,
+                legend_title=f"mean of {n} runs per bin of {DETECTION_BIN} ep.,\n{p.level:.0%} bootstrap band",
                 title=_title(f"{who}: detections of a change", groups, varying))
-    top.set_yscale("symlog", linthresh=0.01)
     top.set_ylim(bottom=0)
     cum = []
     for g in groups:
         c = np.cumsum(g.detections, axis=1)
         lo, hi = M.curve_band(c, 1, p.band_boot, p.level, p.seed)[1:]
+        shade = g.changes and g.start < g.episodes
         cum.append(Curve(g.change_label(), np.arange(g.episodes), c.mean(0), lo, hi,
-                         (g.start, g.end) if g.changes and g.start < g.episodes else None))
+                         (g.start, g.end) if shade else None, closure_of(res, g) if shade else None))
     plot_curves(cum, bottom, ylabel="cumulative detections per run")
     if bottom.get_legend() is not None:
         bottom.get_legend().remove()
@@ -224,8 +273,8 @@ def figure_paired(data: Sequence[PairedCurve], who: str, p: MetricParams, varyin
     difference of the area over the optimum per seed (dots) and its mean with the t interval."""
     fig, axes = framed((11.0, 4.6), 1, 2, wgap=1.25, top=0.5, width_ratios=(2, 1))
     left, right = axes[0]
-    curves = [Curve(f"{d.label} ({d.area_test.pairs} seeds)", d.x, d.mean, d.lo, d.hi, (d.start, d.end))
-              for d in data]
+    curves = [Curve(f"{d.label} ({d.area_test.pairs} seeds)", d.x, d.mean, d.lo, d.hi, (d.start, d.end),
+                    d.closure) for d in data]
     plot_curves(curves, left, ylabel=f"{who} steps per episode",
                 legend_title=f"mean paired difference, moving average {p.smooth} ep.,\n"
                              f"{p.level:.0%} bootstrap band over seeds",
@@ -257,14 +306,36 @@ def detector_label(g: Group) -> str:
 
 def figure_compare(res: Results, groups: Sequence[Group], p: MetricParams, log_y: bool,
                    varying: Sequence[str]) -> Figure:
-    """Mean steps per episode of every detector on one change (kind and start)."""
-    ax = framed((7.5, 4.5))[1][0, 0]
+    """One change (kind and start): top, the mean steps per episode of every detector;
+    bottom, each detector minus QL paired by seed (smoothed mean of the per-episode
+    differences with its bootstrap band over seeds), where the overlaid curves of the top
+    hide what differs."""
     g0 = groups[0]
-    plot_curves(_curves(groups, "steps", p, p.smooth, label=detector_label, one_window=True), ax,
+    base = next((g for g in groups if g.detector == "none"), None)
+    others = [g for g in groups if g is not base]
+    pairs = [(g, paired_curves(res, [base], [g], p)) for g in others] if base is not None else []
+    pairs = [(g, pc[0]) for g, pc in pairs if pc]
+    fig, axes = framed((7.5, 7.6 if pairs else 4.5), 2 if pairs else 1, 1, hgap=0.35, sharex=True,
+                       height_ratios=(3, 2) if pairs else None)
+    ax = axes[0, 0]
+    plot_curves(_curves(groups, "steps", p, p.smooth, label=detector_label, one_window=True, res=res), ax,
                 ylabel="steps per episode", log_y=log_y, refs=_refs(res, groups),
-                legend_title=_legend_title(groups, p),
+                legend_title=_legend_title(groups, p), xlabel="" if pairs else "episode",
                 title=_title(f"{g0.change_label()}: steps to the goal by detector", groups, varying))
-    return _fig(ax)
+    if pairs:
+        low = axes[1, 0]
+        # the same styles as the curves above (the first style is QL's)
+        curves = [Curve(f"{detector_label(g)} - QL", d.x, d.mean, d.lo, d.hi,
+                        (d.start, d.end) if i == 0 else None, closure_of(res, g) if i == 0 else None)
+                  for i, (g, d) in enumerate(pairs)]
+        plot_curves([Curve("", np.array([]), np.array([])), *curves], low, markers=False,
+                    ylabel="minus QL, paired by seed\n(steps per episode)")
+        low.axhline(0.0, color="black", linewidth=0.8)
+        if low.get_legend() is not None:
+            low.get_legend().remove()
+        low.set_title(f"paired differences, moving average {p.smooth} ep., {p.level:.0%} band over seeds",
+                      fontsize=8)
+    return fig
 
 
 #: The policy figure's frame (inches): margins for the tick labels and axis labels left
@@ -304,8 +375,11 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
     prev, prev_det = -1, np.zeros(det.shape[1])
     counts = []
     for k in pick:
-        counts.append(det[k] - prev_det)
-        prev_det = det[k]
+        # per 100 episodes: the panels' windows differ in length (1500, 176, 3324 episodes
+        # in the paper's late change), so raw counts would not share one scale
+        counts.append((det[k] - prev_det) * 100.0 / max(1, int(eps[k]) - prev))
+        prev_det, prev = det[k], int(eps[k])
+    prev = -1
     top = float(np.max(counts))
     none = top <= 0.0  # e.g. QL: no detector, an empty scale 0..1 rather than 0..1e-9
     top = 1.0 if none else top
@@ -316,11 +390,12 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
                     marked=aff, goal_moved=g.kind == "goal" and e + 1 >= g.start, colorbar=False,
                     y_ticks=n == 0,
                     title=f"after episode {e}: greedy actions (seed {g.seeds[0]})\n"
-                          f"detections in episodes {prev + 1}-{e}, mean of {len(same)} runs")
+                          f"detections / 100 ep. in {prev + 1}-{e}, mean of {len(same)} runs")
         prev = e
     # the panels share one count scale (vmax=top), so one colorbar serves them all
     count_colorbar(axes[0].images[0], list(axes), top, cax=cax,
-                   label="detections per state (none)" if none else "detections per state")
+                   label="detections per state per 100 episodes (none)" if none
+                else "detections per state per 100 episodes")
     note = " (dashed cells: affected, ground truth)" if aff is not None else ""
     who = g.method if g.paper else f"{g.method} {g.detector}"
     fig.suptitle(f"{who}, {g.change_label()}{note}", fontsize=11)
@@ -328,12 +403,14 @@ def figure_policy(res: Results, g: Group, p: MetricParams) -> Figure | None:
 
 
 def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
-                   varying: Sequence[str], *, label: str | None = None) -> Figure:
+                   varying: Sequence[str], *, label: str | None = None, closed: Typed | None = None,
+                   res: Results | None = None) -> Figure:
     """The mean entropy curves the classification used, its derivative, and the phases.
 
     Top: smoothed mean entropy per change start (with its type and t_EC marked) and the
-    phase reference with the phase boundaries. Bottom: the smoothed derivative dH over
-    the examined window of each change, with each one's burst threshold.
+    phase reference with the phase boundaries, and with ``closed`` (the post-change-room
+    control on the same basis) the level it settles at. Bottom: the smoothed derivative
+    dH over the examined window of each change, with each one's burst threshold.
     """
     fig, axes = framed((8.0, 6.5), 2, 1, left=1.0, hgap=0.35, sharex=True, height_ratios=(2, 1))
     top, bottom = axes[:, 0]
@@ -342,14 +419,18 @@ def figure_entropy(typed: Sequence[Typed], cp: ClassifyParams, p: MetricParams,
     shown = [t for t in typed if t.group.changes or ref_text != "no-change runs"]
     groups = [t.group for t in shown]
     curves = [replace(c, label=f"{c.label}: {t.result.label}") if t.group.changes else c
-              for c, t in zip(_curves(groups, "entropy", p, cp.smooth, arrays=[t.data for t in shown]),
+              for c, t in zip(_curves(groups, "entropy", p, cp.smooth, arrays=[t.data for t in shown], res=res),
                               shown, strict=True)]
     ref = typed[0].reference
     curves.append(Curve(f"no change: phase reference ({ref_text})", np.arange(ref.size),
                         M.smooth(ref, cp.phase_smooth)))
     basis = {"all": "all reachable states", "affected": "the affected states",
              "visited": "the states visited in each episode"}[typed[0].basis]
-    plot_curves(curves, top, ylabel=f"mean policy entropy\nover {basis}", xlabel="",
+    refs: list[tuple[str, float]] = []
+    if closed is not None and closed.basis == typed[0].basis:
+        lev = float(M.final_level(M.smooth(closed.data.mean(0), cp.smooth), p.tail))
+        refs.append((f"changed room from episode 0: final level {lev:.2f}", lev))
+    plot_curves(curves, top, ylabel=f"mean policy entropy\nover {basis}", xlabel="", refs=refs,
                 legend_title=f"moving average {cp.smooth} ep. (reference {cp.phase_smooth})",
                 title=_title(f"{label or typed[0].group.method}: entropy and classification",
                              [t.group for t in typed], varying))
@@ -397,13 +478,14 @@ def _suffix(cond: tuple[tuple[str, str], ...], varying: Sequence[str]) -> str:
 
 def paper_only(groups: Sequence[Group]) -> bool:
     """Whether the groups are the paper's case: QL and PD-macd only, one kind of change."""
-    return all(g.paper for g in groups) and len({g.kind for g in groups if g.changes}) <= 1
+    return (all(g.paper for g in groups)
+            and len({g.kind for g in groups if g.changes and not g.closed_room}) <= 1)
 
 
 def paper_view(groups: Sequence[Group]) -> list[Group]:
     """The groups the paper's figures show: QL and PD-macd, the first kind of change in
     :data:`KINDS` order (extend if present) and the no-change runs."""
-    pg = [g for g in groups if g.paper]
+    pg = [g for g in groups if g.paper and not g.closed_room]
     kinds = [k for k in KINDS if k != "none" and any(g.kind == k for g in pg)]
     return [g for g in pg if not g.changes or g.kind == kinds[0]] if kinds else pg
 
@@ -427,22 +509,28 @@ def _per_detector(res: Results, gs: Sequence[Group], typed: Sequence[Typed], sfx
     """Figures of a table with more than the paper's case: per detector and change kind
     (steps, detections, entropy), per change kind and start (the detectors compared),
     and the policy per group."""
+    closed = [g for g in gs if g.closed_room]
+    gs = [g for g in gs if not g.closed_room]
     dets = sorted({g.detector for g in gs}, key=detector_order)
     for det in dets:
         mine = [g for g in gs if g.detector == det]
+        own = next((c for c in closed if c.detector == det), next((c for c in closed if c.detector == "none"), None))
         kinds = [k for k in KINDS if k != "none" and any(g.kind == k for g in mine)] or ["none"]
         who = detector_label(mine[0]) if det == "none" else f"{mine[0].method} {det}"
         for kind in kinds:
             sel = [g for g in mine if g.kind == kind or not g.changes]
-            yield f"steps_{_slug(det)}_{kind}{sfx}", partial(figure_steps, res, sel, p, log_y, varying, label=who)
+            cl = own if own is not None and own.kind == ("goal" if kind == "goal" else "abrupt") else None
+            yield (f"steps_{_slug(det)}_{kind}{sfx}",
+                   partial(figure_steps, res, sel, p, log_y, varying, label=who, closed=cl))
             if det != "none":
                 yield (f"detections_{_slug(det)}_{kind}{sfx}",
-                       partial(figure_detections, sel, p, varying, label=who))
+                       partial(figure_detections, sel, p, varying, label=who, res=res))
             ids = {id(g) for g in sel}
             mt = [t for t in typed if id(t.group) in ids]
             if mt:
-                yield f"entropy_{_slug(det)}_{kind}{sfx}", partial(figure_entropy, mt, cp, p, varying, label=who)
-    changes = sorted({(g.kind, g.start) for g in gs if g.changes},
+                yield (f"entropy_{_slug(det)}_{kind}{sfx}",
+                       partial(figure_entropy, mt, cp, p, varying, label=who, res=res))
+    changes = sorted({(g.kind, g.start) for g in gs if g.changes},  # (closed-room controls left out above)
                      key=lambda ks: (kind_order(ks[0]), ks[1]))
     for kind, start in changes:
         sel = sorted((g for g in gs if g.changes and g.kind == kind and g.start == start),
@@ -481,13 +569,18 @@ def figure_jobs(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p
     for cond, gs in _split(groups).items():
         sfx = _suffix(cond, varying)
         pv = paper_view(gs)
+        closed = [g for g in gs if g.closed_room and g.paper]
         for method, stem in (("QL", "fig2_steps_ql"), ("PD", "fig3_steps_pd")):
             mg = [g for g in pv if g.method == method]
+            kind = next((g.kind for g in mg if g.changes), "extend")
+            ck = "goal" if kind == "goal" else "abrupt"
+            cl = next((c for c in closed if c.method == method and c.kind == ck),
+                      next((c for c in closed if c.detector == "none" and c.kind == ck), None))
             if mg:
-                jobs.append((stem + sfx, partial(figure_steps, res, mg, p, log_y, varying)))
+                jobs.append((stem + sfx, partial(figure_steps, res, mg, p, log_y, varying, closed=cl)))
         pd = [g for g in pv if g.method == "PD"]
         if pd:
-            jobs.append(("fig4_detections_pd" + sfx, partial(figure_detections, pd, p, varying)))
+            jobs.append(("fig4_detections_pd" + sfx, partial(figure_detections, pd, p, varying, res=res)))
         ql = [g for g in pv if g.method == "QL"]
         if ql and pd:
             jobs.append(("fig5_paired_pd_ql" + sfx, partial(_paired_figure, res, ql, pd, p, varying, pv)))
@@ -495,9 +588,16 @@ def figure_jobs(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p
             jobs.extend(_per_detector(res, gs, typed, sfx, p, cp, log_y, varying))
             continue
         for method in sorted({g.method for g in gs}):
-            mt = [t for t in typed if t.group.condition == cond and t.group.method == method]
-            jobs.append((f"entropy_{method.lower()}{sfx}", partial(figure_entropy, mt, cp, p, varying)))
+            mt = [t for t in typed if t.group.condition == cond and t.group.method == method
+                  and not t.group.closed_room]
+            cl = next((t for t in typed if t.group.condition == cond and t.group.method == method
+                       and t.group.closed_room), None)
+            if mt:
+                jobs.append((f"entropy_{method.lower()}{sfx}", partial(figure_entropy, mt, cp, p, varying, closed=cl,
+                                                                            res=res)))
         for g in gs:
+            if g.closed_room:
+                continue
             where = f"start{g.start}" if g.changes else "nochange"
             jobs.append((f"policy_{g.method.lower()}_{where}{sfx}", partial(figure_policy, res, g, p)))
     return jobs

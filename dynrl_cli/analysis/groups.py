@@ -87,6 +87,13 @@ class Group:
         return self.kind != "none"
 
     @property
+    def closed_room(self) -> bool:
+        """Whether this is a *post-change-room control*: the room as it is after the change
+        from episode 0 (``abrupt`` or ``goal`` with t_ES = 0), the reference of what an
+        agent settles at in the changed room (docs/metrics.md, "The references")."""
+        return self.kind in ("abrupt", "goal") and self.start == 0
+
+    @property
     def episodes(self) -> int:
         return self.n_episodes if self.n_episodes else int(self.steps.shape[1])
 
@@ -103,6 +110,8 @@ class Group:
     def change_label(self) -> str:
         if not self.changes:
             return "no change"
+        if self.closed_room:
+            return "changed room from episode 0" if self.kind == "abrupt" else "moved goal from episode 0"
         return f"change at {self.start}" if self.kind == "extend" else f"{self.kind} change at {self.start}"
 
     def sort_key(self) -> tuple[Any, ...]:

@@ -25,7 +25,8 @@ from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
 
 #: (metric, how): per-run metrics use a paired t interval, curve metrics a paired bootstrap.
-PAIRED_METRICS = (("area", "t"), ("area_vs_control", "t"), ("final_level", "t"),
+PAIRED_METRICS = (("area", "t"), ("area_vs_control", "t"), ("area_window", "t"),
+                  ("area_window_vs_closed", "t"), ("final_level", "t"),
                   ("peak", "bootstrap"), ("recovery", "bootstrap"))
 ALPHA = 0.05
 
@@ -37,6 +38,12 @@ def _per_run(res: Results, g: Group, groups: Sequence[Group], p: MetricParams, n
         return g.seeds, A.run_area(g, A.reference_of(res, g))
     if name == "final_level":
         return g.seeds, A.run_final(g, p)
+    if name == "area_window":
+        v = A.run_area_window(g, A.reference_of(res, g), p.area_window)
+        return (g.seeds, v) if np.isfinite(v).all() else (np.array([], dtype=int), np.array([]))
+    if name == "area_window_vs_closed":
+        return A.run_area_window_vs_closed(g, A.closed_control_of(g, groups), A.reference_of(res, g),
+                                           p.area_window)
     return A.run_area_vs_control(g, A.control_of(g, groups))
 
 
@@ -83,7 +90,7 @@ def paired_rows(res: Results, groups: Sequence[Group], p: MetricParams, varying:
     levels = A.recovery_levels(res, groups, p)
     blocks: dict[tuple[object, ...], list[Group]] = {}
     for g in groups:
-        if g.changes and g.start < g.episodes:
+        if g.changes and not g.closed_room and g.start < g.episodes:
             blocks.setdefault(A.block_key(g), []).append(g)
     rows: list[dict[str, Any]] = []
     for k, gs in blocks.items():
@@ -157,6 +164,8 @@ class PairedCurve:
     area: np.ndarray
     """(pairs,) per seed: the difference of the areas over the optimum."""
     area_test: S.Paired
+    closure: float | None = None
+    """The change's closure episode, when within the runs."""
 
 
 def paired_curves(res: Results, base: Sequence[Group], other: Sequence[Group], p: MetricParams
@@ -165,7 +174,7 @@ def paired_curves(res: Results, base: Sequence[Group], other: Sequence[Group], p
     difference of steps (smoothed mean and bootstrap band over seeds) and the per-seed
     differences of the area with their t interval."""
     out = []
-    by_start = {(g.kind, g.start): g for g in base if g.changes and g.start < g.episodes}
+    by_start = {(g.kind, g.start): g for g in base if g.changes and not g.closed_room and g.start < g.episodes}
     for h in sorted((g for g in other if g.changes and (g.kind, g.start) in by_start), key=lambda g: g.start):
         g = by_start[(h.kind, h.start)]
         ia, ib = S.common_seeds(g.seeds, h.seeds)
@@ -174,7 +183,8 @@ def paired_curves(res: Results, base: Sequence[Group], other: Sequence[Group], p
         t = min(g.episodes, h.episodes)
         d = h.steps[ib, :t] - g.steps[ia, :t]
         mean, lo, hi = M.curve_band(d, p.smooth, p.band_boot, p.level, p.seed)
-        area = A.run_area(h, A.reference_of(res, h))[ib] - A.run_area(g, A.reference_of(res, g))[ia]
+        ref = A.reference_of(res, h)
+        area = A.run_area(h, ref)[ib] - A.run_area(g, A.reference_of(res, g))[ia]
         out.append(PairedCurve(h.change_label(), h.start, h.end, np.arange(t), mean, lo, hi, area,
-                               S.paired_t(area, p.level)))
+                               S.paired_t(area, p.level), float(ref.closure) if ref.closure < t else None))
     return out

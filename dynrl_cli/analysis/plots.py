@@ -33,7 +33,8 @@ STYLES: tuple[dict[str, Any], ...] = (
 WALL: dict[str, Any] = {"color": "black", "linewidth": 3.0, "solid_capstyle": "butt"}
 CHANGING_WALL: dict[str, Any] = {"color": "#7f0000", "linewidth": 5.0, "solid_capstyle": "butt"}
 REF_LINE: tuple[dict[str, Any], ...] = ({"color": "0.35", "linestyle": (0, (1, 2)), "linewidth": 1.2},
-            {"color": "0.35", "linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.2})
+            {"color": "0.35", "linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.2},
+            {"color": "#CC79A7", "linestyle": (0, (8, 3)), "linewidth": 1.6})
 
 
 def style(i: int) -> dict[str, Any]:
@@ -58,6 +59,15 @@ class Curve:
     lo: np.ndarray | None = None
     hi: np.ndarray | None = None
     window: tuple[float, float] | None = None
+    closure: float | None = None
+    """The closure episode (the first whose shortest path differs), marked by a thin
+    vertical line with a small triangle at the top."""
+    drawstyle: str = "default"
+    """Matplotlib's drawstyle: ``steps-post`` for binned values (x = the bins' left edges)."""
+
+
+#: The closure marker's style (a dotted line in the curve's colour, a triangle on top).
+CLOSURE_LINE: dict[str, Any] = {"linestyle": (0, (1, 1)), "linewidth": 1.1, "alpha": 0.9}
 
 
 def plot_curves(curves: Sequence[Curve], ax: Axes | None = None, *, ylabel: str = "",
@@ -81,7 +91,7 @@ def plot_curves(curves: Sequence[Curve], ax: Axes | None = None, *, ylabel: str 
         every = max(1, len(c.x) // 8)
         # stagger the markers so that overlapping curves stay apart in black and white
         ax.plot(c.x, c.y, label=c.label, linewidth=1.3, markevery=(i * every // k, every),
-                markersize=5, markerfacecolor="white", **st)
+                markersize=5, markerfacecolor="white", drawstyle=c.drawstyle, **st)
         if c.lo is not None and c.hi is not None:
             ax.fill_between(c.x, c.lo, c.hi, color=st["color"], alpha=0.18, linewidth=0)
         if c.window is not None:
@@ -89,6 +99,10 @@ def plot_curves(curves: Sequence[Curve], ax: Axes | None = None, *, ylabel: str 
             ax.axvspan(s, e, color="0.5", alpha=0.10, linewidth=0)
             for v in (s, e):
                 ax.axvline(v, color=st["color"], linestyle=st["linestyle"], linewidth=0.8, alpha=0.8)
+        if c.closure is not None and np.isfinite(c.closure):
+            ax.axvline(c.closure, color=st["color"], **CLOSURE_LINE)
+            ax.plot([c.closure], [1.0], marker="v", color=st["color"], markersize=7, clip_on=False,
+                    transform=ax.get_xaxis_transform(), linestyle="none", zorder=8)
     for j, (label, y) in enumerate(refs):
         ax.axhline(y, label=label, **REF_LINE[j % len(REF_LINE)])
     if log_y:
@@ -97,6 +111,9 @@ def plot_curves(curves: Sequence[Curve], ax: Axes | None = None, *, ylabel: str 
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
+    if any(c.closure is not None and np.isfinite(c.closure) for c in curves):
+        ax.plot([], [], color="0.3", marker="v", label="closure (first episode the path is longer)",
+                **CLOSURE_LINE)
     if curves or refs:
         ax.legend(fontsize=8, title=legend_title, title_fontsize=8, framealpha=0.9)
     ax.grid(True, color="0.9", linewidth=0.6)

@@ -78,7 +78,8 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
 
 
 #: Summary metrics that carry a bootstrap interval (columns NAME, NAME_lo, NAME_hi).
-INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "area_vs_control", "final_level",
+INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "area_vs_control", "area_window",
+                    "area_window_vs_closed", "final_level", "entropy_final",
                     "false_detections", "false_alarm_rate", "detection_delay", "precision", "recall", "f1",
                     "truncated")
 
@@ -101,6 +102,7 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     lev = levels.get(A.block_key(g)) if changed else None
     ref = A.reference_of(res, g)
     ctl = A.control_of(g, groups)
+    closed = A.closed_control_of(g, groups) if changed else None
 
     def pre(c: np.ndarray) -> np.ndarray:
         return M.pre_change_level(c, s, p.pre_window)
@@ -126,7 +128,11 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
         "recovery": M.bootstrap_curve_stat(sm, recovery, **boot) if lev is not None else nan,
         "area": M.bootstrap_mean(A.run_area(g, ref), **boot) if changed else nan,
         "area_vs_control": M.bootstrap_mean(vs_ctl, **boot) if changed else nan,
+        "area_window": M.bootstrap_mean(A.run_area_window(g, ref, p.area_window), **boot) if changed else nan,
+        "area_window_vs_closed": (M.bootstrap_mean(A.run_area_window_vs_closed(g, closed, ref, p.area_window)[1],
+                                                   **boot) if changed else nan),
         "final_level": M.bootstrap_mean(A.run_final(g, p), **boot),
+        "entropy_final": M.bootstrap_mean(M.final_level(g.entropy, p.tail), **boot),
         "false_detections": M.bootstrap_mean(M.false_detections(g.detections, quiet), **boot),
         "false_alarm_rate": M.bootstrap_mean(M.false_alarm_rate(g.detections, quiet), **boot),
     }
@@ -161,6 +167,13 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     row["optimal_after"] = ref.after if changed else math.nan
     row["closure_episode"] = float(ref.closure) if changed and ref.closure < g.episodes else math.nan
     row["control_runs"] = int(vs_ctl.size)
+    row["closed_control"] = (("QL" if closed.detector == "none" else f"{closed.method} {closed.detector}")
+                             if closed is not None else "")
+    row["closed_level"] = (float(M.final_level(M.smooth(closed.steps.mean(0), p.smooth), p.tail))
+                           if closed is not None else math.nan)
+    row["closed_entropy"] = (float(M.final_level(M.smooth(closed.entropy.mean(0), p.smooth), p.tail))
+                             if closed is not None else math.nan)
+    row["area_window_episodes"] = p.area_window
     row["detected_runs"] = int(np.isfinite(sc.delay).sum())
     row["truncated_total"] = int(g.truncated.sum())
     row["window_end"] = change_window(g, p)[1] if changed else math.nan
@@ -217,8 +230,8 @@ def ranking_rows(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> list
     conds = [v for v in varying if v != "change_duration"]
     blocks: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:
-        if r["change_kind"] == "none":
-            continue
+        if r["change_kind"] == "none" or (r["change_kind"] in ("abrupt", "goal") and r["change_start"] == 0):
+            continue  # controls: no change, or the changed room from episode 0
         key = (r["change_kind"], r["change_start"], r["change_duration"], *(r.get(c) for c in conds))
         blocks.setdefault(key, []).append(r)
 
@@ -283,7 +296,8 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
         return "(no groups)"
     skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
             "recovery_reference", "recovery_basis", "optimal_before", "optimal_after", "closure_episode",
-            "control_runs", "window_end", "affected_states", "delay_source"}
+            "control_runs", "window_end", "affected_states", "delay_source", "closed_control",
+            "closed_level", "closed_entropy", "area_window_episodes"}
     ids = [k for k in rows[0] if k not in skip and k not in INTERVAL_COLUMNS
            and not k.endswith(("_lo", "_hi"))]
     keys = ids + list(metrics)
