@@ -58,10 +58,11 @@ def test_findings_fail_by_construction() -> None:
     df = _table(bad, {50: 4, 500: 2, 1500: 1}, det_before=30, late_rise=False)
     v = evaluate(df)
     assert v[FINDINGS[0]].verdict == "partly"  # PD increasing, QL unclear (flat)
-    assert v[FINDINGS[1]].verdict == "not"
-    assert v[FINDINGS[2]].verdict == "not"
-    assert v[FINDINGS[3]].verdict == "not"
-    assert v[FINDINGS[4]].verdict == "not"
+    # each of the others is significantly the other way: the data contradict it
+    assert v[FINDINGS[1]].verdict == "contradicted"
+    assert v[FINDINGS[2]].verdict == "contradicted"
+    assert v[FINDINGS[3]].verdict == "contradicted"
+    assert v[FINDINGS[4]].verdict == "contradicted"
 
 
 def test_matrix_by_variant() -> None:
@@ -70,7 +71,7 @@ def test_matrix_by_variant() -> None:
     m = findings_matrix(pd.concat([a, b]), by="variant")
     assert m.variant.tolist() == ["a", "b"]
     assert m.holds.tolist() == [5, 4]
-    assert m.loc[1, FINDINGS[2]].startswith("not")
+    assert m.loc[1, FINDINGS[2]].startswith("contradicted")  # detections fall 4 -> 2 -> 1
 
 
 def test_findings_command(tmp_path: Path) -> None:
@@ -100,6 +101,7 @@ def test_comparisons_need_more_than_noise() -> None:
     assert _compare(a, a - 30, paired=False) == -1
     assert _verdict([1, 1]) == "holds" and _verdict([1, 0]) == "partly"
     assert _verdict([1, -1]) == "not" and _verdict([0, 0]) == "not"
+    assert _verdict([0, -1]) == "contradicted" and _verdict([-1]) == "contradicted"
 
 
 def _noisy(shift: float, seeds: int = 8) -> pd.DataFrame:
@@ -200,7 +202,7 @@ def test_reaction_sweep_rows_take_the_reference_ql_and_are_split_by_change_kind(
         want = evaluate(table)
         assert [got[name][f] for f in FINDINGS] == [want[f].cell() for f in FINDINGS], name
     assert got["react/macd/extend"][FINDINGS[1]].startswith("holds")
-    assert got["react/macd/goal"][FINDINGS[1]].startswith("not")
+    assert got["react/macd/goal"][FINDINGS[1]].startswith("contradicted")  # PD more influenced
     # without a reference the rows have no QL to compare with
     alone = {r["variant"]: r for r in matrix_rows(read_runs(dirs, 1000, "variant,detector"))}
     assert alone["react/macd/extend"][FINDINGS[1]].startswith("n/a")
@@ -223,3 +225,72 @@ def test_without_controls_both_methods_are_measured_from_qls_level_before_the_ch
     q, p = influence(df, "QL", 1500), influence(df, "PD", 1500)
     assert abs(q - p) < 1e-9 and abs(q - 20.5) < 1.0  # one reference: QL's 20 (+ seed offsets)
     assert evaluate(df)[FINDINGS[1]].verdict == "not"
+
+
+def _own_control_case(seeds: int = 6) -> pd.DataFrame:
+    """PD is 15 steps per episode worse than QL without a change (false alarms) and 8
+    worse after the change: against its own no-change run it would look 7 less
+    influenced; against QL's it is 8 more."""
+    rows = []
+    E = np.arange(3000)
+    for seed in range(seeds):
+        jitter = 0.2 * ((seed * 5) % 3)
+        for method, nochange, after in (("QL", 20.0, 60.0), ("PD", 35.0, 68.0)):
+            for start in (500, 1500):
+                steps = np.full(3000, nochange + jitter)
+                steps[start:] = after + jitter + 0.1 * seed
+                rows.append(pd.DataFrame({"method": method, "change_kind": "extend", "change_start": start,
+                                          "change_duration": 175, "seed": seed, "episode": E, "steps": steps,
+                                          "detections": 0}))
+            rows.append(pd.DataFrame({"method": method, "change_kind": "none", "change_start": 1500,
+                                      "change_duration": 175, "seed": seed, "episode": E,
+                                      "steps": np.full(3000, nochange + jitter), "detections": 0}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_a_pd_worse_without_change_is_not_reported_less_influenced() -> None:
+    """Influence is measured against QL's no-change run of the same seed for both
+    methods: PD - QL is the raw difference of their steps after the change (+8), not
+    PD's excess over its own worse control (-7)."""
+    from dynrl_cli.analysis.findings import pd_minus_ql
+
+    df = _own_control_case()
+    d = pd_minus_ql(df)
+    np.testing.assert_allclose(d.pd_minus_ql, [8.0, 8.0])
+    v = evaluate(df)
+    assert v[FINDINGS[1]].verdict == "contradicted", v[FINDINGS[1]].cell()
+    assert influence(df, "PD", 500) > influence(df, "QL", 500)
+
+
+def test_findings_1_and_2_are_judged_over_every_window_and_the_cell_names_where_it_changes() -> None:
+    """F1 holds over the first 200 episodes after each change and reverses later: the
+    verdict rests on the stated window and the cell names the windows where it differs."""
+    from dynrl_cli.analysis.findings_runs import END
+
+    rows = []
+    E = np.arange(5000)
+    for seed in range(4):
+        for method in ("QL", "PD"):
+            for start, early, late in ((50, 10.0, 30.0), (500, 20.0, 20.0), (1500, 30.0, 10.0)):
+                steps = np.full(5000, 20.0 + 0.1 * seed)
+                steps[start:start + 200] += early + 0.3 * seed
+                steps[start + 200:] += late + 0.2 * ((seed * 3) % 4)
+                rows.append(pd.DataFrame({"method": method, "change_kind": "extend", "change_start": start,
+                                          "change_duration": 175, "seed": seed, "episode": E, "steps": steps,
+                                          "detections": 0}))
+            rows.append(pd.DataFrame({"method": method, "change_kind": "none", "change_start": 1500,
+                                      "change_duration": 175, "seed": seed, "episode": E,
+                                      "steps": np.full(5000, 20.0 + 0.1 * seed), "detections": 0}))
+    df = pd.concat(rows, ignore_index=True)
+    from dynrl_cli.analysis.findings import matrix_rows
+    from dynrl_cli.analysis.findings_runs import runs_from_frame
+
+    per: list[dict[str, object]] = []
+    got = matrix_rows(runs_from_frame(df, (200, 1000, END)), 200, windows=(1000, END), windowed=per)[0]
+    assert got[FINDINGS[0]].startswith("holds") and "[window 200; 1000: contradicted, end: contradicted]" in \
+        got[FINDINGS[0]]
+    assert {r["window"] for r in per} == {"200", "1000", "end"}
+    main = [r for r in per if r["rests_on"]]
+    assert main and all(r["window"] == "200" for r in main)
+    f1_1000 = [r for r in per if r["window"] == "1000" and r["finding"] == "F1"]
+    assert f1_1000 and all(float(r["diff"]) < 0 for r in f1_1000)  # type: ignore[arg-type]

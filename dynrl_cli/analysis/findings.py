@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from dynrl_cli.analysis.findings_runs import LATE, Run, read_runs, runs_from_frame
+from dynrl_cli.analysis.findings_runs import LATE, Run, as_windows, read_runs, runs_from_frame, window_name
 from dynrl_cli.analysis.stats import Paired, holm, paired_t, verdict, welch_t
 
 FINDINGS = ("F1 later change, larger influence", "F2 PD less influenced than QL",
@@ -61,6 +61,8 @@ class Comparison:
 
     test: Paired
     what: str
+    base: float = float("nan")
+    """The mean of the side expected lower (for an effect relative to it)."""
 
     def sign(self, alpha: float = ALPHA, p: float | None = None) -> int:
         return verdict(self.test, alpha, p)
@@ -98,14 +100,18 @@ def _compare(lo: np.ndarray, hi: np.ndarray, paired: bool) -> int:
 
 
 def _verdict(signs: list[int]) -> str:
+    """``holds`` (all shown), ``partly`` (some shown, none against), ``contradicted``
+    (some significantly the other way, none shown), else ``not``."""
     if signs and all(x == 1 for x in signs):
         return "holds"
     if any(x == 1 for x in signs) and not any(x == -1 for x in signs):
         return "partly"
+    if any(x == -1 for x in signs) and not any(x == 1 for x in signs):
+        return "contradicted"
     return "not"
 
 
-def _runs(data: Any, window: int) -> list[Run]:
+def _runs(data: Any, window: int | Sequence[int]) -> list[Run]:
     """The runs of a pandas table (reduced for ``window``), or ``data`` itself."""
     if isinstance(data, list):
         return data
@@ -124,16 +130,18 @@ def _seeds_in_order(acc: dict[int, list[float]]) -> list[int]:
 
 def influence_runs(runs: Sequence[Run], method: str, start: int, window: int = 1000) -> PerSeed:
     """Excess steps per episode of ``method`` after a change at ``start``, one per seed
-    (sorted): over the same seed's no-change run where the table has one, else over the
-    mean of QL's 100 episodes before the change, same seed (one reference for every
-    method; the run's own where no QL run of that seed is in ``runs``)."""
+    (sorted), over one reference common to every method: **QL's** no-change run of the
+    same seed where the table has one (so PD - QL is the raw difference of their steps
+    after the change, whatever PD's false alarms cost it without a change), else the mean
+    of QL's 100 episodes before the change, same seed (the run's own where no QL run of
+    that seed is in ``runs``). A method is never measured against its own control."""
     ch = [r for r in runs if r.method == method and r.changes and r.start == start]
     win: dict[int, list[float]] = {}
     for r in ch:
         _add(win, r.seed, *r.sum("steps", start, start + window))
     if not _seeds_in_order(win):
         return {}
-    ctl = [r for r in runs if r.method == method and not r.changes]
+    ctl = [r for r in runs if r.method == "QL" and not r.changes]
     if ctl:
         acc: dict[int, list[float]] = {}
         for a in ch:
@@ -197,6 +205,7 @@ def evaluate(data: Any, window: int = 1000, *, alpha: float = ALPHA,
             the comparisons' own p-values when None.
     """
     runs = _runs(data, window)
+    window = as_windows(window)[0]
     changed = [r for r in runs if r.changes]
     starts = sorted({r.start for r in changed})
     dur = changed[0].duration if changed else 175
@@ -207,12 +216,12 @@ def evaluate(data: Any, window: int = 1000, *, alpha: float = ALPHA,
     if len(starts) >= 2 and {"QL", me} <= methods:
         inf = {m: [influence_runs(runs, m, s, window) for s in starts] for m in ("QL", me)}
         means = {m: [_mean(v) for v in inf[m]] for m in inf}
-        c1 = [Comparison(compare(a, b), f"{m} influence {s0} -> {s1}")
+        c1 = [Comparison(compare(a, b), f"{m} influence {s0} -> {s1}", _mean(a))
               for m in ("QL", me) for a, b, s0, s1 in zip(inf[m], inf[m][1:], starts, starts[1:], strict=False)]
         out[FINDINGS[0]] = Verdict("", "QL " + fmt(f"{v:.0f}" for v in means["QL"])
                                    + f"; {me} " + fmt(f"{v:.0f}" for v in means[me]), c1)
         # less influenced than QL: QL - it > 0, paired by seed
-        c2 = [Comparison(compare(p, q), f"QL - {me} influence at {s}")
+        c2 = [Comparison(compare(p, q), f"QL - {me} influence at {s}", _mean(p))
               for q, p, s in zip(inf["QL"], inf[me], starts, strict=True)]
         diffs = fmt(f"{s}: {_fmt_paired(paired_t(np.array([p[k] - q[k] for k in sorted(set(p) & set(q))])))}"
                     for q, p, s in zip(inf["QL"], inf[me], starts, strict=True))
@@ -231,11 +240,15 @@ def evaluate(data: Any, window: int = 1000, *, alpha: float = ALPHA,
         c3 = [Comparison(compare(a, b), f"PD detections {s0} -> {s1}")
               for a, b, s0, s1 in zip(det, det[1:], starts, starts[1:], strict=False)]
         out[FINDINGS[2]] = Verdict("", "per run " + fmt(f"{_mean(d):.1f}" for d in det), c3)
-        r_before = _rates(pd_ch, lambda r: (0, r.start))
-        r_win = _rates(pd_ch, lambda r: (r.start, r.start + dur + 200))
+        # the latest start only: before the earlier ones the detector has hardly warmed up
+        # (nothing fires in the first few hundred episodes), which would dilute the rate
+        late = [r for r in pd_ch if r.start == starts[-1]]
+        r_before = _rates(late, lambda r: (0, r.start))
+        r_win = _rates(late, lambda r: (r.start, r.start + dur + 200))
         c4 = [Comparison(compare(r_before, {k: 0.5 * v for k, v in r_win.items()}),
                          "PD rate before < half the window's")]
-        out[FINDINGS[3]] = Verdict("", f"{_mean(r_before):.2f} vs {_mean(r_win):.2f} per 1000 episodes", c4)
+        out[FINDINGS[3]] = Verdict("", f"{_mean(r_before):.2f} vs {_mean(r_win):.2f} per 1000 episodes "
+                                       f"(start {starts[-1]})", c4)
     else:
         out[FINDINGS[2]] = out[FINDINGS[3]] = Verdict("n/a", "needs PD at >= 2 starts")
     ctl = [r for r in runs if r.method == "PD" and not r.changes]
@@ -282,41 +295,87 @@ def pd_minus_ql(df: Any, window: int = 1000, level: float = 0.95) -> Any:
     return pd.DataFrame(pd_minus_ql_rows(_runs(df, window), window, level))
 
 
-def matrix_rows(variants: Iterable[tuple[Any, list[Run]]], window: int = 1000, *, alpha: float = ALPHA,
-                holm_adjust: bool = False) -> list[dict[str, Any]]:
-    """The rows of :func:`findings_matrix` from (variant, runs) pairs."""
-    variants_list = list(variants)
+#: The findings whose numbers depend on the influence window.
+WINDOWED = FINDINGS[:2]
+
+
+def _window_family(variants_list: list[tuple[Any, list[Run]]], window: int, alpha: float,
+                   holm_adjust: bool) -> tuple[list[tuple[Any, dict[str, Verdict]]], dict[int, float] | None, int]:
+    """The verdicts of every variant at one influence window, with the Holm-adjusted
+    p-values over all the comparisons of the matrix at that window (when asked)."""
     first = [(name, evaluate(runs, window, alpha=alpha)) for name, runs in variants_list]
     comps = [c for _, v in first for f in v.values() for c in f.comparisons]
     padj = None
     if holm_adjust and comps:
         padj = {id(c): float(a) for c, a in zip(comps, holm([c.test.p for c in comps]), strict=True)}
-    rows = []
-    ref = {name: next((r.borrowed_from for r in runs if r.borrowed_from), "") for name, runs in variants_list}
-    for name, verdicts in first:
-        if padj is not None:
+        for _, verdicts in first:
             for v in verdicts.values():
                 if v.verdict != "n/a":
                     v.verdict = _judge(v.comparisons, alpha, padj)
-        rows.append({"variant": name, **{k: v.cell() for k, v in verdicts.items()},
+    return first, padj, len(comps)
+
+
+def matrix_rows(variants: Iterable[tuple[Any, list[Run]]], window: int = 1000, *, alpha: float = ALPHA,
+                holm_adjust: bool = False, windows: Sequence[int] = (),
+                windowed: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """The rows of :func:`findings_matrix` from (variant, runs) pairs.
+
+    Args:
+        window: the influence window the verdicts rest on (stated before looking).
+        windows: other influence windows findings 1 and 2 are also judged over (the runs
+            must have been reduced for them, :func:`read_runs`); a verdict that differs
+            at one of them is named in the cell.
+        windowed: collects one row per (variant, window, comparison) of findings 1 and 2.
+    """
+    variants_list = list(variants)
+    first, padj, total = _window_family(variants_list, window, alpha, holm_adjust)
+    others = {w: _window_family(variants_list, w, alpha, holm_adjust) for w in windows if w != window}
+    rows = []
+    ref = {name: next((r.borrowed_from for r in runs if r.borrowed_from), "") for name, runs in variants_list}
+    for i, (name, verdicts) in enumerate(first):
+        cells = {k: v.cell() for k, v in verdicts.items()}
+        for f in WINDOWED:
+            if verdicts[f].verdict == "n/a" or not others:
+                continue
+            diff = [f"{window_name(w)}: {fam[0][i][1][f].verdict}" for w, fam in others.items()
+                    if fam[0][i][1][f].verdict != verdicts[f].verdict]
+            cells[f] += (f" [window {window_name(window)}; " + (", ".join(diff) if diff else "the same at "
+                         + ", ".join(window_name(w) for w in others)) + "]")
+        rows.append({"variant": name, **cells,
                      "holds": sum(v.verdict == "holds" for v in verdicts.values()),
                      "comparisons": sum(len(v.comparisons) for v in verdicts.values()),
-                     "comparisons_total": len(comps),
+                     "comparisons_total": total,
+                     "window": window_name(window),
                      "ql_from": ref[name],
                      "criterion": f"paired t, p < {alpha:g}" + (", Holm over the matrix" if padj else "")})
+    if windowed is not None:
+        fams = {window: (first, padj, total), **others}
+        for w in sorted(fams):
+            fam, adj, _ = fams[w]
+            for name, verdicts in fam:
+                for f in WINDOWED:
+                    for c in verdicts[f].comparisons:
+                        t = c.test
+                        windowed.append({
+                            "variant": name, "window": window_name(w), "finding": f.split()[0],
+                            "comparison": c.what, "expected": "positive", "diff": t.diff, "lo": t.lo, "hi": t.hi,
+                            "relative": t.diff / c.base if c.base and np.isfinite(c.base) else float("nan"),
+                            "pairs": t.pairs, "p": t.p, "p_holm": adj.get(id(c), float("nan")) if adj else float("nan"),
+                            "verdict": verdicts[f].verdict, "rests_on": w == window})
     return rows
 
 
 def findings_matrix(df: Any, by: str | None = None, window: int = 1000, *,
-                    alpha: float = ALPHA, holm_adjust: bool = False) -> Any:
+                    alpha: float = ALPHA, holm_adjust: bool = False, windows: Sequence[int] = ()) -> Any:
     """Rows = variants (values of column ``by``, or one row), columns = the findings, the
     number of comparisons behind each row (``comparisons``) and the number in the whole
     matrix (``comparisons_total``, the family of the Holm adjustment when ``holm_adjust``).
     ``df``: a pandas table, or results folders (read variant by variant, :func:`read_runs`)."""
     import pandas as pd
 
+    want = (window, *windows)
     if isinstance(df, list | tuple) and all(isinstance(x, str | Path) for x in df):
-        variants: Iterable[tuple[Any, list[Run]]] = read_runs(df, window, by)
+        variants: Iterable[tuple[Any, list[Run]]] = read_runs(df, want, by)
     else:
-        variants = runs_from_frame(df, window, by)
-    return pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm_adjust))
+        variants = runs_from_frame(df, want, by)
+    return pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm_adjust, windows=windows))

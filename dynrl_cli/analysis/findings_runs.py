@@ -24,6 +24,21 @@ import numpy as np
 IDENTITY = ("method", "change_kind", "change_start", "change_duration", "seed")
 #: PD's no-change detection rate windows (finding F5).
 LATE = ((1500, 3000), (3000, 5000))
+#: A window "to the end of the run" (episodes after the change start).
+END = 10 ** 9
+#: The influence windows findings 1 and 2 are also reported over (episodes after t_ES;
+#: :data:`END`: to the last episode), fixed before looking at the data.
+WINDOWS = (200, 500, 1000, 2000, END)
+
+
+def as_windows(window: int | Sequence[int]) -> tuple[int, ...]:
+    """One influence window or several, as a tuple."""
+    return (int(window),) if isinstance(window, int | np.integer) else tuple(int(w) for w in window)
+
+
+def window_name(w: int) -> str:
+    """``"1000"``, or ``"end"`` for :data:`END`."""
+    return "end" if w >= END else str(w)
 
 
 @dataclass
@@ -54,21 +69,25 @@ class Run:
         return self.sums.get((col, int(lo), int(hi)), (0.0, 0))
 
 
-def needs(runs: Sequence[Run], window: int) -> list[set[tuple[str, int, int]]]:
-    """The windows each run of one variant is summed over (see the module docstring)."""
+def needs(runs: Sequence[Run], window: int | Sequence[int]) -> list[set[tuple[str, int, int]]]:
+    """The windows each run of one variant is summed over (see the module docstring), for
+    one influence window or several."""
     changed = [r for r in runs if r.changes]
     dur = changed[0].duration if changed else 175
     out: list[set[tuple[str, int, int]]] = [set() for _ in runs]
-    ctl = {m: [i for i, r in enumerate(runs) if not r.changes and r.method == m] for m in {r.method for r in runs}}
+    # influence is measured against QL's no-change run of the same seed, for every method
+    ctl = [i for i, r in enumerate(runs) if not r.changes and r.method == "QL"]
     for i, r in enumerate(runs):
         if r.changes:
             s = r.start
-            out[i] |= {("steps", s, s + window), ("steps", max(0, s - 100), s)}
-            for j in ctl.get(r.method, []):
-                if runs[j].seed == r.seed:
-                    hi = min(s + window, r.episodes, runs[j].episodes)
-                    out[i].add(("steps", s, hi))
-                    out[j].add(("steps", s, hi))
+            out[i].add(("steps", max(0, s - 100), s))
+            for w in as_windows(window):
+                out[i].add(("steps", s, s + w))
+                for j in ctl:
+                    if runs[j].seed == r.seed:
+                        hi = min(s + w, r.episodes, runs[j].episodes)
+                        out[i].add(("steps", s, hi))
+                        out[j].add(("steps", s, hi))
             if r.method == "PD":
                 out[i] |= {("detections", s, s + dur + 200), ("detections", 0, s)}
         elif r.method == "PD":
@@ -93,7 +112,7 @@ def _missing(v: Any) -> bool:
     return v is None or (isinstance(v, float) and math.isnan(v))
 
 
-def runs_from_frame(df: Any, window: int, by: str | None = None) -> Iterator[tuple[Any, list[Run]]]:
+def runs_from_frame(df: Any, window: int | Sequence[int], by: str | None = None) -> Iterator[tuple[Any, list[Run]]]:
     """(variant, its runs) of a pandas table with the columns of :data:`IDENTITY`,
     ``episode``, ``steps`` and ``detections``, variants in sorted order."""
     keys = [c for c in ("run_key", *IDENTITY) if c in df.columns]
@@ -203,7 +222,7 @@ def borrow_reference(by_variant: dict[Any, list[Run]], reference: str) -> dict[A
     return out
 
 
-def read_runs(folders: Sequence[str | Path], window: int, by: str | None = None, reference: str = ""
+def read_runs(folders: Sequence[str | Path], window: int | Sequence[int], by: str | None = None, reference: str = ""
               ) -> Iterator[tuple[Any, list[Run]]]:
     """(variant, its runs with their sums) of the folders read as one table, one variant
     at a time, in sorted order of the variants (runs without a value of ``by`` left out).
@@ -250,7 +269,7 @@ FINDINGS_COLUMNS = frozenset({"method", "change_kind", "change_start", "change_d
                               "episode", "steps", "detections"})
 
 
-def read_folders(dirs: Sequence[str | Path], by: str | None, window: int, reference: str = ""
+def read_folders(dirs: Sequence[str | Path], by: str | None, window: int | Sequence[int], reference: str = ""
                   ) -> tuple[list[Any], str | None]:
     """Every run of ``dirs`` reduced to the window sums the findings use, variant by
     variant (no table in memory), and the column naming the variants (``by``, or

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -20,8 +20,12 @@ def findings(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
     window: Annotated[int, typer.Option("--window", min=1,
                                         help="Episodes after the change start that measure influence.")] = 1000,
-    holm: Annotated[bool, typer.Option("--holm", help="Holm-adjust the p-values over every comparison "
-                                                      "of the matrix.")] = False,
+    holm: Annotated[bool, typer.Option("--holm/--no-holm", help="Holm-adjust the p-values over every "
+                                                                "comparison of the matrix (at each window).")] = True,
+    windows: Annotated[str, typer.Option(
+        "--windows", metavar="LIST",
+        help="Other influence windows (episodes after t_ES, comma-separated; 'end': to the last "
+             "episode) over which findings 1 and 2 are also judged; '' for none.")] = "200,500,1000,2000,end",
     alpha: Annotated[float, typer.Option("--alpha", min=1e-6, max=0.5,
                                          help="Significance level of each comparison.")] = 0.05,
 ) -> None:
@@ -31,7 +35,12 @@ def findings(
     control, for example) and prints, per variant, whether each finding holds, partly
     holds or does not, with its number, and per change start PD's influence minus
     QL's paired by seed with its t interval. Each comparison is a two-sided paired
-    t-test at --alpha; the matrix says how many it makes. A variant of several change
+    t-test at --alpha, Holm-adjusted over the matrix (--no-holm: not); the matrix
+    says how many it makes. Influence is the excess steps per episode over QL's
+    no-change run of the same seed, for every method. Findings 1 and 2 rest on
+    --window and are also judged over --windows: a cell names the windows where
+    the verdict differs, and --out writes every windowed comparison (difference,
+    interval, p) to NAME_windows.csv beside the matrix. A variant of several change
     kinds is split by kind; a variant without QL runs (a reaction sweep's rows) is
     compared with the QL runs of --reference, from any of the folders (column
     ql_from); a variant of Dyna-Q alone is compared as PD is. The definitions are in
@@ -49,22 +58,46 @@ def findings(
     from dynrl_cli.analysis.findings_runs import ResultsInputError, read_folders
     from dynrl_cli.cli.common import fail
 
+    from dynrl_cli.analysis.findings_runs import END, window_name
+
+    ws: list[int] = []
+    for w in (x.strip() for x in windows.split(",")):
+        if not w:
+            continue
+        if w == "end":
+            ws.append(END)
+        elif w.isdigit() and int(w) > 0:
+            ws.append(int(w))
+        else:
+            fail(f"--windows: {w!r} is not a positive number of episodes or 'end'")
     try:
-        variants, _ = read_folders(dirs, by, window, reference)
+        variants, _ = read_folders(dirs, by, [window, *ws], reference)
     except ResultsInputError as exc:
         fail(str(exc))
-    m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm))
+    per_window: list[dict[str, Any]] = []
+    m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm, windows=ws,
+                                 windowed=per_window))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         m.to_csv(out, index=False)
+        if per_window:
+            pd.DataFrame(per_window).to_csv(out.with_name(out.stem + "_windows.csv"), index=False)
     with pd.option_context("display.max_colwidth", 80, "display.width", 250):
         typer.echo(m.to_string(index=False))
     total = int(m.comparisons_total.iloc[0]) if len(m) else 0
     typer.echo(f"\n{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
                f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
                                                     "; --holm adjusts for their number"))
-    typer.echo(f"\nPD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
-               "95% t interval:")
+    if per_window and len({r["window"] for r in per_window}) > 1:
+        typer.echo("\nfindings 1 and 2 by influence window (difference expected > 0, steps per episode, "
+                   "95% t interval, p" + (", Holm p at that window" if holm else "") + "):")
+        for r in per_window:
+            mark = " (the verdict rests on this window)" if r["rests_on"] else ""
+            typer.echo(f"  {r['variant']} {r['finding']} window {r['window']}: {r['comparison']}: "
+                       f"{r['diff']:+.2f} [{r['lo']:+.2f}, {r['hi']:+.2f}] ({r['relative']:+.1%}), p {r['p']:.2g}"
+                       + (f", Holm {r['p_holm']:.2g}" if holm else "") + f" -> {r['verdict']}{mark}")
+    typer.echo(f"\nPD - QL influence (excess steps per episode over QL's no-change run, {window_name(window)} "
+               "episodes), paired by seed, 95% t interval:")
     for name, runs in variants:
         for r in pd_minus_ql_rows(runs, window):
             who = "" if r["method"] == "PD" else f" ({r['method']})"
