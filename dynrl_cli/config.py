@@ -200,7 +200,8 @@ class RecordConfig(_Model):
 
     snapshot_episodes: list[int] | None = Field(
         None, description="Episodes after which Q-table and per-state detections are saved; "
-                          "default: before the change, at its end, and the last episode.")
+                          "default: before the change, at its end, at the end of its detection "
+                          "window (200 episodes later), and the last episode.")
 
 
 class RunConfig(_Model):
@@ -247,7 +248,12 @@ class RunConfig(_Model):
             eps = self.record.snapshot_episodes
         else:
             c = self.change
-            eps = [c.start_episode - 1, c.start_episode + c.duration_episodes, self.episodes - 1]
+            # the last episode of the change window too (docs/metrics.md): the Q-tables
+            # before and at the end of the window tell which states were visited in it
+            # (the detection scores' permutation null)
+            d, post = c.duration_episodes, 200
+            window_end = c.start_episode + {"extend": d, "retract": 2 * d + c.hold_episodes}.get(c.kind, 0) + post
+            eps = [c.start_episode - 1, c.start_episode + d, window_end - 1, self.episodes - 1]
         return sorted({e for e in eps if 0 <= e < self.episodes})
 
 

@@ -329,6 +329,34 @@ def score_detections(events: np.ndarray, affected: np.ndarray, window: tuple[int
     return DetectionScore(precision, recall, f1, delay, nd, tp)
 
 
+def visited_between(q_before: np.ndarray, q_after: np.ndarray) -> np.ndarray:
+    """(S,) bool: the states whose Q-values changed between two snapshots, i.e. the states
+    visited in between (every step from a state updates one of its Q-values; a reset
+    only touches a detected, hence visited, state)."""
+    return np.asarray((np.asarray(q_before) != np.asarray(q_after)).any(axis=-1))
+
+
+def permutation_null(detected: np.ndarray, visited: np.ndarray, affected: np.ndarray) -> tuple[float, float]:
+    """Precision and recall a detector would score by chance: the mean over permutations
+    that put the run's |D| detected states at random among the states V visited in the
+    same window (D is counted in V). Exact, not sampled: a random |D|-subset of V holds
+    |D| |A & V| / |V| affected states on average (the hypergeometric mean), so the null
+    precision is |A & V| / |V| and the null recall |D| |A & V| / (|V| |A|). NaN without
+    a detection (precision) or without affected states (recall).
+
+    Args:
+        detected, visited, affected: (S,) bool.
+    """
+    d = np.asarray(detected, dtype=bool)
+    v = np.asarray(visited, dtype=bool) | d
+    a = np.asarray(affected, dtype=bool)
+    nd, nv, na = int(d.sum()), int(v.sum()), int(a.sum())
+    if nd == 0 or nv == 0:
+        return math.nan, (0.0 if na and nd == 0 else math.nan)
+    share = int((a & v).sum()) / nv
+    return share, (nd * share / na if na else math.nan)
+
+
 def false_alarm_rate(detections: np.ndarray, start: int, per: float = 1000.0) -> FloatArray:
     """Detections per ``per`` episodes in episodes [0, start), before anything changed.
 

@@ -31,6 +31,14 @@ class RunScores:
     recall: np.ndarray
     f1: np.ndarray
     delay: np.ndarray
+    precision_null: np.ndarray
+    """The permutation null of the precision (:func:`metrics.permutation_null`), NaN where
+    the snapshots do not bracket the window."""
+    recall_null: np.ndarray
+    visited: np.ndarray
+    """States visited in the window (from the snapshots)."""
+    null_exact: bool
+    """Whether every null came from snapshots exactly at the window's two ends."""
     source: str
     """Where the delay came from: ``events``, ``snapshots`` (fallback), ``mixed`` or ``""``."""
     incomplete: int
@@ -48,13 +56,19 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
     change inside its runs.
     """
     n = len(g.run_keys)
-    out = {k: np.full(n, np.nan) for k in ("precision", "recall", "f1", "delay")}
+    out = {k: np.full(n, np.nan) for k in ("precision", "recall", "f1", "delay", "pnull", "rnull", "visited")}
+
+    def scores(source: str, incomplete: int, missing: int, exact: bool = False) -> RunScores:
+        return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], out["pnull"], out["rnull"],
+                         out["visited"], exact, source, incomplete, missing)
+
     if not g.changes or g.start >= g.episodes:
-        return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], "", 0, 0)
+        return scores("", 0, 0)
     aff = res.affected(g.kind, g.layout_path)
     window = change_window(g, p)
     sources: set[str] = set()
     incomplete = missing = 0
+    exact = True
     for r, key in enumerate(g.run_keys):
         log = res.events(key)
         if log is not None:
@@ -65,6 +79,16 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
             out["precision"][r], out["recall"][r], out["f1"][r] = sc.precision, sc.recall, sc.f1
             out["delay"][r] = sc.delay
             sources.add("events")
+            vis = _visited_in(res.snapshot(key), window)
+            if vis is not None and math.isfinite(sc.precision + sc.recall):
+                inw = (ev[:, 0] >= window[0]) & (ev[:, 0] < window[1])
+                det = np.zeros(aff.size, dtype=bool)
+                det[ev[inw, 1]] = True
+                out["pnull"][r], out["rnull"][r] = M.permutation_null(det, vis[0], aff)
+                out["visited"][r] = float((vis[0] | det).sum())
+                exact &= vis[1]
+            elif vis is None:
+                exact = False
             continue
         snap = res.snapshot(key)
         if snap is None:
@@ -74,14 +98,31 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
                                             g.detections[r], g.start)
         sources.add("snapshots")
     source = "mixed" if len(sources) > 1 else next(iter(sources), "")
-    return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], source, incomplete, missing)
+    return scores(source, incomplete, missing, exact and np.isfinite(out["visited"]).any())
+
+
+def _visited_in(snap: dict[str, np.ndarray] | None, window: tuple[int, int]) -> tuple[np.ndarray, bool] | None:
+    """(states visited in the window [lo, hi), exact): from the snapshot after episode
+    lo - 1 (or the last before) and the one after hi - 1 (or the first after: then a
+    superset, ``exact`` False); None when the snapshots do not bracket the window."""
+    if snap is None:
+        return None
+    eps = np.asarray(snap["episodes"], dtype=np.int64)
+    lo, hi = window
+    a = np.nonzero(eps <= lo - 1)[0]
+    b = np.nonzero(eps >= hi - 1)[0]
+    if not a.size or not b.size:
+        return None
+    i, j = int(a[-1]), int(b[0])
+    q = snap["q"]
+    return M.visited_between(q[i], q[j]), bool(eps[i] == lo - 1 and eps[j] == hi - 1)
 
 
 #: Summary metrics that carry a bootstrap interval (columns NAME, NAME_lo, NAME_hi).
 INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "area_vs_control", "area_window",
                     "area_window_vs_closed", "final_level", "entropy_final",
                     "false_detections", "false_alarm_rate", "detection_delay", "precision", "recall", "f1",
-                    "truncated")
+                    "precision_null", "recall_null", "precision_vs_null", "recall_vs_null", "truncated")
 
 
 def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
@@ -141,6 +182,11 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     stats["precision"] = M.bootstrap_mean(sc.precision, **boot)
     stats["recall"] = M.bootstrap_mean(sc.recall, **boot)
     stats["f1"] = M.bootstrap_mean(sc.f1, **boot)
+    stats["precision_null"] = M.bootstrap_mean(sc.precision_null, **boot)
+    stats["recall_null"] = M.bootstrap_mean(sc.recall_null, **boot)
+    # score minus its permutation null, per run; the interval is that of their mean
+    stats["precision_vs_null"] = M.bootstrap_mean(sc.precision - sc.precision_null, **boot)
+    stats["recall_vs_null"] = M.bootstrap_mean(sc.recall - sc.recall_null, **boot)
     stats["truncated"] = M.bootstrap_mean(M.truncated_episodes(g.truncated), **boot)
     what = f"{g.method} {g.detector} {g.change_label()}"
     if notes is not None and sc.source in ("snapshots", "mixed"):
@@ -179,6 +225,10 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     row["window_end"] = change_window(g, p)[1] if changed else math.nan
     row["affected_states"] = int(res.affected(g.kind, g.layout_path).sum()) if changed else 0
     row["delay_source"] = sc.source
+    row["visited_states"] = float(np.nanmean(sc.visited)) if np.isfinite(sc.visited).any() else math.nan
+    row["null_basis"] = ("" if not np.isfinite(sc.visited).any() else
+                         "snapshots at the window's ends" if sc.null_exact else
+                         "snapshots around the window (a superset of its visits)")
     return row
 
 
@@ -297,7 +347,7 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
     skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
             "recovery_reference", "recovery_basis", "optimal_before", "optimal_after", "closure_episode",
             "control_runs", "window_end", "affected_states", "delay_source", "closed_control",
-            "closed_level", "closed_entropy", "area_window_episodes"}
+            "closed_level", "closed_entropy", "area_window_episodes", "visited_states", "null_basis"}
     ids = [k for k in rows[0] if k not in skip and k not in INTERVAL_COLUMNS
            and not k.endswith(("_lo", "_hi"))]
     keys = ids + list(metrics)
@@ -315,7 +365,10 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
     head = {"change_kind": "kind", "change_start": "start", "steps_before": "steps before",
             "false_detections": "false detections", "false_alarm_rate": "false alarms / 1000 ep.",
             "detection_delay": "delay (episodes)", "detected_runs": "detected",
-            "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1"}
+            "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1",
+            "area_window": "area, closure + window", "area_window_vs_closed": "vs changed room from 0",
+            "entropy_final": "final entropy", "precision_vs_null": "precision - null",
+            "recall_vs_null": "recall - null"}
     table = [[head.get(k, k) for k in keys]] + [[cell(r, k) for k in keys] for r in rows]
     return _align(table, len(ids))
 

@@ -175,7 +175,11 @@ def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dp
     typer.echo(report.format_table(rows, ("false_detections", "false_alarm_rate", "detection_delay",
                                           "detected_runs")))
     typer.echo("")
-    typer.echo(report.format_table(rows, ("precision", "recall", "f1")))
+    typer.echo(report.format_table(rows, ("area_window", "area_window_vs_closed", "entropy_final")))
+    typer.echo("")
+    typer.echo(report.format_table(rows, ("precision", "precision_vs_null", "recall", "recall_vs_null", "f1")))
+    typer.echo("(vs_null: the score minus its permutation null, the detected states placed at random among "
+               "the states visited in the change window)")
     typer.echo("\npaired differences from QL (mean over common seeds, "
                f"{mp.level:.0%} interval; area against the optimum, recovery against one level per change):")
     typer.echo(format_paired(prows))
