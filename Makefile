@@ -6,8 +6,10 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= results/paper
 NO_CHANGE ?= results/no_change
+CLOSED ?= results/closed_room
+GRADUAL ?= results/gradual
 
-.PHONY: paper test setup clean
+.PHONY: paper gradual confirm test setup clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "dynrl needs Python >= 3.11")'
@@ -23,12 +25,31 @@ setup: $(STAMP)
 	$(BIN)/dynrl compile
 
 ## The paper's experiment end to end: 120 runs (QL and PD x 3 change starts x 20 seeds),
-## the no-change control (40 runs, for `dynrl findings $(OUT) $(NO_CHANGE)`), then its
-## figures, metrics and classification in $(OUT)/figures.
+## the no-change control (40 runs, for `dynrl findings $(OUT) $(NO_CHANGE)`), the
+## post-change-room control (40 runs: the changed room from episode 0, the recovery
+## level), then its figures, metrics and classification in $(OUT)/figures and the findings.
 paper: $(STAMP)
 	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
 	$(BIN)/dynrl sweep --config configs/sweeps/no_change.yaml --out $(NO_CHANGE)
-	$(BIN)/dynrl plot $(OUT) --control $(NO_CHANGE) --out $(OUT)/figures
+	$(BIN)/dynrl sweep --config configs/sweeps/closed_room.yaml --out $(CLOSED)
+	$(BIN)/dynrl plot $(OUT) --control $(NO_CHANGE) --control $(CLOSED) --out $(OUT)/figures
+	$(BIN)/dynrl findings $(OUT) $(NO_CHANGE) --out $(OUT)/figures/findings.csv
+
+## The paper's protocol in the gradual room (configs/gradual/): 120 runs, the no-change and
+## the post-change-room controls (40 each), snapshots every 10 episodes.
+gradual: $(STAMP)
+	$(BIN)/dynrl sweep --config configs/gradual/paper.yaml --out $(GRADUAL)
+	$(BIN)/dynrl sweep --config configs/gradual/no_change.yaml --out $(GRADUAL)-no_change
+	$(BIN)/dynrl sweep --config configs/gradual/closed_room.yaml --out $(GRADUAL)-closed_room
+	$(BIN)/dynrl plot $(GRADUAL) --control $(GRADUAL)-no_change --control $(GRADUAL)-closed_room \
+	    --out $(GRADUAL)/figures
+	$(BIN)/dynrl findings $(GRADUAL) $(GRADUAL)-no_change --out $(GRADUAL)/figures/findings.csv
+
+## configs/paper-best.yaml's reading on fresh seeds 20-39 (160 runs), and its findings.
+confirm: $(STAMP)
+	$(BIN)/dynrl sweep --config configs/confirm/paper-best.yaml --out results/confirm
+	$(BIN)/dynrl sweep --config configs/confirm/control.yaml --out results/confirm-control
+	$(BIN)/dynrl findings results/confirm results/confirm-control --out results/confirm/findings.csv
 
 ## ruff, mypy, pytest and the documentation build.
 test: $(STAMP)

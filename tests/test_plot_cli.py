@@ -20,6 +20,8 @@ from dynrl_cli.cli import app
 REPO = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 START, DURATION, EPISODES = PLOT_START, PLOT_DURATION, PLOT_EPISODES
+#: The legend entry of the closure markers.
+CLOSURE = "closure (first episode the path is longer)"
 
 
 @pytest.fixture(scope="module")
@@ -287,7 +289,7 @@ def test_paired_figure_draws_the_difference_by_seed(results: Path) -> None:
     fig = figures.figure_paired(data, "PD - QL", p, [], groups)
     left, right = fig.axes
     assert left.get_ylabel() == "PD - QL steps per episode"
-    assert left.get_legend_handles_labels()[1] == [f"change at {START} (2 seeds)"]
+    assert left.get_legend_handles_labels()[1] == [f"change at {START} (2 seeds)", CLOSURE]
     # the difference curve drawn is the smoothed mean of PD - QL by seed
     line = left.get_lines()[0]
     np.testing.assert_allclose(line.get_ydata(), data[0].mean)
@@ -296,16 +298,24 @@ def test_paired_figure_draws_the_difference_by_seed(results: Path) -> None:
     np.testing.assert_allclose(dots.get_ydata(), data[0].area)
 
 
-def test_fig4_has_the_control_and_a_log_and_cumulative_axis(results: Path) -> None:
+def test_fig4_has_the_control_binned_rates_and_a_cumulative_axis(results: Path) -> None:
     from dynrl_cli.analysis import figures
     from dynrl_cli.analysis.report import MetricParams
 
     res, groups = _library(results)
     pd_groups = [g for g in groups if g.method == "PD"]
-    fig = figures.figure_detections(pd_groups, MetricParams(band_boot=50), [])
+    fig = figures.figure_detections(pd_groups, MetricParams(band_boot=50), [], res=res)
     top, bottom = fig.axes
-    assert top.get_yscale() == "symlog"
-    assert top.get_legend_handles_labels()[1] == [f"change at {START}", "no change"]
+    # a linear axis of detections per run in bins of 25 episodes, drawn as steps
+    assert top.get_yscale() == "linear"
+    assert top.get_legend_handles_labels()[1] == [f"change at {START}", "no change", CLOSURE]
+    line = top.get_lines()[0]
+    assert line.get_drawstyle() == "steps-post"
+    g = pd_groups[0]
+    edges = list(range(0, g.episodes, figures.DETECTION_BIN))
+    bins = np.array([g.detections[:, e:e + figures.DETECTION_BIN].sum(axis=1).mean() for e in edges])
+    np.testing.assert_allclose(line.get_xdata(), [*edges, g.episodes])
+    np.testing.assert_allclose(line.get_ydata()[:-1], bins)
     assert bottom.get_ylabel() == "cumulative detections per run"
     cum = bottom.get_lines()[0].get_ydata()
     assert np.all(np.diff(cum) >= 0)
@@ -352,12 +362,12 @@ def test_the_catalogue_returns_figures_that_show_their_data(results: Path) -> No
         (ax,) = figs[name].axes
         assert ax.get_title().startswith(f"{method}: steps to the goal")
         assert ax.get_ylabel() == "steps per episode" and ax.get_xlabel() == "episode"
-        assert ax.get_legend_handles_labels()[1] == [*labels, "optimal before", "optimal after"]
+        assert ax.get_legend_handles_labels()[1] == [*labels, "optimal before", "optimal after", CLOSURE]
         mean = ax.get_lines()[0].get_ydata()  # the first curve: the smoothed mean of its runs
         np.testing.assert_allclose(mean, M.smooth(by[(method, "extend")].steps, mp.smooth).mean(0))
         assert len(ax.collections) >= len(labels)  # a band per curve
     top, bottom = figs["fig4_detections_pd"].axes
-    assert top.get_title().startswith("PD: detections of a change") and top.get_yscale() == "symlog"
+    assert top.get_title().startswith("PD: detections of a change") and top.get_yscale() == "linear"
     left, right = figs["fig5_paired_pd_ql"].axes
     assert left.get_title() == "PD - QL, paired by seed"
     assert [t.get_text() for t in right.get_xticklabels()] == [f"start {START}"]

@@ -210,27 +210,43 @@ def _panels(rows: list[dict[str, Any]]) -> dict[tuple[str, str, int], list[dict[
 
 
 def figure(rows: list[dict[str, Any]], rooms: tuple[str, ...], name: str) -> None:
+    """One panel per (room, change kind, start): each row's ratio to QL with its interval,
+    and its pre-change level as a ratio to QL's (a grey bar; 1 = QL's). The rows are in
+    one fixed order in every panel (by their mean ratio over the figure's panels), so a
+    row sits at the same height everywhere; a row missing from a panel leaves a gap."""
     panels = {k: v for k, v in _panels(rows).items() if k[0] in rooms}
     if not panels:
         return
     keys = sorted(panels)
+    ratios: dict[str, list[float]] = {}
+    for v in panels.values():
+        for r in v:
+            ratios.setdefault(f"{r['row']} ({r['sweep']})", []).append(float(r["ratio"]))
+    order = sorted(ratios, key=lambda n: (float(np.mean(ratios[n])), n))  # best (lowest) first
+    pos = {n: len(order) - 1 - i for i, n in enumerate(order)}  # best at the top
     ncol = min(2, len(keys))
     nrow = (len(keys) + ncol - 1) // ncol
-    height = max(len(v) for v in panels.values()) * 0.28 + 1.2
-    fig, axes = plt.subplots(nrow, ncol, figsize=(6.2 * ncol, height * nrow), squeeze=False)
+    height = len(order) * 0.28 + 1.2
+    legend_in = 0.8 if ncol > 1 else 1.3  # the legend below: 3 lines in 2 columns, or 5 in one
+    fig_h = height * nrow + legend_in
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6.2 * ncol, fig_h), squeeze=False)
     for ax, k in zip(axes.flat, keys, strict=False):
-        rs = panels[k][::-1]
-        y = np.arange(len(rs))
-        colors = ["tab:green" if r["goal"] else ("tab:purple" if r["detector"] == "oracle" else
-                                                 ("tab:orange" if r["method"] != "PD" else "tab:blue")) for r in rs]
-        for yi, r, c in zip(y, rs, colors, strict=True):
+        for r in panels[k]:
+            yi = pos[f"{r['row']} ({r['sweep']})"]
+            c = ("tab:green" if r["goal"] else ("tab:purple" if r["detector"] == "oracle" else
+                                                ("tab:orange" if r["method"] != "PD" else "tab:blue")))
             ax.errorbar([r["ratio"]], [yi], xerr=[[r["ratio"] - r["ratio_lo"]], [r["ratio_hi"] - r["ratio"]]],
-                        fmt="o", color=c, capsize=2, ms=4)
+                        fmt="o", color=c, capsize=2, ms=4, zorder=3)
+            ax.plot([r["pre_ratio"]], [yi], marker="|", color="0.35", ms=9, mew=1.6, ls="none", zorder=2)
         ax.axvline(1.0, color="grey", lw=0.8)
         ax.axvline(0.5, color="tab:green", lw=0.8, ls="--")
-        ax.set_yticks(y, [f"{r['row']} ({r['sweep']})" for r in rs], fontsize=7)
+        ax.set_ylim(-0.7, len(order) - 0.3)
+        ax.set_yticks(range(len(order)), [n for n in sorted(pos, key=pos.__getitem__)], fontsize=7)
+        ax.grid(True, axis="y", color="0.93", lw=0.6)
         ax.set_xlabel("excess steps over the optimum / QL's, paired by seed")
-        ax.set_title(f"{k[0]} room, {k[1]} at t_ES = {k[2]}", fontsize=9)
+        room = {r["room"] for r in panels[k]}
+        where = f"{k[0]} room" if k[0] != "readings" else "readings (rooms: " + ", ".join(sorted(room)) + ")"
+        ax.set_title(f"{where}, {k[1]} at t_ES = {k[2]}", fontsize=9)
     for ax in list(axes.flat)[len(keys):]:
         ax.set_visible(False)
     from matplotlib.lines import Line2D
@@ -239,8 +255,10 @@ def figure(rows: list[dict[str, Any]], rooms: tuple[str, ...], name: str) -> Non
         ("tab:green", "a real detector meeting the goal (ratio <= 0.5, pre-change within 10%)"),
         ("tab:blue", "a real detector (MACD or Page-Hinkley)"), ("tab:purple", "the oracle at the closure"),
         ("tab:orange", "a baseline without a detector (QL, Dyna-Q, Dyna-Q+)"))]
-    fig.legend(handles=legend, loc="lower center", ncol=2, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.05 if nrow > 1 else 0.1, 1, 1))
+    legend.append(Line2D([], [], marker="|", ls="none", color="0.35", ms=9, mew=1.6,
+                         label="pre-change level / QL's (the same scale: 1 = QL's)"))
+    fig.legend(handles=legend, loc="lower center", ncol=2 if ncol > 1 else 1, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, legend_in / fig_h, 1, 1))
     fig.savefig(OUT / name, dpi=110)
     plt.close(fig)
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from dynrl_cli.analysis import facts
 from dynrl_cli.analysis import metrics as M
-from dynrl_cli.analysis.classify import BASES, Classification, ClassifyParams, classify
+from dynrl_cli.analysis.classify import BASES, Classification, ClassifyParams, calibrated_rise, classify, find_rise
 from dynrl_cli.analysis.groups import Group
 from dynrl_cli.analysis.loading import Results
 
@@ -44,6 +44,8 @@ class Typed:
     """Which entropy: ``all``, ``affected`` or ``visited`` (:data:`classify.BASES`)."""
     others: dict[str, str] | None = None
     """The type under each other basis the data allow."""
+    calibration: Calibration | None = None
+    """The no-change calibration of the rise threshold (None without no-change runs)."""
 
     @property
     def data(self) -> np.ndarray:
@@ -115,6 +117,37 @@ def reference_for(g: Group, groups: Sequence[Group], curves: dict[int, np.ndarra
     return data(latest).mean(0)[:cut], f"pre-change part of change at {latest.start}"
 
 
+@dataclass(frozen=True)
+class Calibration:
+    """The rise threshold calibrated on the no-change runs of a method (docs/metrics.md)."""
+
+    rise_min: float
+    """The smallest rise the classification accepts: ``control_margin`` times the largest
+    excursion of the no-change mean curve in the examined windows."""
+    windows: int
+    """Windows the no-change curve was examined in (one per change start, and its own)."""
+    false_positive: float
+    """Share of those windows in which the *uncalibrated* thresholds find a rise in the
+    no-change curve: the false-positive rate the calibration removes."""
+    false_positive_heldout: float
+    """The calibrated thresholds' false-positive rate out of sample: calibrated on half
+    the no-change runs (by seed parity), tested on the other half's mean curve, both ways."""
+
+
+def calibrate(control: np.ndarray, windows: list[tuple[int, int]], p: ClassifyParams) -> Calibration:
+    """The calibration of one method's no-change runs ``control`` (R, T) over ``windows``."""
+    mean = control.mean(0)
+    rise_min = calibrated_rise([mean], windows, p)
+    fp = float(np.mean([find_rise(mean, s, e, p).influenced for s, e in windows])) if windows else float("nan")
+    held = float("nan")
+    if control.shape[0] >= 4 and p.control_margin > 0:
+        halves = [control[0::2].mean(0), control[1::2].mean(0)]
+        flags = [find_rise(halves[1 - i], s, e, p, calibrated_rise([halves[i]], windows, p)).influenced
+                 for i in (0, 1) for s, e in windows]
+        held = float(np.mean(flags))
+    return Calibration(rise_min, len(windows), fp, held)
+
+
 def _window(g: Group) -> tuple[int, int]:
     start = g.start if g.changes else min(g.start, g.episodes)
     return start, (g.end if g.changes else start + g.duration)
@@ -140,6 +173,25 @@ def classify_groups(groups: Sequence[Group], p: ClassifyParams, res: Results | N
         notes.append(f"classification: entropy over {p.entropy} states needs snapshots at least every "
                      f"{p.snapshot_gap} episodes (record.snapshot_episodes); using the mean over "
                      "visited states instead")
+    cals: dict[tuple[str, str, str, object], Calibration | None] = {}
+
+    def calibration(g: Group, b: str) -> Calibration | None:
+        key = (b, g.method, g.detector, g.condition)
+        if key not in cals:
+            ctl = next((h for h in groups if not h.changes and (h.method, h.detector, h.condition)
+                        == (g.method, g.detector, g.condition)), None)
+            if ctl is None or id(ctl) not in per[b]:
+                cals[key] = None
+            else:
+                wins = sorted({_window(h) for h in groups if h.changes and not h.closed_room
+                               and (h.method, h.detector, h.condition) == key[1:]} | {_window(ctl)})
+                cals[key] = calibrate(per[b][id(ctl)], wins, p)
+        return cals[key]
+
+    def rise_min(g: Group, b: str) -> float:
+        c = calibration(g, b)
+        return c.rise_min if c is not None else 0.0
+
     out = []
     for g in (groups if only is None else only):
         start, end = _window(g)
@@ -149,8 +201,9 @@ def classify_groups(groups: Sequence[Group], p: ClassifyParams, res: Results | N
         for b, cur in per.items():
             if b != basis and id(g) in cur:
                 r2, _ = reference_for(g, groups, cur)
-                others[b] = classify(cur[id(g)].mean(0), start, end, r2, p).label
-        out.append(Typed(g, classify(curves.mean(0), start, end, ref, p), ref, text, curves, basis, others))
+                others[b] = classify(cur[id(g)].mean(0), start, end, r2, p, rise_min(g, b)).label
+        out.append(Typed(g, classify(curves.mean(0), start, end, ref, p, rise_min(g, basis)), ref, text, curves,
+                         basis, others, calibration(g, basis)))
     return out
 
 
@@ -173,6 +226,11 @@ def classification_rows(typed: Sequence[Typed], varying: Sequence[str]) -> list[
             "slope_threshold": c.rise.slope_threshold,
             "metaphase_start": c.phases.metaphase_start, "anaphase_start": c.phases.anaphase_start,
             "phase_reference": t.reference_text,
+            "rise_calibrated": t.calibration.rise_min if t.calibration else float("nan"),
+            "control_windows": t.calibration.windows if t.calibration else 0,
+            "control_false_positive": t.calibration.false_positive if t.calibration else float("nan"),
+            "control_false_positive_heldout": t.calibration.false_positive_heldout if t.calibration
+            else float("nan"),
         })
         for b in BASES:
             r[f"type_{b}"] = c.label if b == t.basis else (t.others or {}).get(b, "")

@@ -57,6 +57,10 @@ class ClassifyParams:
     """Which entropy: over all reachable states, the affected states, or the visited ones."""
     snapshot_gap: int = 10
     """Largest gap (episodes) between snapshots for the entropy over a fixed set of states."""
+    control_margin: float = 1.1
+    """Calibration on the no-change runs: a rise must also exceed ``control_margin`` times
+    the largest excursion of the same method's no-change curve in the examined windows
+    (so the controls are typed static); 0 turns the calibration off."""
 
     def __post_init__(self) -> None:
         if self.smooth < 1 or self.phase_smooth < 1 or self.phase_tail < 1 or self.post < 0:
@@ -69,8 +73,8 @@ class ClassifyParams:
             raise ValueError(f"entropy must be one of {', '.join(BASES)}")
         if self.snapshot_gap < 1:
             raise ValueError("snapshot_gap must be >= 1")
-        if min(self.rise_k, self.rise_floor, self.slope_k, self.sustain_factor) < 0:
-            raise ValueError("rise_k, rise_floor, slope_k and sustain_factor must be >= 0")
+        if min(self.rise_k, self.rise_floor, self.slope_k, self.sustain_factor, self.control_margin) < 0:
+            raise ValueError("rise_k, rise_floor, slope_k, sustain_factor and control_margin must be >= 0")
 
     @classmethod
     def names(cls) -> list[str]:
@@ -159,20 +163,34 @@ class Rise:
     slope_threshold: float
 
 
+def excursion(entropy: np.ndarray, start: int, end: int, params: ClassifyParams = ClassifyParams()) -> float:
+    """The largest rise of the smoothed curve above its running minimum in the window
+    :func:`find_rise` examines, [start, end + post]: a threshold at or above it finds no
+    rise there (0 for an empty window)."""
+    s = smooth(np.asarray(entropy, dtype=np.float64), params.smooth)
+    lo, hi = max(0, start), min(s.size, end + params.post + 1)
+    if hi - lo < 2:
+        return 0.0
+    seg = s[lo:hi]
+    return float((seg - np.minimum.accumulate(seg)).max())
+
+
 def find_rise(entropy: np.ndarray, start: int, end: int,
-              params: ClassifyParams = ClassifyParams()) -> Rise:
+              params: ClassifyParams = ClassifyParams(), rise_min: float = 0.0) -> Rise:
     """Look for the first significant entropy rise in [start, end + post].
 
     Args:
         entropy: mean entropy per episode over runs, shape (T,).
         start: the change start t_ES; end: the change end t_EE.
+        rise_min: a smallest threshold besides the curve's own (the calibration on the
+            no-change runs, :func:`calibrated_rise`).
     """
     h = np.asarray(entropy, dtype=np.float64)
     w = params.smooth
     s = smooth(h, w)
     d = derivative(s)
     sd_level, sd_slope = noise_levels(s, w)
-    thr = max(params.rise_floor, params.rise_k * sd_level)
+    thr = max(params.rise_floor, params.rise_k * sd_level, float(rise_min))
     slope_thr = params.slope_k * sd_slope
     lo, hi = max(0, start), min(h.size, end + params.post + 1)
     none = Rise(False, np.nan, np.nan, np.nan, np.nan, False, thr, slope_thr)
@@ -224,8 +242,18 @@ class Classification:
     phases: Phases
 
 
+def calibrated_rise(controls: list[np.ndarray], windows: list[tuple[int, int]],
+                    params: ClassifyParams = ClassifyParams()) -> float:
+    """The calibrated smallest rise: ``control_margin`` times the largest excursion of
+    the no-change curves ``controls`` (each (T,)) over the examined ``windows`` (t_ES,
+    t_EE), so that none of them is found to rise; 0 when the calibration is off."""
+    if params.control_margin <= 0 or not controls or not windows:
+        return 0.0
+    return params.control_margin * max(excursion(c, s, e, params) for c in controls for s, e in windows)
+
+
 def classify(entropy: np.ndarray, start: int, end: int, reference: np.ndarray,
-             params: ClassifyParams = ClassifyParams()) -> Classification:
+             params: ClassifyParams = ClassifyParams(), rise_min: float = 0.0) -> Classification:
     """Classify one task: the mean entropy curve with a change from ``start`` to ``end``.
 
     Args:
@@ -237,7 +265,7 @@ def classify(entropy: np.ndarray, start: int, end: int, reference: np.ndarray,
         '(b)' when no rise is found; else '(a)(1|2)(i|ii|iii)' with the phase of t_EC.
     """
     phases = learning_phases(reference, params)
-    rise = find_rise(entropy, start, end, params)
+    rise = find_rise(entropy, start, end, params, rise_min)
     if not rise.influenced:
         return Classification("(b)", rise, "", phases)
     phase = phases.of(rise.t_ec)

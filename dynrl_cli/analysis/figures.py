@@ -159,6 +159,13 @@ def _curves(groups: Sequence[Group], attr: str, p: MetricParams, window: int,
     return out
 
 
+def detection_bins(g: Group, width: int) -> np.ndarray:
+    """(R, bins) each run's detections summed over consecutive bins of ``width`` episodes
+    (the last bin may be shorter)."""
+    d = np.asarray(g.detections, dtype=np.float64)[:, :g.episodes]
+    return np.asarray(np.add.reduceat(d, np.arange(0, g.episodes, width), axis=1))
+
+
 def binned_curves(groups: Sequence[Group], p: MetricParams, width: int, res: Results | None = None
                   ) -> list[Curve]:
     """Detections per run in consecutive bins of ``width`` episodes (mean over runs, with
@@ -166,11 +173,9 @@ def binned_curves(groups: Sequence[Group], p: MetricParams, width: int, res: Res
     bin, not a spike."""
     out = []
     for g in groups:
-        d = np.asarray(g.detections, dtype=np.float64)
         t = g.episodes
         edges = np.arange(0, t, width)
-        sums = np.add.reduceat(d[:, :t], edges, axis=1)  # (R, bins)
-        mean, lo, hi = M.curve_band(sums, 1, p.band_boot, p.level, p.seed)
+        mean, lo, hi = M.curve_band(detection_bins(g, width), 1, p.band_boot, p.level, p.seed)
         x = np.r_[edges, t].astype(np.float64)
         shade = g.changes and g.start < t
         out.append(Curve(g.change_label(), x, np.r_[mean, mean[-1]], np.r_[lo, lo[-1]], np.r_[hi, hi[-1]],
@@ -313,8 +318,8 @@ def figure_compare(res: Results, groups: Sequence[Group], p: MetricParams, log_y
     g0 = groups[0]
     base = next((g for g in groups if g.detector == "none"), None)
     others = [g for g in groups if g is not base]
-    pairs = [(g, paired_curves(res, [base], [g], p)) for g in others] if base is not None else []
-    pairs = [(g, pc[0]) for g, pc in pairs if pc]
+    found = [(g, paired_curves(res, [base], [g], p)) for g in others] if base is not None else []
+    pairs = [(g, pc[0]) for g, pc in found if pc]
     fig, axes = framed((7.5, 7.6 if pairs else 4.5), 2 if pairs else 1, 1, hgap=0.35, sharex=True,
                        height_ratios=(3, 2) if pairs else None)
     ax = axes[0, 0]
@@ -590,10 +595,10 @@ def figure_jobs(res: Results, groups: Sequence[Group], typed: Sequence[Typed], p
         for method in sorted({g.method for g in gs}):
             mt = [t for t in typed if t.group.condition == cond and t.group.method == method
                   and not t.group.closed_room]
-            cl = next((t for t in typed if t.group.condition == cond and t.group.method == method
+            tc = next((t for t in typed if t.group.condition == cond and t.group.method == method
                        and t.group.closed_room), None)
             if mt:
-                jobs.append((f"entropy_{method.lower()}{sfx}", partial(figure_entropy, mt, cp, p, varying, closed=cl,
+                jobs.append((f"entropy_{method.lower()}{sfx}", partial(figure_entropy, mt, cp, p, varying, closed=tc,
                                                                             res=res)))
         for g in gs:
             if g.closed_room:

@@ -141,6 +141,9 @@ def prefill_bands(part: Sequence[Group], mp: MetricParams, stop: Callable[[], bo
             break
         if what == "cumulative":
             bootstrap.curve_band(np.cumsum(g.detections, axis=1), 1, mp.band_boot, mp.level, mp.seed)
+        elif what == "detections":  # fig. 4's binned rates
+            bootstrap.curve_band(figures.detection_bins(g, figures.DETECTION_BIN), 1, mp.band_boot, mp.level,
+                                 mp.seed)
         else:
             bootstrap.curve_band(getattr(g, what), mp.smooth, mp.band_boot, mp.level, mp.seed)
         n += 1

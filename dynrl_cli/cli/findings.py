@@ -55,10 +55,8 @@ def findings(
     import pandas as pd
 
     from dynrl_cli.analysis.findings import matrix_rows, pd_minus_ql_rows
-    from dynrl_cli.analysis.findings_runs import ResultsInputError, read_folders
+    from dynrl_cli.analysis.findings_runs import END, ResultsInputError, read_folders, window_name
     from dynrl_cli.cli.common import fail
-
-    from dynrl_cli.analysis.findings_runs import END, window_name
 
     ws: list[int] = []
     for w in (x.strip() for x in windows.split(",")):
