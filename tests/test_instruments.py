@@ -160,3 +160,31 @@ def test_detection_scores_report_the_null_from_the_snapshots(tmp_path: Path) -> 
     np.testing.assert_allclose(sc.precision_null, 30 / 50)
     np.testing.assert_allclose(sc.recall_null, 2 * (30 / 50) / aff.sum())
     assert sc.null_exact and (sc.visited == 50).all()
+
+
+def test_the_classification_is_calibrated_so_the_no_change_runs_are_static() -> None:
+    """A no-change entropy curve with a slow bump after episode 600 (late-learning drift)
+    is typed a change by the noise-scaled thresholds alone; calibrated on it, it is static,
+    while a change whose rise is five times larger is still found."""
+    from dynrl_cli.analysis.classification import calibrate
+    from dynrl_cli.analysis.classify import ClassifyParams, classify
+
+    rng = np.random.default_rng(0)
+    T = 1500
+    e = np.arange(T, dtype=float)
+    base = 0.3 + 0.6 * np.exp(-e / 200.0)
+    bump = 0.05 * np.exp(-((e - 700.0) / 60.0) ** 2)
+    control = base + bump + rng.normal(0, 0.002, (8, T))
+    windows = [(600, 775), (1000, 1175)]
+    p = ClassifyParams()
+    ref = control.mean(0)
+    assert classify(ref, 600, 775, ref, p).label.startswith("(a)")  # uncalibrated: a false positive
+    cal = calibrate(control, windows, p)
+    assert cal.false_positive == 0.5 and cal.windows == 2  # one of the two windows flagged
+    assert cal.rise_min > 0.03  # 1.1 x the bump as the smoothed curve shows it in the window
+    assert classify(ref, 600, 775, ref, p, cal.rise_min).label == "(b)"
+    changed = base + 0.25 * (e >= 620) * np.exp(-np.maximum(0, e - 620) / 300.0)
+    assert classify(changed, 600, 775, ref, p, cal.rise_min).label.startswith("(a)")
+    off = calibrate(control, windows, ClassifyParams(control_margin=0.0))
+    assert off.rise_min == 0.0
+    assert 0.0 <= cal.false_positive_heldout <= 1.0
