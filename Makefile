@@ -27,13 +27,12 @@ setup: $(STAMP)
 ## The paper's experiment end to end: 120 runs (QL and PD x 3 change starts x 20 seeds),
 ## the no-change control (40 runs, for `dynrl findings $(OUT) $(NO_CHANGE)`), the
 ## post-change-room control (40 runs: the changed room from episode 0, the recovery
-## level), then its figures, metrics and classification in $(OUT)/figures and the findings.
+## level), then its figures, metrics and classification in $(OUT)/figures.
 paper: $(STAMP)
 	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
 	$(BIN)/dynrl sweep --config configs/sweeps/no_change.yaml --out $(NO_CHANGE)
 	$(BIN)/dynrl sweep --config configs/sweeps/closed_room.yaml --out $(CLOSED)
 	$(BIN)/dynrl plot $(OUT) --control $(NO_CHANGE) --control $(CLOSED) --out $(OUT)/figures
-	$(BIN)/dynrl findings $(OUT) $(NO_CHANGE) --out $(OUT)/figures/findings.csv
 
 ## The paper's protocol in the gradual room (configs/gradual/): 120 runs, the no-change and
 ## the post-change-room controls (40 each), snapshots every 10 episodes.

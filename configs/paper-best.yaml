@@ -1,10 +1,11 @@
-# NOT the paper's defaults: the single departure from them under which most of the
-# paper's findings hold in the fidelity study (docs/fidelity.md; ranked by the findings
-# that hold, then by those partly there): MACD's signal an exponential moving average
+# NOT the paper's defaults, and a CANDIDATE, not a confirmed best: the single departure
+# from them ranked first in the fidelity study on seeds 0-19 (docs/fidelity.md; by the
+# findings that hold, then by those partly there, a tie-break that Holm's adjustment
+# over the study's 165 comparisons removes): MACD's signal an exponential moving average
 # (trading practice) instead of our reading of "a moving average", the simple mean of
-# the last 9 MACD values. Findings 1, 3 and 4 hold, finding 2 partly (not after a Holm
-# adjustment over the study's 165 comparisons), finding 5 does not. Everything else is
-# configs/pd.yaml.
+# the last 9 MACD values. configs/confirm/ re-runs it on the fresh seeds 20-39
+# (`make confirm`); TODO-REGEN: confirmed or not (if not, drop the label "best").
+# Everything else is configs/pd.yaml.
 #
 #   dynrl run --config configs/paper-best.yaml
 name: paper-best

@@ -66,7 +66,8 @@ def _paper_commands(bin_dir: Path, out: Path) -> list[list[str]]:
     cmds = []
     for line in gen.make_recipe("paper"):
         line = (line.lstrip("@-+ ").replace("$(BIN)", str(bin_dir)).replace("$(OUT)", str(out))
-                .replace("$(NO_CHANGE)", str(out.parent / "no_change")))
+                .replace("$(NO_CHANGE)", str(out.parent / "no_change"))
+                .replace("$(CLOSED)", str(out.parent / "closed_room")))
         argv = shlex.split(line)
         if not argv or Path(argv[0]).name != "dynrl":
             continue
