@@ -72,7 +72,10 @@ def signed(v: str | float, digits: int | None = None) -> str:
 
 
 def iv(r: dict[str, str], k: str, digits: int | None = None) -> str:
-    return f"{num(r[k], digits)} [{num(r[k + '_lo'], digits)}, {num(r[k + '_hi'], digits)}]"
+    """``estimate [lo, hi]`` of a summary column ('–' where the CSV lacks it)."""
+    if r.get(k) in (None, ""):
+        return "–"
+    return f"{num(r[k], digits)} [{num(r.get(k + '_lo'), digits)}, {num(r.get(k + '_hi'), digits)}]"
 
 
 def table(head: list[str], rows: list[list[str]]) -> str:
@@ -106,7 +109,7 @@ def summary(folder: Path) -> str | None:
                      num(r.get("false_detections")) if r["method"] != "QL" else "–"])
     lev = next((r for r in rows if r.get("recovery_basis")), None)
     head = ["method", "t_ES", "steps, 100 ep. before", "peak after", "recovery (episodes)",
-            f"area, {lev['area_window_episodes'] if lev else 1000} ep. from the closure",
+            f"area, {lev.get('area_window_episodes') or 1000 if lev else 1000} ep. from the closure",
             "the same vs the changed room from 0", "final level", "false detections / run"]
     note = (f"\nRecovery level: {num(lev['recovery_reference'])} steps ({lev['recovery_basis']}).\n"
             if lev else "")
@@ -164,7 +167,8 @@ def findings(folder: Path) -> str | None:
     names = [k for k in r if re.match(r"F\d ", k)]
     body = [[k, f"**{r[k].split(':', 1)[0]}**", r[k].split(":", 1)[1].strip() if ":" in r[k] else ""] for k in names]
     return (table(["finding", "verdict", "the numbers"], body)
-            + f"\n({r['comparisons']} comparisons, {r['criterion']}; influence window {r.get('window', '1000')} "
+            + f"\n({r.get('comparisons', '?')} comparisons, {r.get('criterion', '')}; influence window "
+              f"{r.get('window') or '1000'} "
               "episodes.)\n")
 
 
@@ -195,7 +199,7 @@ def classification(folder: Path) -> str | None:
         return None
     body = [[r["method"], "no change" if r["change_kind"] == "none" else
              ("changed room from 0" if r["change_start"] == "0" else r["change_start"]),
-             r["type"], r["entropy_basis"], num(r.get("impulse_share")), num(r.get("rise_calibrated"), 3),
+             r["type"], r.get("entropy_basis", ""), num(r.get("impulse_share")), num(r.get("rise_calibrated"), 3),
              num(r.get("control_false_positive")), num(r.get("control_false_positive_heldout"))]
             for r in sorted(rows, key=lambda r: (r["method"], r["change_kind"] == "none", int(r["change_start"])))]
     return table(["method", "t_ES", "type", "entropy", "impulse share", "calibrated rise",
