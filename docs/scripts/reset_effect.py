@@ -91,24 +91,31 @@ def main(argv: list[str] | None = None) -> None:
         share[name] = np.array([tie_aware_optimal(r.snapshot_q[:, mask], after[mask]).mean(axis=1) for r in runs])
         del runs
     x = np.array(SNAPS)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(12, 4.8), width_ratios=(3, 2))
     styles = ["-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (1, 1))]
     colors = ["black", "#D55E00", "#0072B2", "#009E73", "#CC79A7", "#E69F00"]
-    for (name, s), ls, c in zip(share.items(), styles, colors, strict=True):
-        lo, hi = band(s)
-        ax.plot(x, s.mean(0), linestyle=ls, color=c, linewidth=1.3, label=name)
-        ax.fill_between(x, lo, hi, color=c, alpha=0.15, linewidth=0)
-    ax.axvspan(START, START + DURATION, color="0.92", zorder=0)
-    if closure is not None:
-        ax.axvline(closure, color="0.3", linestyle=(0, (1, 1)), linewidth=1.1,
-                   label=f"closure (episode {closure})")
-    ax.axvline(START + DURATION, color="0.3", linestyle=(0, (6, 2)), linewidth=0.9,
-               label=f"t_EE (episode {START + DURATION})")
+    top = max(float(s.mean(0).max()) for s in share.values())
+    for axis, (lo_e, hi_e) in ((ax, (x[0], x[-1])), (zoom, (1600, 1700))):
+        sel = (x >= lo_e) & (x <= hi_e)
+        for (name, s), ls, c in zip(share.items(), styles, colors, strict=True):
+            lo, hi = band(s[:, sel])
+            axis.plot(x[sel], s.mean(0)[sel], linestyle=ls, color=c, linewidth=1.3, label=name)
+            axis.fill_between(x[sel], lo, hi, color=c, alpha=0.15, linewidth=0)
+        axis.axvspan(max(START, lo_e), min(START + DURATION, hi_e), color="0.92", zorder=0)
+        if closure is not None:
+            axis.axvline(closure, color="0.3", linestyle=(0, (1, 1)), linewidth=1.1,
+                         label=f"closure (episode {closure})")
+        axis.axvline(START + DURATION, color="0.3", linestyle=(0, (6, 2)), linewidth=0.9,
+                     label=f"t_EE (episode {START + DURATION})")
+        axis.set_ylim(0, min(1.0, max(0.5, 1.15 * top)))
+        axis.grid(True, color="0.92", linewidth=0.6)
     ax.set_xlabel("episode (snapshots after every episode to 1775, then every 25)")
+    zoom.set_xlabel("episode (every episode)")
     ax.set_ylabel("affected states choosing the new optimum\n(tie-aware: ties count 1 / |ties|)")
-    ax.set_ylim(0, 1)
-    ax.legend(fontsize=8)
-    ax.set_title(f"change at {START}, {a.seeds} runs, mean and 95% bootstrap band: how fast the policy turns")
+    zoom.set_title("episodes 1600-1700: the closure and t_EE", fontsize=10)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(f"change at {START}, {a.seeds} runs, mean and 95% bootstrap band over runs", fontsize=10)
+    fig.tight_layout()
     a.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(a.out, dpi=120, bbox_inches="tight")
     cols = [SNAPS.index(e) for e in TABLE if e in SNAPS]
