@@ -188,3 +188,57 @@ def test_the_classification_is_calibrated_so_the_no_change_runs_are_static() -> 
     off = calibrate(control, windows, ClassifyParams(control_margin=0.0))
     assert off.rise_min == 0.0
     assert 0.0 <= cal.false_positive_heldout <= 1.0
+
+
+def test_a_post_change_control_leaves_the_paper_figures_and_is_not_ranked_or_paired(res) -> None:  # type: ignore[no-untyped-def]
+    """The changed room from episode 0 is a control: the table stays the paper's case
+    (figs. 2-5, entropy and policy per method), the control is drawn as the asymptote of
+    figs. 2/3, and it gets no paired comparison and no rank."""
+    from dynrl_cli.analysis import figures, paired, tables
+
+    T = 400
+    gs = [_group("QL", "extend", 100, _settling(95.0, T, start=100)),
+          _group("PD", "extend", 100, _settling(96.0, T, start=100, seed=3)),
+          _group("QL", "abrupt", 0, _settling(95.0, T, seed=1)),
+          _group("PD", "abrupt", 0, _settling(97.0, T, seed=2))]
+    assert figures.paper_only(gs) and all(not g.closed_room for g in figures.paper_view(gs))
+    from dynrl_cli.analysis.classify import ClassifyParams
+
+    names = [n for n, _ in figures.figure_jobs(res, gs, [], MetricParams(), ClassifyParams(), False, fig1=False)]
+    assert names[:4] == ["fig2_steps_ql", "fig3_steps_pd", "fig4_detections_pd", "fig5_paired_pd_ql"]
+    assert not any("abrupt" in n or "compare" in n for n in names)
+    p = MetricParams(n_boot=20, band_boot=20)
+    fig = figures.figure_steps(res, [gs[0]], p, False, [], closed=gs[2])
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert any(lab.startswith("changed room from episode 0 (QL): final level") for lab in labels)
+    rows = paired.paired_rows(res, gs, p, [])
+    assert {r["change_start"] for r in rows} == {100}
+    summ = [{"change_kind": g.kind, "change_start": g.start, "change_duration": g.duration, "detector": g.detector,
+             "method": g.method, "runs": 6, "recovery": 1.0, "area": 1.0, "f1": 0.0, "precision": 0.0, "recall": 0.0,
+             "detection_delay": 0.0, "false_alarm_rate": 0.0, "detected_runs": 0} for g in gs]
+    assert {r["change_start"] for r in tables.ranking_rows(summ, [])} == {100}
+
+
+def test_the_docs_tables_are_generated_between_their_markers(tmp_path: Path) -> None:
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("results_tables", Path(__file__).parents[1] / "docs" / "scripts"
+                                                  / "results_tables.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["results_tables"] = mod
+    spec.loader.exec_module(mod)
+    (tmp_path / "findings.csv").write_text(
+        "variant,F1 later change,F2 PD less,holds,comparisons,comparisons_total,window,criterion\n"
+        "all,holds: QL 1; PD 2,contradicted: PD-QL +3,1,7,7,1000,\"paired t, Holm\"\n")
+    mod.TABLES["t/findings"] = lambda: mod.findings(tmp_path)
+    notes: list[str] = []
+    page = "a\n<!-- generated: t/findings -->\nold\n<!-- end generated -->\nb\n<!-- generated: t/none -->\nx\n" \
+           "<!-- end generated -->\n"
+    out = mod.render(page, notes)
+    assert "| F2 PD less | **contradicted** | PD-QL +3 |" in out and "\nold\n" not in out
+    assert out.startswith("a\n<!-- generated: t/findings -->\n| finding |") and out.endswith(
+        "<!-- generated: t/none -->\nx\n<!-- end generated -->\n")
+    assert notes == ["t/none: no such table; left as it is"]
+    assert mod.render(out, []) == out  # the same CSVs give the same page
