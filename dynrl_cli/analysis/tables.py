@@ -31,6 +31,14 @@ class RunScores:
     recall: np.ndarray
     f1: np.ndarray
     delay: np.ndarray
+    precision_null: np.ndarray
+    """The permutation null of the precision (:func:`metrics.permutation_null`), NaN where
+    the snapshots do not bracket the window."""
+    recall_null: np.ndarray
+    visited: np.ndarray
+    """States visited in the window (from the snapshots)."""
+    null_exact: bool
+    """Whether every null came from snapshots exactly at the window's two ends."""
     source: str
     """Where the delay came from: ``events``, ``snapshots`` (fallback), ``mixed`` or ``""``."""
     incomplete: int
@@ -48,13 +56,19 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
     change inside its runs.
     """
     n = len(g.run_keys)
-    out = {k: np.full(n, np.nan) for k in ("precision", "recall", "f1", "delay")}
+    out = {k: np.full(n, np.nan) for k in ("precision", "recall", "f1", "delay", "pnull", "rnull", "visited")}
+
+    def scores(source: str, incomplete: int, missing: int, exact: bool = False) -> RunScores:
+        return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], out["pnull"], out["rnull"],
+                         out["visited"], exact, source, incomplete, missing)
+
     if not g.changes or g.start >= g.episodes:
-        return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], "", 0, 0)
+        return scores("", 0, 0)
     aff = res.affected(g.kind, g.layout_path)
     window = change_window(g, p)
     sources: set[str] = set()
     incomplete = missing = 0
+    exact = True
     for r, key in enumerate(g.run_keys):
         log = res.events(key)
         if log is not None:
@@ -65,6 +79,16 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
             out["precision"][r], out["recall"][r], out["f1"][r] = sc.precision, sc.recall, sc.f1
             out["delay"][r] = sc.delay
             sources.add("events")
+            vis = _visited_in(res.snapshot(key), window)
+            if vis is not None and math.isfinite(sc.precision + sc.recall):
+                inw = (ev[:, 0] >= window[0]) & (ev[:, 0] < window[1])
+                det = np.zeros(aff.size, dtype=bool)
+                det[ev[inw, 1]] = True
+                out["pnull"][r], out["rnull"][r] = M.permutation_null(det, vis[0], aff)
+                out["visited"][r] = float((vis[0] | det).sum())
+                exact &= vis[1]
+            elif vis is None:
+                exact = False
             continue
         snap = res.snapshot(key)
         if snap is None:
@@ -74,13 +98,31 @@ def detection_scores(res: Results, g: Group, p: MetricParams) -> RunScores:
                                             g.detections[r], g.start)
         sources.add("snapshots")
     source = "mixed" if len(sources) > 1 else next(iter(sources), "")
-    return RunScores(out["precision"], out["recall"], out["f1"], out["delay"], source, incomplete, missing)
+    return scores(source, incomplete, missing, exact and np.isfinite(out["visited"]).any())
+
+
+def _visited_in(snap: dict[str, np.ndarray] | None, window: tuple[int, int]) -> tuple[np.ndarray, bool] | None:
+    """(states visited in the window [lo, hi), exact): from the snapshot after episode
+    lo - 1 (or the last before) and the one after hi - 1 (or the first after: then a
+    superset, ``exact`` False); None when the snapshots do not bracket the window."""
+    if snap is None:
+        return None
+    eps = np.asarray(snap["episodes"], dtype=np.int64)
+    lo, hi = window
+    a = np.nonzero(eps <= lo - 1)[0]
+    b = np.nonzero(eps >= hi - 1)[0]
+    if not a.size or not b.size:
+        return None
+    i, j = int(a[-1]), int(b[0])
+    q = snap["q"]
+    return M.visited_between(q[i], q[j]), bool(eps[i] == lo - 1 and eps[j] == hi - 1)
 
 
 #: Summary metrics that carry a bootstrap interval (columns NAME, NAME_lo, NAME_hi).
-INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "area_vs_control", "final_level",
+INTERVAL_COLUMNS = ("steps_before", "peak", "recovery", "area", "area_vs_control", "area_window",
+                    "area_window_vs_closed", "final_level", "entropy_final",
                     "false_detections", "false_alarm_rate", "detection_delay", "precision", "recall", "f1",
-                    "truncated")
+                    "precision_null", "recall_null", "precision_vs_null", "recall_vs_null", "truncated")
 
 
 def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
@@ -101,6 +143,7 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     lev = levels.get(A.block_key(g)) if changed else None
     ref = A.reference_of(res, g)
     ctl = A.control_of(g, groups)
+    closed = A.closed_control_of(g, groups) if changed else None
 
     def pre(c: np.ndarray) -> np.ndarray:
         return M.pre_change_level(c, s, p.pre_window)
@@ -126,7 +169,11 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
         "recovery": M.bootstrap_curve_stat(sm, recovery, **boot) if lev is not None else nan,
         "area": M.bootstrap_mean(A.run_area(g, ref), **boot) if changed else nan,
         "area_vs_control": M.bootstrap_mean(vs_ctl, **boot) if changed else nan,
+        "area_window": M.bootstrap_mean(A.run_area_window(g, ref, p.area_window), **boot) if changed else nan,
+        "area_window_vs_closed": (M.bootstrap_mean(A.run_area_window_vs_closed(g, closed, ref, p.area_window)[1],
+                                                   **boot) if changed else nan),
         "final_level": M.bootstrap_mean(A.run_final(g, p), **boot),
+        "entropy_final": M.bootstrap_mean(M.final_level(g.entropy, p.tail), **boot),
         "false_detections": M.bootstrap_mean(M.false_detections(g.detections, quiet), **boot),
         "false_alarm_rate": M.bootstrap_mean(M.false_alarm_rate(g.detections, quiet), **boot),
     }
@@ -135,6 +182,11 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     stats["precision"] = M.bootstrap_mean(sc.precision, **boot)
     stats["recall"] = M.bootstrap_mean(sc.recall, **boot)
     stats["f1"] = M.bootstrap_mean(sc.f1, **boot)
+    stats["precision_null"] = M.bootstrap_mean(sc.precision_null, **boot)
+    stats["recall_null"] = M.bootstrap_mean(sc.recall_null, **boot)
+    # score minus its permutation null, per run; the interval is that of their mean
+    stats["precision_vs_null"] = M.bootstrap_mean(sc.precision - sc.precision_null, **boot)
+    stats["recall_vs_null"] = M.bootstrap_mean(sc.recall - sc.recall_null, **boot)
     stats["truncated"] = M.bootstrap_mean(M.truncated_episodes(g.truncated), **boot)
     what = f"{g.method} {g.detector} {g.change_label()}"
     if notes is not None and sc.source in ("snapshots", "mixed"):
@@ -161,11 +213,22 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     row["optimal_after"] = ref.after if changed else math.nan
     row["closure_episode"] = float(ref.closure) if changed and ref.closure < g.episodes else math.nan
     row["control_runs"] = int(vs_ctl.size)
+    row["closed_control"] = (("QL" if closed.detector == "none" else f"{closed.method} {closed.detector}")
+                             if closed is not None else "")
+    row["closed_level"] = (float(M.final_level(M.smooth(closed.steps.mean(0), p.smooth), p.tail))
+                           if closed is not None else math.nan)
+    row["closed_entropy"] = (float(M.final_level(M.smooth(closed.entropy.mean(0), p.smooth), p.tail))
+                             if closed is not None else math.nan)
+    row["area_window_episodes"] = p.area_window
     row["detected_runs"] = int(np.isfinite(sc.delay).sum())
     row["truncated_total"] = int(g.truncated.sum())
     row["window_end"] = change_window(g, p)[1] if changed else math.nan
     row["affected_states"] = int(res.affected(g.kind, g.layout_path).sum()) if changed else 0
     row["delay_source"] = sc.source
+    row["visited_states"] = float(np.nanmean(sc.visited)) if np.isfinite(sc.visited).any() else math.nan
+    row["null_basis"] = ("" if not np.isfinite(sc.visited).any() else
+                         "snapshots at the window's ends" if sc.null_exact else
+                         "snapshots around the window (a superset of its visits)")
     return row
 
 
@@ -217,8 +280,8 @@ def ranking_rows(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> list
     conds = [v for v in varying if v != "change_duration"]
     blocks: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:
-        if r["change_kind"] == "none":
-            continue
+        if r["change_kind"] == "none" or (r["change_kind"] in ("abrupt", "goal") and r["change_start"] == 0):
+            continue  # controls: no change, or the changed room from episode 0
         key = (r["change_kind"], r["change_start"], r["change_duration"], *(r.get(c) for c in conds))
         blocks.setdefault(key, []).append(r)
 
@@ -283,7 +346,8 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
         return "(no groups)"
     skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
             "recovery_reference", "recovery_basis", "optimal_before", "optimal_after", "closure_episode",
-            "control_runs", "window_end", "affected_states", "delay_source"}
+            "control_runs", "window_end", "affected_states", "delay_source", "closed_control",
+            "closed_level", "closed_entropy", "area_window_episodes", "visited_states", "null_basis"}
     ids = [k for k in rows[0] if k not in skip and k not in INTERVAL_COLUMNS
            and not k.endswith(("_lo", "_hi"))]
     keys = ids + list(metrics)
@@ -301,7 +365,10 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
     head = {"change_kind": "kind", "change_start": "start", "steps_before": "steps before",
             "false_detections": "false detections", "false_alarm_rate": "false alarms / 1000 ep.",
             "detection_delay": "delay (episodes)", "detected_runs": "detected",
-            "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1"}
+            "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1",
+            "area_window": "area, closure + window", "area_window_vs_closed": "vs changed room from 0",
+            "entropy_final": "final entropy", "precision_vs_null": "precision - null",
+            "recall_vs_null": "recall - null"}
     table = [[head.get(k, k) for k in keys]] + [[cell(r, k) for k in keys] for r in rows]
     return _align(table, len(ids))
 
