@@ -82,10 +82,13 @@ class AdwinConfig(_Model):
 class DetectorConfig(_Model):
     """The change detector of method PD (the paper's section 3 for `macd`)."""
 
-    kind: Literal["macd", "page_hinkley", "adwin", "oracle", "periodic"] = Field(
+    kind: Literal["macd", "page_hinkley", "adwin", "oracle", "periodic", "random"] = Field(
         "macd", description="macd: the paper's entropy-MACD; page_hinkley, adwin: rivals on the "
-                            "same entropy samples; oracle: resets the affected states at the "
-                            "change start; periodic: resets every state every period_episodes.")
+                            "same entropy samples; oracle: fires in the affected states at "
+                            "oracle_at; periodic: fires in every state every period_episodes; "
+                            "random: fires in every state at the start of an episode with "
+                            "probability `rate`. What firing does is the `reaction:` section "
+                            "(by default the paper's reset of Q(s, .) to its mean).")
 
     theta_t: int = Field(5, ge=1, description="EMAs are updated once every theta_t entropy samples.")
     theta_m: float = Field(0.01, ge=0.0, description="Minimum rise of MACD at a detection.")
@@ -104,6 +107,9 @@ class DetectorConfig(_Model):
         "state", description="On detection reset Q(s, .) to its mean (paper), or also each "
                              "neighbour's Q(s', a') whose action a' leads into s.")
     period_episodes: int = Field(500, ge=1, description="Period of the `periodic` baseline.")
+    rate: float = Field(0.01, ge=0.0, le=1.0, description="`random` trigger: the probability that "
+                        "an episode (after the first) triggers, in [0, 1], drawn from the run's "
+                        "own trigger stream.")
     oracle_at: Literal["start", "end", "closure"] = Field(
         "start", description="When the `oracle` resets the affected states: at the change start "
                              "(t_ES), at its end (t_EE, when a gradual change is complete), or "
@@ -396,7 +402,7 @@ def resolve_layout_path(cfg: RunConfig, base_dir: Path) -> Path:
 #: Fields added after results were first keyed: left out of the hash at their default, so
 #: every config that does not use them keeps its hash (and its results their keys).
 _HASH_NEW_FIELDS = (("agent", "planning_steps"), ("agent", "kappa"), ("agent", "goal_target"),
-                    ("detector", "entropy"), ("reaction",))
+                    ("detector", "entropy"), ("detector", "rate"), ("reaction",))
 
 
 def _drop_new_defaults(d: dict[str, Any]) -> None:

@@ -49,9 +49,11 @@ import numpy as np
 from dynrl_cli.agents.qlearning import draw_from_weights, q_learned
 
 # rxi columns: settings, then the slot's bookkeeping
+# (RX_PUPD: the planning updates made so far in the current episode, every kind counted)
 (RX_ON, RX_RESET, RX_SCOPE, RX_RADIUS, RX_DUR, RX_UNIT, RX_TARGET, RX_REPLAN, RX_MODEL,
- RX_PLAN_N, RX_PCUR, RX_PLEN, RX_NOBS, RX_GOALBOOT, RX_PLAN_WIN, RX_PLAN_LEFT) = range(16)
-N_RXI = 16
+ RX_PLAN_N, RX_PCUR, RX_PLEN, RX_NOBS, RX_GOALBOOT, RX_PLAN_WIN, RX_PLAN_LEFT,
+ RX_PUPD) = range(17)
+N_RXI = 17
 # rxf columns
 RXF_BOOST_TAU, RXF_BONUS, RXF_KAPPA, RXF_THETA, RXF_HSCALE, RXF_QINIT = range(6)
 N_RXF = 6
@@ -323,8 +325,8 @@ def replan(Q: np.ndarray, pol_ok: np.ndarray, rxi: np.ndarray, rxf: np.ndarray,
     n = rxi[b, RX_REPLAN]
     if n <= 0:
         return
-    sweep(Q[b], pol_ok[b], m_s2[b], m_r[b], prio[b], n, alpha, gamma, rxf[b, RXF_THETA],
-          np.empty(0, dtype=np.int64))
+    rxi[b, RX_PUPD] += sweep(Q[b], pol_ok[b], m_s2[b], m_r[b], prio[b], n, alpha, gamma,
+                             rxf[b, RXF_THETA], np.empty(0, dtype=np.int64))
     prio[b] = 0.0
 
 
@@ -413,3 +415,4 @@ def after_step(Q: np.ndarray, pol_ok: np.ndarray, rxi: np.ndarray, rxf: np.ndarr
         Q[b, ps, pa] = q_learned(Q[b, ps, pa], r, q2, t, alpha, gamma)
         pol_ok[b, ps] = 0
     rxi[b, RX_PCUR] = c
+    rxi[b, RX_PUPD] += rxi[b, RX_PLAN_N]

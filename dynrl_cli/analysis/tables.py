@@ -163,10 +163,24 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     row["control_runs"] = int(vs_ctl.size)
     row["detected_runs"] = int(np.isfinite(sc.delay).sum())
     row["truncated_total"] = int(g.truncated.sum())
+    row["real_steps"] = int(g.steps.sum())
+    row["plan_updates"] = plan_updates_total(res, g)
     row["window_end"] = change_window(g, p)[1] if changed else math.nan
     row["affected_states"] = int(res.affected(g.kind, g.layout_path).sum()) if changed else 0
     row["delay_source"] = sc.source
     return row
+
+
+def plan_updates_total(res: Results, g: Group) -> float:
+    """The planning updates of all runs of ``g`` (the ``plan_updates`` column summed over
+    runs and episodes); NaN when a run file predates the column."""
+    import pyarrow as pa
+
+    try:
+        got = res.curves(g.run_keys, g.episodes, ("plan_updates",))
+    except (KeyError, pa.ArrowException):
+        return math.nan
+    return float(got["plan_updates"].sum())
 
 
 def summarize(res: Results, groups: Sequence[Group], p: MetricParams,

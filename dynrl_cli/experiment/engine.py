@@ -7,7 +7,8 @@ from the queue, so batches stay full until the queue is empty.
 
 Every run draws its random numbers from its own streams, seeded by
 ``SeedSequence(seed)`` (one child stream for action selection, one for heading noise,
-a third for the planning of Dyna and of the planning reactions),
+a third for the planning of Dyna and of the planning reactions, a fourth for the
+``random`` trigger),
 in fixed blocks; nothing a run computes depends on which other runs share its batch.
 """
 
@@ -64,6 +65,9 @@ class RunResult:
     truncated: np.ndarray  # (E,) bool
     wall_end_x: np.ndarray  # (E,) float64
     entropy: np.ndarray  # (E,) float64, mean policy entropy of the visited states
+    plan_updates: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """(E,) int64, the planning updates of each episode (Dyna's, a planning window's and
+    replanning's: each one Q-value updated from the model)."""
     snapshot_episodes: tuple[int, ...] = ()
     snapshot_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (K, S, A)
     snapshot_detections: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (K, S)
@@ -83,6 +87,14 @@ def planning_stream(seed: int) -> np.random.Generator:
     """The run's third stream, for Dyna's planning draws: the third child of
     ``SeedSequence(seed)`` (the first two are :func:`run_streams`, unchanged by it)."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))
+
+
+def trigger_draws(seed: int, episodes: int, rate: float) -> np.ndarray:
+    """Where the ``random`` trigger fires: (episodes,) bool, each episode with probability
+    ``rate``, from the run's fourth stream (child 3 of ``SeedSequence(seed)``; the other
+    three are unchanged by it)."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(3,))))
+    return rng.random(episodes) < rate
 
 
 def needs_full(specs: Iterable[RunSpec]) -> bool:
@@ -207,6 +219,9 @@ class Engine:
             raise ValueError("engine records too small for this run")
         self.rec_i[b] = 0
         self.rec_f[b] = 0.0
+        if spec.detector_name == "random":
+            self.rec_i[b, :spec.episodes, K.RI_TRIG] = trigger_draws(
+                spec.seed, spec.episodes, spec.detector.rate)
         self.snap_eps[b] = -1
         self.snap_eps[b, : len(spec.snapshot_episodes)] = sorted(spec.snapshot_episodes)
         if self._full is None and needs_full([spec]):
@@ -263,6 +278,7 @@ class Engine:
             truncated=self.rec_i[b, :E, K.RI_TRUNC].astype(bool),
             wall_end_x=self.rec_f[b, :E, K.RF_WALL].copy(),
             entropy=self.rec_f[b, :E, K.RF_ENTROPY].copy(),
+            plan_updates=self.rec_i[b, :E, K.RI_PLAN].copy(),
             snapshot_episodes=tuple(sorted(spec.snapshot_episodes)),
             snapshot_q=self.snap_q[b, :n_snap].copy(),
             snapshot_detections=self.snap_det[b, :n_snap].copy(),

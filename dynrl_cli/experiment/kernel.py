@@ -164,8 +164,11 @@ def _react(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, s: int, replan: bo
 @nb.njit(cache=True)
 def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, full: Full) -> None:
     """Start slot b's current episode: agent at the start, wall and goal per the schedule,
-    and the baselines' resets (oracle at its episode, periodic every period). ``full``:
-    see :data:`Full`."""
+    and the triggers without a detector: the oracle at its episode (in the affected
+    states), periodic every period and random where its draw says (in every state). A
+    trigger fires the run's reaction (its reset, boost, bonus, planning window and one
+    replanning sweep from all the states it fired in), or without one the paper's reset.
+    ``full``: see :data:`Full`."""
     si, sf, pi, Q = st[0], st[1], st[2], st[4]
     affected = st[16]
     si[b, SI_STEP] = 0
@@ -190,10 +193,18 @@ def begin_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, full: Full)
         if full is not None and on & R.ON_REACT:
             R.replan(Q, st[23], rxi, st[25], st[28], st[29], st[31], b, st[3][b, PF_ALPHA],
                      st[3][b, PF_GAMMA])
-    elif kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0:
-        for s in range(Q.shape[1]):  # every state, itself only (no incoming actions)
-            _reset_state(g, Q, st[23], b, s, TARGET_STATE)
+    elif ((kind == DET_PERIODIC and e > 0 and e % pi[b, PI_PERIOD] == 0)
+          or (kind == DET_RANDOM and st[11][b, e, RI_TRIG] == 1)):
+        # a trigger without a detected state fires in every state of the room
+        for s in range(Q.shape[1]):
+            if full is not None and on & R.ON_REACT:
+                _react(g, st, b, s, False)
+            else:  # the paper's reset, of the state itself only (no incoming actions)
+                _reset_state(g, Q, st[23], b, s, TARGET_STATE)
             _record_detection(si, st[8], st[21], b, s)
+        if full is not None and on & R.ON_REACT:
+            R.replan(Q, st[23], rxi, st[25], st[28], st[29], st[31], b, st[3][b, PF_ALPHA],
+                     st[3][b, PF_GAMMA])
 
 
 @nb.njit(cache=True)
@@ -206,6 +217,8 @@ def _end_episode(g: np.ndarray, st: tuple[np.ndarray, ...], b: int, reached: boo
     rec_i[b, e, RI_STEPS] = si[b, SI_STEP]
     rec_i[b, e, RI_DET] = si[b, SI_DET_EP]
     rec_i[b, e, RI_TRUNC] = 0 if reached else 1
+    rec_i[b, e, RI_PLAN] = st[24][b, R.RX_PUPD]  # the planning updates of the episode
+    st[24][b, R.RX_PUPD] = 0
     rec_f[b, e, RF_WALL] = sf[b, SF_W2]
     nv = si[b, SI_NVIS]
     hsum = 0.0

@@ -113,6 +113,7 @@ def result_table(res: RunResult, config_hash: str,
         "truncated": arrays.numeric(res.truncated.astype(bool)),
         "wall_end_x": arrays.numeric(res.wall_end_x.astype(np.float64)),
         "entropy": arrays.numeric(res.entropy.astype(np.float64)),
+        "plan_updates": arrays.numeric(res.plan_updates.astype(np.int64)),
     }
     for name, value in columns:
         data[name] = arrays.constant(value, n)

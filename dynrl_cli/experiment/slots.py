@@ -30,15 +30,17 @@ N_PF = 13
  PI_ORACLE_EP) = range(20)
 N_PI = 20
 # records
-RI_STEPS, RI_DET, RI_TRUNC = 0, 1, 2
-N_RI = 3
+# RI_PLAN: the planning updates of the episode (Dyna's, a planning window's and replanning's);
+# RI_TRIG: an input, not a record: 1 where the `random` trigger fires (drawn before the run)
+RI_STEPS, RI_DET, RI_TRUNC, RI_PLAN, RI_TRIG = 0, 1, 2, 3, 4
+N_RI = 5
 RF_WALL, RF_ENTROPY = 0, 1
 N_RF = 2
 
 # detector kinds (method QL is DET_NONE)
-DET_NONE, DET_MACD, DET_PH, DET_ADWIN, DET_ORACLE, DET_PERIODIC = 0, 1, 2, 3, 4, 5
+DET_NONE, DET_MACD, DET_PH, DET_ADWIN, DET_ORACLE, DET_PERIODIC, DET_RANDOM = range(7)
 DET_KINDS = {"none": DET_NONE, "macd": DET_MACD, "page_hinkley": DET_PH, "adwin": DET_ADWIN,
-             "oracle": DET_ORACLE, "periodic": DET_PERIODIC}
+             "oracle": DET_ORACLE, "periodic": DET_PERIODIC, "random": DET_RANDOM}
 SAMPLE_GREEDY, SAMPLE_ALL = 0, 1
 TARGET_STATE, TARGET_INCOMING = 0, 1
 
@@ -68,8 +70,8 @@ __all__ = [
     'PI_SIGLEN', 'PI_SIGKIND', 'PI_FEED', 'PI_RESET', 'PI_CHANGE_KIND', 'PI_CHANGE_START',
     'PI_CHANGE_DUR', 'PI_CHANGE_HOLD', 'PI_SAMPLE', 'PI_RESET_TARGET', 'PI_PERIOD',
     'PI_PH_MIN', 'PI_PH_MODE', 'PI_AD_CLOCK', 'PI_AD_MINLEN', 'PI_AD_GRACE', 'PI_AD_BOTH',
-    'PI_ORACLE_EP', 'N_PI', 'RI_STEPS', 'RI_DET', 'RI_TRUNC', 'N_RI', 'RF_WALL',
+    'PI_ORACLE_EP', 'N_PI', 'RI_STEPS', 'RI_DET', 'RI_TRUNC', 'RI_PLAN', 'RI_TRIG', 'N_RI', 'RF_WALL',
     'RF_ENTROPY', 'N_RF', 'DET_NONE', 'DET_MACD', 'DET_PH', 'DET_ADWIN', 'DET_ORACLE',
-    'DET_PERIODIC', 'DET_KINDS', 'SAMPLE_GREEDY', 'SAMPLE_ALL', 'TARGET_STATE',
+    'DET_PERIODIC', 'DET_RANDOM', 'DET_KINDS', 'SAMPLE_GREEDY', 'SAMPLE_ALL', 'TARGET_STATE',
     'TARGET_INCOMING', 'STATE_FIELDS', 'POL_Z', 'POL_M', 'POL_H'
 ]

@@ -66,6 +66,7 @@ BASE_SCHEMA = pa.schema([
     ("truncated", pa.bool_()),
     ("wall_end_x", pa.float64()),
     ("entropy", pa.float64()),
+    ("plan_updates", pa.int64()),  # planning updates of the episode; tables before it lack it
 ])
 
 

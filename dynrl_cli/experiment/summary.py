@@ -1,5 +1,6 @@
 """The short summary ``dynrl run`` prints: per method and change start, the mean steps per
-episode in the 100 episodes before and after the change, and a few totals."""
+episode in the 100 episodes before and after the change, and a few totals (the agent's
+real steps and the planning updates it made from its model)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ def summarize(table: pa.Table, window: int = 100) -> list[dict[str, Any]]:
     cols = {n: arrays.to_numpy(table.column(n)) for n in
             ("method", "change_kind", "change_start", "change_duration", "seed", "episode",
              "steps", "detections", "truncated")}
+    plan = (arrays.to_numpy(table.column("plan_updates")) if "plan_updates" in table.column_names
+            else np.zeros(len(cols["steps"]), dtype=np.int64))  # tables before the column
     keys = sorted({(m, k, int(s), int(d)) for m, k, s, d in zip(
         cols["method"], cols["change_kind"], cols["change_start"], cols["change_duration"],
         strict=True)})
@@ -48,6 +51,7 @@ def summarize(table: pa.Table, window: int = 100) -> list[dict[str, Any]]:
                                         / max(1, len(np.unique(cols["seed"][sel])))),
             "truncated": int(cols["truncated"][sel].sum()),
             "total_steps": int(steps.sum()),
+            "plan_updates": int(plan[sel].sum()),
         })
     return rows
 
@@ -55,14 +59,15 @@ def summarize(table: pa.Table, window: int = 100) -> list[dict[str, Any]]:
 def format_summary(rows: list[dict[str, Any]], window: int = 100) -> str:
     head = (f"{'method':<6} {'change':<7} {'start':>6} {'runs':>4} "
             f"{'before':>8} {'after start':>11} {'after end':>9} "
-            f"{'last':>8} {'det/run':>8} {'trunc':>6} {'agent steps':>12}")
+            f"{'last':>8} {'det/run':>8} {'trunc':>6} {'agent steps':>12} {'plan updates':>13}")
     lines = [f"mean steps per episode over runs, in windows of {window} episodes:", head]
     for r in rows:
         lines.append(
             f"{r['method']:<6} {r['change_kind']:<7} {r['change_start']:>6} {r['runs']:>4} "
             f"{r['steps_before']:>8.1f} {r['steps_after_start']:>11.1f} "
             f"{r['steps_after_end']:>9.1f} {r['steps_last']:>8.1f} "
-            f"{r['detections_per_run']:>8.1f} {r['truncated']:>6} {r['total_steps']:>12,}")
+            f"{r['detections_per_run']:>8.1f} {r['truncated']:>6} {r['total_steps']:>12,} "
+            f"{r['plan_updates']:>13,}")
     return "\n".join(lines)
 
 
