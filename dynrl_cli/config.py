@@ -79,16 +79,34 @@ class AdwinConfig(_Model):
         "up", description="React to a cut to a higher mean only (up), or to any cut.")
 
 
+class ModelDetectorConfig(_Model):
+    """The model detector (`detector.kind: model`): the tabular model's counts of each
+    (cell, action)'s outcomes (the next cell's direction, or the goal reached), fed by the
+    real steps only."""
+
+    min_count: int = Field(50, ge=1, description="Tries of a pair (s, a) before its outcomes "
+                           "can surprise.")
+    rare: float = Field(0.05, gt=0.0, le=1.0, description="A step surprises when its outcome "
+                        "had a share below `rare` of the pair's tries.")
+    drift: float = Field(0.5, ge=0.0, description="What an unsurprising step takes off the "
+                         "pair's CUSUM of surprises (each surprise adds 1).")
+    threshold: float = Field(4.0, gt=0.0, description="The CUSUM at which the pair's state is "
+                             "detected (its counts then restart).")
+
+
 class DetectorConfig(_Model):
     """The change detector of method PD (the paper's section 3 for `macd`)."""
 
-    kind: Literal["macd", "page_hinkley", "adwin", "oracle", "periodic", "random"] = Field(
+    kind: Literal["macd", "page_hinkley", "adwin", "oracle", "periodic", "random",
+                  "model"] = Field(
         "macd", description="macd: the paper's entropy-MACD; page_hinkley, adwin: rivals on the "
                             "same entropy samples; oracle: fires in the affected states at "
                             "oracle_at; periodic: fires in every state every period_episodes; "
                             "random: fires in every state at the start of an episode with "
-                            "probability `rate`. What firing does is the `reaction:` section "
-                            "(by default the paper's reset of Q(s, .) to its mean).")
+                            "probability `rate`; model: a real step contradicts the "
+                            "tabular model's counts (see `model`). What firing does is the "
+                            "`reaction:` section (by default the paper's reset of Q(s, .) to "
+                            "its mean).")
 
     theta_t: int = Field(5, ge=1, description="EMAs are updated once every theta_t entropy samples.")
     theta_m: float = Field(0.01, ge=0.0, description="Minimum rise of MACD at a detection.")
@@ -120,6 +138,7 @@ class DetectorConfig(_Model):
                                   "(in [0, 1], the default), in nats (natural log, unnormalised) or bits.")
     page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
     adwin: AdwinConfig = AdwinConfig()
+    model: ModelDetectorConfig = ModelDetectorConfig()
 
     @model_validator(mode="after")
     def _spans(self) -> DetectorConfig:
@@ -402,7 +421,8 @@ def resolve_layout_path(cfg: RunConfig, base_dir: Path) -> Path:
 #: Fields added after results were first keyed: left out of the hash at their default, so
 #: every config that does not use them keeps its hash (and its results their keys).
 _HASH_NEW_FIELDS = (("agent", "planning_steps"), ("agent", "kappa"), ("agent", "goal_target"),
-                    ("detector", "entropy"), ("detector", "rate"), ("reaction",))
+                    ("detector", "entropy"), ("detector", "rate"), ("detector", "model"),
+                    ("reaction",))
 
 
 def _drop_new_defaults(d: dict[str, Any]) -> None:

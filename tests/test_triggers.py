@@ -152,3 +152,65 @@ def test_plan_updates_reach_the_run_file_and_the_summaries(tmp_path, runs: tuple
     rows = summarize(t)
     assert rows[0]["plan_updates"] == int(res.plan_updates.sum())
     assert rows[0]["total_steps"] == int(res.steps.sum())
+
+
+# --- the model detector --------------------------------------------------------------------
+
+def _model(min_count: int = 20, rare: float = 0.05, drift: float = 0.5, threshold: float = 2.0
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    mcnt = np.zeros((1, 2, 1, R.N_OUTCOMES + 1))
+    rxi = np.zeros((1, R.N_RXI), dtype=np.int64)
+    rxf = np.zeros((1, R.N_RXF))
+    rxi[0, R.RX_MMIN] = min_count
+    rxf[0, R.RXF_MRARE], rxf[0, R.RXF_MDRIFT], rxf[0, R.RXF_MTHRESH] = rare, drift, threshold
+    return mcnt, rxi, rxf
+
+
+def test_outcome_bins_are_the_next_cells_direction_or_the_goal() -> None:
+    nx = 20
+    s = 5 * nx + 5
+    assert R.outcome_bin(nx, s, s, False) == 4  # stayed
+    assert R.outcome_bin(nx, s, s + 1, False) == 7  # di = +1, dj = 0
+    assert R.outcome_bin(nx, s, s - nx - 1, False) == 0  # di = dj = -1
+    assert R.outcome_bin(nx, s, s + nx, False) == 5
+    assert R.outcome_bin(nx, s, s + 1, True) == R.N_OUTCOMES - 1
+
+
+def test_model_detector_fires_when_a_surprise_repeats_and_then_forgets_the_pair() -> None:
+    mcnt, rxi, rxf = _model()
+
+    def step(o: int) -> bool:
+        return bool(R.model_contradiction(mcnt, rxi, rxf, 0, 0, 0, o))
+
+    def g() -> float:
+        return float(mcnt[0, 0, 0, R.N_OUTCOMES])
+
+    assert not any(step(7) for _ in range(20))  # the pair's usual outcome; 19 tries before
+    assert mcnt[0, 0, 0, 7] == 20 and g() == 0.0  # the last, nothing could surprise
+    assert not step(4) and g() == 1.0  # 0 of 20 tries had it: a surprise, CUSUM 1
+    assert not step(7) and g() == 0.5  # a usual step takes the drift off
+    assert not any(step(7) for _ in range(11)) and g() == 0.0
+    assert not step(4) and g() == 1.0  # 1 of 33 tries < 5 %: still a surprise
+    assert not step(4) and g() == 0.5  # 2 of 34 > 5 %: no longer
+    assert not step(1) and g() == 1.5  # a new outcome (0 of 35)
+    assert step(1)  # and again (1 of 36): 2.5 >= 2, a detection; the pair forgets
+    assert mcnt[0, 0, 0].tolist() == [0, 1] + [0] * (R.N_OUTCOMES - 1)
+    assert not any(step(2) for _ in range(19))  # fewer than min_count tries: no surprise
+    assert mcnt[0, 1].sum() == 0  # the other state untouched
+
+
+def test_model_detector_fires_a_planning_window_in_the_engine() -> None:
+    # the wall closes the short way at once (abrupt): the blocked moves surprise the model
+    base = {"episodes": 300, "change.start_episode": 150, "max_steps": 3000,
+            "agent.method": "PD", "change.kind": "abrupt",
+            "detector": {"kind": "model", "model": {"min_count": 10, "threshold": 2}},
+            "reaction": {"reset": "none", "plan_steps": 2, "plan_episodes": 1}}
+    for res in Engine(WorldSpec(LAYOUT), n_slots=2).run(
+            [make_spec(f"s{s}", s, base) for s in (0, 1)]):
+        det = res.detections > 0
+        assert det[150:].any()
+        # planning exactly in a detection's episode (after it) and in the one after
+        after = np.roll(det, 1) & ~det
+        assert np.all((res.plan_updates > 0) <= (det | after))
+        assert np.array_equal(res.plan_updates[after], 2 * res.steps[after])
+        assert res.plan_updates[det].sum() <= 2 * res.steps[det].sum()

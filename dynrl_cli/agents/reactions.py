@@ -49,14 +49,16 @@ import numpy as np
 from dynrl_cli.agents.qlearning import draw_from_weights, q_learned
 
 # rxi columns: settings, then the slot's bookkeeping
-# (RX_PUPD: the planning updates made so far in the current episode, every kind counted)
+# (RX_PUPD: the planning updates made so far in the current episode, every kind counted;
+# RX_MMIN: the model detector's min_count)
 (RX_ON, RX_RESET, RX_SCOPE, RX_RADIUS, RX_DUR, RX_UNIT, RX_TARGET, RX_REPLAN, RX_MODEL,
  RX_PLAN_N, RX_PCUR, RX_PLEN, RX_NOBS, RX_GOALBOOT, RX_PLAN_WIN, RX_PLAN_LEFT,
- RX_PUPD) = range(17)
-N_RXI = 17
+ RX_PUPD, RX_MMIN) = range(18)
+N_RXI = 18
 # rxf columns
-RXF_BOOST_TAU, RXF_BONUS, RXF_KAPPA, RXF_THETA, RXF_HSCALE, RXF_QINIT = range(6)
-N_RXF = 6
+(RXF_BOOST_TAU, RXF_BONUS, RXF_KAPPA, RXF_THETA, RXF_HSCALE, RXF_QINIT, RXF_MRARE, RXF_MDRIFT,
+ RXF_MTHRESH) = range(9)
+N_RXF = 9
 
 # RX_ON flags
 ON_REACT = 1  # the reaction to a detection is not the paper's: call on_detection
@@ -65,6 +67,7 @@ ON_TRACK = 4  # keep `last` (the bonus, Dyna-Q+)
 ON_MODEL = 8  # keep the tabular model (Dyna, replanning)
 ON_PLAN = 16  # Dyna planning after every real step
 ON_EPDECAY = 32  # boost / bonus counts down in episodes (else in visits)
+ON_MDET = 64  # the model detector: count each pair's outcomes, report a contradiction
 
 RESET_MEAN, RESET_ZERO, RESET_QINIT, RESET_MIN, RESET_NONE = 0, 1, 2, 3, 4
 RESETS = {"mean": RESET_MEAN, "zero": RESET_ZERO, "q_init": RESET_QINIT, "min": RESET_MIN,
@@ -79,6 +82,48 @@ METHOD_MODELS = {"DynaQ": MODEL_DYNA_Q, "DynaQPlus": MODEL_DYNA_QPLUS}
 ENTROPY_SCALES = {"normalised": 1.0, "nats": math.log(8.0), "bits": 3.0}
 
 UNSEEN, TERMINAL = -1, -2
+#: Outcome bins of the model detector: the next cell's offset (sign of di, sign of dj), 9
+#: bins, and the end of the episode (the goal reached).
+N_OUTCOMES = 10
+
+
+@nb.njit(cache=True, inline="always")
+def outcome_bin(nx: int, s: int, s2: int, term: bool) -> int:
+    """The outcome bin of a step from cell s to cell s2 (``term``: it reached the goal)."""
+    if term:
+        return N_OUTCOMES - 1
+    di = s2 % nx - s % nx
+    dj = s2 // nx - s // nx
+    return (min(1, max(-1, di)) + 1) * 3 + min(1, max(-1, dj)) + 1
+
+
+@nb.njit(cache=True)
+def model_contradiction(mcnt: np.ndarray, rxi: np.ndarray, rxf: np.ndarray, b: int, s: int,
+                        a: int, o: int) -> bool:
+    """The model detector's sequential test of one real step of (s, a) with outcome o.
+
+    ``mcnt[b, s, a]`` holds the pair's outcome counts (N_OUTCOMES) and its statistic g.
+    The step is *surprising* when the pair was tried at least ``min_count`` times and o
+    had a share below ``rare`` of them (the model says it hardly happens); g follows
+    g = max(0, g + 1) on a surprising step, max(0, g - drift) on any other, a CUSUM of
+    surprises. Returns True (a detection in s) when g reaches ``threshold``; the pair then
+    forgets its counts (its model restarts from the new outcome) and g. A rare outcome of
+    an unchanged room surprises once in a while; a change makes the same surprise repeat."""
+    row = mcnt[b, s, a]
+    n = 0.0
+    for k in range(N_OUTCOMES):
+        n += row[k]
+    surprise = n >= rxi[b, RX_MMIN] and row[o] < rxf[b, RXF_MRARE] * n
+    g = row[N_OUTCOMES]
+    g = g + 1.0 if surprise else max(0.0, g - rxf[b, RXF_MDRIFT])
+    if g >= rxf[b, RXF_MTHRESH]:
+        for k in range(N_OUTCOMES + 1):
+            row[k] = 0.0
+        row[o] = 1.0
+        return True
+    row[N_OUTCOMES] = g
+    row[o] += 1.0
+    return False
 
 
 @nb.njit(cache=True)

@@ -19,7 +19,7 @@ ALIASES = {"agent.method", "change.kind", "change.start_episode", "change.durati
 #: group key (e.g. a sweep's ``variant`` that just names the detector).
 MAYBE_REDUNDANT = ("variant", "detector.kind")
 #: Detectors in the order of tables and figures; ``none`` is QL.
-DETECTORS = ("none", "macd", "page_hinkley", "adwin", "oracle", "periodic", "random")
+DETECTORS = ("none", "macd", "page_hinkley", "adwin", "oracle", "periodic", "random", "model")
 #: The paper's two methods as (method, detector).
 PAPER_PAIRS = {("QL", "none"), ("PD", "macd")}
 #: Change kinds in the order of tables and figures.

@@ -152,6 +152,7 @@ class Engine:
         self.obs = np.zeros((B, S * A), dtype=np.int64)
         self.prio = np.zeros((B, S * A))
         self.punif = np.zeros((B, 1))
+        self.mcnt = np.zeros((B, S, A, R.N_OUTCOMES + 1))  # the model detector's counts
         self._plan_rngs: list[np.random.Generator | None] = [None] * B
         self._alloc_adwin(1)
         self.unif = np.zeros((B, RNG_BLOCK))
@@ -241,6 +242,7 @@ class Engine:
         self.m_s2[b] = R.UNSEEN
         self.m_r[b] = 0.0
         self.prio[b] = 0.0
+        self.mcnt[b] = 0
         n = planning_block(spec) if on & R.ON_PLAN else 0
         if n > self.punif.shape[1]:
             old = self.punif

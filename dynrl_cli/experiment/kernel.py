@@ -359,6 +359,14 @@ def advance(g: np.ndarray, segs: np.ndarray, st: tuple[np.ndarray, ...], unif: n
                     R.after_step(Q, pol_ok, rxi, rxf, last, m_s2, m_r, obs, punif, b, s, a,
                                  rew, s2, term, si[b, SI_STEPS_TOTAL], pf[b, PF_ALPHA],
                                  pf[b, PF_GAMMA])
+                    if on & R.ON_MDET and R.model_contradiction(
+                            st[33], rxi, rxf, b, s, a,
+                            R.outcome_bin(int(g[G_NX]), s, s2, reached)):  # the model detector
+                        if on & R.ON_REACT:
+                            _react(g, st, b, s, True)
+                        else:
+                            _reset_state(g, Q, pol_ok, b, s, pi[b, PI_RESET_TARGET])
+                        _record_detection(si, det_count, events, b, s)
                 taken += 1
                 if vis_flag[b, s] == 0:
                     vis_flag[b, s] = 1

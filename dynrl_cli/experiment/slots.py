@@ -38,9 +38,10 @@ RF_WALL, RF_ENTROPY = 0, 1
 N_RF = 2
 
 # detector kinds (method QL is DET_NONE)
-DET_NONE, DET_MACD, DET_PH, DET_ADWIN, DET_ORACLE, DET_PERIODIC, DET_RANDOM = range(7)
+DET_NONE, DET_MACD, DET_PH, DET_ADWIN, DET_ORACLE, DET_PERIODIC, DET_RANDOM, DET_MODEL = range(8)
 DET_KINDS = {"none": DET_NONE, "macd": DET_MACD, "page_hinkley": DET_PH, "adwin": DET_ADWIN,
-             "oracle": DET_ORACLE, "periodic": DET_PERIODIC, "random": DET_RANDOM}
+             "oracle": DET_ORACLE, "periodic": DET_PERIODIC, "random": DET_RANDOM,
+             "model": DET_MODEL}
 SAMPLE_GREEDY, SAMPLE_ALL = 0, 1
 TARGET_STATE, TARGET_INCOMING = 0, 1
 
@@ -49,7 +50,9 @@ STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count",
                 "vis_list", "rec_i", "rec_f", "snap_eps", "snap_q", "snap_det", "affected",
                 "ad_sc", "ad_tot", "ad_var", "ad_cur", "events", "pol", "pol_ok",
                 # reactions and the tabular model (dynrl_cli.agents.reactions)
-                "rxi", "rxf", "rcnt", "last", "m_s2", "m_r", "obs", "prio", "punif")
+                "rxi", "rxf", "rcnt", "last", "m_s2", "m_r", "obs", "prio", "punif",
+                # the model detector's outcome counts and statistic (B, S, A, reactions.N_OUTCOMES + 1)
+                "mcnt")
 
 # The policy cache ``pol`` (B, S, A + 3) of each state: the Boltzmann weights
 # exp((Q(s, a) - M) / tau) of its A actions, then their sum, M = max_a Q(s, a), and the
@@ -72,6 +75,6 @@ __all__ = [
     'PI_PH_MIN', 'PI_PH_MODE', 'PI_AD_CLOCK', 'PI_AD_MINLEN', 'PI_AD_GRACE', 'PI_AD_BOTH',
     'PI_ORACLE_EP', 'N_PI', 'RI_STEPS', 'RI_DET', 'RI_TRUNC', 'RI_PLAN', 'RI_TRIG', 'N_RI', 'RF_WALL',
     'RF_ENTROPY', 'N_RF', 'DET_NONE', 'DET_MACD', 'DET_PH', 'DET_ADWIN', 'DET_ORACLE',
-    'DET_PERIODIC', 'DET_RANDOM', 'DET_KINDS', 'SAMPLE_GREEDY', 'SAMPLE_ALL', 'TARGET_STATE',
+    'DET_PERIODIC', 'DET_RANDOM', 'DET_MODEL', 'DET_KINDS', 'SAMPLE_GREEDY', 'SAMPLE_ALL', 'TARGET_STATE',
     'TARGET_INCOMING', 'STATE_FIELDS', 'POL_Z', 'POL_M', 'POL_H'
 ]

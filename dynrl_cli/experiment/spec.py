@@ -177,6 +177,8 @@ def reaction_flags(spec: RunSpec) -> int:
             on |= R.ON_MODEL
         if rx.plan_steps > 0:
             on |= R.ON_MODEL | R.ON_PLAN
+        if spec.detector.kind == "model":
+            on |= R.ON_MODEL | R.ON_MDET
     elif spec.method in R.METHOD_MODELS:
         on |= R.ON_MODEL
         if spec.method == "DynaQPlus":
@@ -255,6 +257,9 @@ def pack_reaction(spec: RunSpec, rxi: np.ndarray, rxf: np.ndarray) -> int:
         rxi[R.RX_PLAN_N] = rx.plan_steps
         rxi[R.RX_PLAN_WIN] = rx.plan_episodes
     rxi[R.RX_GOALBOOT] = int(a.goal_target == "bootstrap")
+    rxi[R.RX_MMIN] = d.model.min_count
+    rxf[R.RXF_MRARE], rxf[R.RXF_MDRIFT] = d.model.rare, d.model.drift
+    rxf[R.RXF_MTHRESH] = d.model.threshold
     rxf[R.RXF_BOOST_TAU] = rx.boost_tau
     rxf[R.RXF_BONUS] = rx.bonus_kappa
     rxf[R.RXF_KAPPA] = a.kappa
