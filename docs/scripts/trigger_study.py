@@ -82,10 +82,10 @@ def load(folder: Path) -> dict[tuple[str, str, int], tuple[np.ndarray, np.ndarra
 def one_sided(diffs: np.ndarray) -> tuple[float, float, float, float]:
     """Mean paired difference, its 95% t interval, and the one-sided p of 'less than 0'."""
     r = paired_t(diffs)
-    p = r.p / 2 if r.estimate < 0 else 1 - r.p / 2
+    p = r.p / 2 if r.diff < 0 else 1 - r.p / 2
     if not math.isfinite(r.p):
         p = math.nan
-    return r.estimate, r.lo, r.hi, p
+    return r.diff, r.lo, r.hi, p
 
 
 def frontier(runs: dict, static: dict | None) -> list[dict[str, Any]]:
@@ -181,16 +181,13 @@ def verdicts(rows: list[dict[str, Any]], tst: list[dict[str, Any]]) -> list[dict
 
 
 def suggest_rates(rows: list[dict[str, Any]], window: int = 100) -> None:
-    print("\nrandom trigger rates matched to the detectors' duty cycle (window of "
-          f"{window} episodes after the trigger's own):")
-    for prefix in MATCH:
-        mine = [r for r in rows if r["row"].startswith(prefix + "_")]
-        if not mine:
-            continue
-        d = float(np.mean([r["duty"] for r in mine]))
+    print("\nrandom trigger rates matched to each detector row's duty cycle (the share of "
+          f"episodes it plans in, mean over the cells; a window of {window} episodes after the "
+          "trigger's own):")
+    for name in sorted({r["row"] for r in rows if r["row"].startswith(DETECTORS)}):
+        d = float(np.mean([r["duty"] for r in rows if r["row"] == name]))
         rate = 1 - (1 - min(d, 0.999)) ** (1 / (window + 1))
-        print(f"  {prefix}: duty {d:.3f} over {', '.join(sorted({r['row'] for r in mine}))} "
-              f"-> detector.rate {rate:.4f}")
+        print(f"  {name}: duty {d:.3f} -> detector.rate {rate:.4f}")
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
