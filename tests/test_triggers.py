@@ -214,3 +214,29 @@ def test_model_detector_fires_a_planning_window_in_the_engine() -> None:
         assert np.all((res.plan_updates > 0) <= (det | after))
         assert np.array_equal(res.plan_updates[after], 2 * res.steps[after])
         assert res.plan_updates[det].sum() <= 2 * res.steps[det].sum()
+
+
+def test_new_detector_fields_keep_old_config_hashes() -> None:
+    from dynrl_cli.config import RunConfig, config_hash
+
+    old = config_hash(RunConfig(), "x")
+    assert old == config_hash(RunConfig.model_validate(
+        {"detector": {"rate": 0.01, "model": {"min_count": 50, "threshold": 4.0}}}), "x")
+    assert old != config_hash(RunConfig.model_validate({"detector": {"rate": 0.02}}), "x")
+    assert old != config_hash(RunConfig.model_validate({"detector": {"model": {"rare": 0.1}}}), "x")
+
+
+@pytest.mark.parametrize("name", ["frontier", "static", "tune", "tune_static", "claim",
+                                  "claim_static"])
+def test_trigger_study_sweeps_validate(name: str) -> None:
+    from dynrl_cli.experiment.sweep import load_sweep
+
+    path = PAPER_LAYOUT.parents[1] / "react" / "triggers" / f"{name}.yaml"
+    runs = load_sweep(path).runs()
+    seeds = {r.spec.seed for r in runs}
+    assert seeds == (set(range(20)) if name.startswith("tune") else set(range(20, 40)))
+    static = "static" in name
+    assert {r.spec.change.kind == "none" for r in runs} == {static}
+    # every random trigger's rate is one of the rows' own
+    rates = {r.spec.detector.rate for r in runs if r.spec.detector_name == "random"}
+    assert rates and all(0 < x < 0.05 for x in rates)

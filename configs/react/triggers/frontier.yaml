@@ -14,11 +14,7 @@
 #   random_ph, _adwin, _macd, _model: the same at the rate matched to that detector's
 #                         duty cycle (the share of episodes it plans in), measured on the
 #                         tuning seeds 0-19 (docs/beyond.md)
-#   random_ph: {detector.kind: random, detector.rate: 0.0077, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_adwin: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_macd: {detector.kind: random, detector.rate: 0.0088, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_model: {detector.kind: random, detector.rate: 0.0082, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  periodic:             a window of 100 episodes every 400 episodes, reset none
+#   periodic:             a window of 100 episodes every 400 episodes, reset none
 #   ph_, adwin_, macd_ none / mean: the entropy detectors' windows of 100 episodes, each
 #                         detection re-opening it, Q(s, .) kept (none) or reset to its mean
 #   model_none:           the model detector (a real step contradicts the tabular model's
@@ -50,6 +46,10 @@ variants:
   random_0.003: {detector.kind: random, detector.rate: 0.003, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   random_0.01: {detector.kind: random, detector.rate: 0.01, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   random_0.03: {detector.kind: random, detector.rate: 0.03, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_ph: {detector.kind: random, detector.rate: 0.0077, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_adwin: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_macd: {detector.kind: random, detector.rate: 0.0088, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_model: {detector.kind: random, detector.rate: 0.0082, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   periodic: {detector.kind: periodic, detector.period_episodes: 400, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   ph_none: {detector.kind: page_hinkley, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   ph_mean: {detector.kind: page_hinkley, reaction.reset: mean, reaction.plan_steps: 20, reaction.plan_episodes: 100}
