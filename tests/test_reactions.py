@@ -527,5 +527,5 @@ def test_react_config_is_ours_and_uses_a_real_detector() -> None:
     text = (REPO_CONFIGS / "react.yaml").read_text()
     assert text.startswith("# OURS, NOT THE PAPER'S")
     cfg, _ = load_run_config(REPO_CONFIGS / "react.yaml")
-    assert cfg.agent.method == "PD" and cfg.detector.kind not in ("oracle", "periodic")
+    assert cfg.agent.method == "PD" and cfg.detector.kind not in ("oracle", "periodic", "random")
     assert cfg.change.start_episode == 1500 and cfg.episodes == 2500
