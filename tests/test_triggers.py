@@ -210,7 +210,8 @@ def test_model_detector_fires_a_planning_window_in_the_engine() -> None:
         det = res.detections > 0
         assert det[150:].any()
         # planning exactly in a detection's episode (after it) and in the one after
-        after = np.roll(det, 1) & ~det
+        after = np.zeros_like(det)
+        after[1:] = det[:-1] & ~det[1:]
         assert np.all((res.plan_updates > 0) <= (det | after))
         assert np.array_equal(res.plan_updates[after], 2 * res.steps[after])
         assert res.plan_updates[det].sum() <= 2 * res.steps[det].sum()
