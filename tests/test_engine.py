@@ -170,13 +170,14 @@ def test_a_run_built_by_hand_is_the_default_config_run() -> None:
 _DETECTOR_ALT: dict[str, list[object]] = {
     "theta_t": [3], "theta_m": [0.05], "ema_short": [5], "ema_long": [40], "signal": [4],
     "signal_kind": ["ema"], "feed": ["mean"], "reset_history": [True],
-    "kind": ["page_hinkley", "adwin", "oracle", "periodic"], "sample": ["all"],
+    "kind": ["page_hinkley", "adwin", "oracle", "periodic", "random", "model"], "sample": ["all"],
     "reset_target": ["state_and_incoming"], "period_episodes": [2],
     "page_hinkley.min_instances": [5], "page_hinkley.delta": [0.1],
     "page_hinkley.threshold": [0.2], "page_hinkley.alpha": [0.9], "page_hinkley.mode": ["both"],
     "adwin.delta": [0.1], "adwin.clock": [4], "adwin.min_window_length": [2],
     "adwin.grace_period": [3], "adwin.direction": ["both"], "oracle_at": ["end"],
-    "entropy": ["bits"]}
+    "entropy": ["bits"], "rate": [0.5], "model.min_count": [3], "model.rare": [0.2],
+    "model.drift": [0.1], "model.threshold": [1.0]}
 
 
 def _leaves(d: dict, prefix: str = "") -> list[str]:

@@ -25,7 +25,7 @@ Writes docs/figures/react/frontier.csv, frontier_tests.csv and frontier.png; pri
 tables in Markdown. ``--rates`` prints, for each detector row, the random trigger rate
 whose window (of the same length) would plan in the same share of episodes.
 
-    python docs/scripts/trigger_study.py [--frontier DIR] [--static DIR] [--rates]
+    python docs/scripts/trigger_study.py [--frontier DIR ...] [--static DIR ...] [--rates]
 """
 
 from __future__ import annotations
@@ -68,9 +68,10 @@ def family(row: str) -> str:
     return "detector"
 
 
-def load(folder: Path) -> dict[tuple[str, str, int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(variant, kind, start) -> (seeds, steps (R, E), plan_updates (R, E))."""
-    df = dynrl_cli.load_results(folder, columns=COLUMNS)
+def load(folders: list[Path]) -> dict[tuple[str, str, int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(variant, kind, start) -> (seeds, steps (R, E), plan_updates (R, E)), from the runs
+    of one or more folders (the same sweep run for different seeds, say)."""
+    df = dynrl_cli.load_results(folders, columns=COLUMNS)
     out = {}
     for (v, k, s), g in df.groupby(["variant", "change_kind", "change_start"], sort=True):
         st = g.pivot(index="seed", columns="episode", values="steps")
@@ -270,13 +271,13 @@ def figure(rows: list[dict[str, Any]], path: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--frontier", type=Path, default=ROOT / "results" / "triggers-frontier")
-    ap.add_argument("--static", type=Path, default=ROOT / "results" / "triggers-static")
+    ap.add_argument("--frontier", type=Path, nargs="+", default=[ROOT / "results" / "triggers-frontier"])
+    ap.add_argument("--static", type=Path, nargs="+", default=[ROOT / "results" / "triggers-static"])
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--rates", action="store_true", help="print the duty-matched random rates")
     args = ap.parse_args()
     runs = load(args.frontier)
-    static = load(args.static) if (args.static / "runs").is_dir() else None
+    static = load(args.static) if all((d / "runs").is_dir() for d in args.static) else None
     rows = frontier(runs, static)
     tst = tests(rows)
     ver = verdicts(rows, tst)

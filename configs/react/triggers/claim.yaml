@@ -1,8 +1,8 @@
 # The part of frontier.yaml that the claims of docs/beyond.md need, run on fresh seeds:
-# QL, Dyna-Q with k in {2, 5, 10, 15, 20}, the two detector rows chosen on the tuning
-# seeds (the model detector and ADWIN, each opening a window of 100 episodes of 20
-# planning updates per step, reset none) and the random trigger matched to each one's
-# duty cycle (measured on seeds 0-3 of tune.yaml). Its no-change twin: claim_static.yaml.
+# QL, Dyna-Q with k in {2, 5, 10, 15, 20}, the detector row chosen on the tuning seeds
+# (the model detector opening a window of 100 episodes of 20 planning updates per step,
+# reset none) and the random trigger matched to its duty cycle (0.175 of the episodes on
+# seeds 0-3 of tune.yaml: rate 0.0019). Its no-change twin: claim_static.yaml.
 #
 #   dynrl sweep --config configs/react/triggers/claim.yaml          # -> results/triggers-claim/
 #   dynrl sweep --config configs/react/triggers/claim_static.yaml   # -> results/triggers-claim-static/
@@ -18,9 +18,7 @@ variants:
   dynaq15: {agent.method: DynaQ, agent.planning_steps: 15}
   dynaq20: {agent.method: DynaQ, agent.planning_steps: 20}
   model_none: {detector.kind: model, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_model: {detector.kind: random, detector.rate: 0.0082, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  adwin_none: {detector.kind: adwin, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_adwin: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_model: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
 grid:
   change.kind: [extend, goal]
   change.start_episode: [500, 1500]

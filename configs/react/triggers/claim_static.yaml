@@ -7,9 +7,7 @@ name: triggers-claim-static
 base: ../../pd.yaml
 variants:
   model_none: {detector.kind: model, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_model: {detector.kind: random, detector.rate: 0.0082, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  adwin_none: {detector.kind: adwin, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_adwin: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_model: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
 grid:
   change.kind: [none]
 seeds: [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39]

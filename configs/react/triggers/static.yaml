@@ -20,10 +20,10 @@ variants:
   random_0.003: {detector.kind: random, detector.rate: 0.003, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   random_0.01: {detector.kind: random, detector.rate: 0.01, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   random_0.03: {detector.kind: random, detector.rate: 0.03, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_ph: {detector.kind: random, detector.rate: 0.0077, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_adwin: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_macd: {detector.kind: random, detector.rate: 0.0088, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
-  random_model: {detector.kind: random, detector.rate: 0.0082, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_ph: {detector.kind: random, detector.rate: 0.0067, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_adwin: {detector.kind: random, detector.rate: 0.0024, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_macd: {detector.kind: random, detector.rate: 0.0098, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
+  random_model: {detector.kind: random, detector.rate: 0.0019, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   periodic: {detector.kind: periodic, detector.period_episodes: 400, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   ph_none: {detector.kind: page_hinkley, reaction.reset: none, reaction.plan_steps: 20, reaction.plan_episodes: 100}
   ph_mean: {detector.kind: page_hinkley, reaction.reset: mean, reaction.plan_steps: 20, reaction.plan_episodes: 100}
