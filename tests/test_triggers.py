@@ -228,7 +228,7 @@ def test_new_detector_fields_keep_old_config_hashes() -> None:
 
 
 @pytest.mark.parametrize("name", ["frontier", "static", "tune", "tune_static", "claim",
-                                  "claim_static"])
+                                  "claim_static", "rest", "rest_static"])
 def test_trigger_study_sweeps_validate(name: str) -> None:
     from dynrl_cli.experiment.sweep import load_sweep
 
@@ -240,4 +240,4 @@ def test_trigger_study_sweeps_validate(name: str) -> None:
     assert {r.spec.change.kind == "none" for r in runs} == {static}
     # every random trigger's rate is one of the rows' own
     rates = {r.spec.detector.rate for r in runs if r.spec.detector_name == "random"}
-    assert rates and all(0 < x < 0.05 for x in rates)
+    assert all(0 < x < 0.05 for x in rates) and (rates or name == "rest_static")

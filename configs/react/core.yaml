@@ -7,7 +7,7 @@
 #   ph_zero:       Page-Hinkley, reset Q(s, .) to 0
 #   ph_r1min:      Page-Hinkley, every cell within 1 cell reset to its minimum
 #   ph_plan20:     Page-Hinkley, the paper's reset plus a planning window (20 Dyna-Q
-#                  updates per step for 100 episodes): configs/react.yaml, ours
+#                  updates per step for 100 episodes): the former configs/react.yaml
 #   macd_plan20:   the paper's detector with the same planning window
 #   oracle_paper:  the affected states reset to their mean at closure (a perfect detector)
 #   oracle_plan20: the same oracle opening the planning window

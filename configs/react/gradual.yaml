@@ -3,7 +3,7 @@
 # the right-hand gap closes), so Q-learning can re-converge. Changes at 500 and 1500
 # (two starts, so that `dynrl findings results/react-gradual` can judge findings 1-3).
 # QL, the paper's PD, Page-Hinkley with 20 planning updates per step for 100 episodes
-# after a detection (configs/react.yaml), the same fired by the oracle, and Dyna-Q.
+# after a detection (the former configs/react.yaml), the same fired by the oracle, and Dyna-Q.
 # 5 methods x 2 starts x 20 seeds = 200 runs of 2500 episodes.
 #
 #   dynrl sweep --config configs/react/gradual.yaml       # -> results/react-gradual/
