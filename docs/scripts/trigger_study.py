@@ -174,10 +174,11 @@ def verdicts(rows: list[dict[str, Any]], tst: list[dict[str, Any]]) -> list[dict
             if ts and has_random and all(t["p_holm"] < 0.05 and t["diff"] < 0 for t in ts):
                 won.append(f"{cell[0]}@{cell[1]}")
         pre = max(r["pre_ratio"] for r in mine)
-        duty = float(np.nanmax([r["static_duty"] for r in mine]))
+        sd = [r["static_duty"] for r in mine if not math.isnan(r["static_duty"])]
+        duty = max(sd) if sd else math.nan
         out.append({"row": name, "cells_won": len(won), "won": " ".join(won), "worst_pre_ratio": pre,
                     "static_duty": duty,
-                    "goal": len(won) >= 3 and pre <= 1.10 and duty <= 0.10})
+                    "goal": bool(len(won) >= 3 and pre <= 1.10 and duty <= 0.10)})
     return out
 
 
@@ -203,14 +204,15 @@ def print_tables(rows: list[dict[str, Any]], tst: list[dict[str, Any]], ver: lis
     for kind, start in sorted({(r["change_kind"], r["change_start"]) for r in rows}):
         rs = sorted((r for r in rows if (r["change_kind"], r["change_start"]) == (kind, start)),
                     key=lambda r: r["updates_per_1000"])
-        print(f"\n#### `{kind}` at t_ES = {start} ({rs[0]['seeds']} seeds; QL's excess "
+        print(f"\n#### `{kind}` at t_ES = {start} (QL's excess "
               f"{rs[0]['ql_excess']:.1f} steps per episode)\n")
-        print("| row | updates / 1000 ep. | duty | excess ratio to QL [95%] | pre-change / QL's | "
+        print("| row | seeds | updates / 1000 ep. | duty | excess ratio to QL [95%] | pre-change / QL's | "
               "static duty (ep. 1000+) |")
-        print("|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|")
         for r in rs:
             sd = "" if math.isnan(r["static_duty"]) else f"{r['static_duty']:.2f}"
-            print(f"| {r['row']} | {r['updates_per_1000'] / 1e6:.2f} M | {r['duty']:.2f} | {r['ratio']:.3f} "
+            print(f"| {r['row']} | {r['seeds']} | {r['updates_per_1000'] / 1e6:.2f} M | {r['duty']:.2f} | "
+                  f"{r['ratio']:.3f} "
                   f"[{r['ratio_lo']:.3f}, {r['ratio_hi']:.3f}] | {r['pre_ratio']:.2f} | {sd} |")
     print("\n#### Paired tests (excess of the row minus the comparator, steps per episode; one-sided, "
           "Holm over each row's tests)\n")

@@ -34,6 +34,11 @@ Reactions (applied to every state of the scope: the detected state, the states w
   switched on for ``plan_episodes`` episodes by a detection (``RX_PLAN_WIN`` > 0; with 0,
   as for Dyna-Q itself, planning is always on).
 
+The *model detector* (``detector.kind: model``, :func:`model_contradiction`) also lives
+here: ``mcnt`` (B, S, A, N_OUTCOMES + 1) counts each pair's outcomes over the real steps
+and keeps its CUSUM of surprises. ``rxi[b, RX_PUPD]`` counts the planning updates of the
+current episode (every kind: Dyna's, a window's, replanning's), the ``plan_updates`` record.
+
 Boosted and bonus draws never use (nor leave) a valid policy-cache row: they write their
 own weights into ``pol[b, s]`` and clear ``pol_ok[b, s]``, so the cache (and the entropy
 the detector sees) keeps describing the Boltzmann policy of Q at the agent's tau.

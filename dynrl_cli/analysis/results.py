@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 #: Per-episode columns: never constant in a run, never in the index.
-CURVE_COLUMNS = ("episode", "steps", "detections", "truncated", "wall_end_x", "entropy")
+CURVE_COLUMNS = ("episode", "steps", "detections", "truncated", "wall_end_x", "entropy",
+                 "plan_updates")
 
 
 def run_files(folder: str | Path) -> list[Path]:

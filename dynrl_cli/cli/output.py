@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 
 WINDOW = 100
 SUMMARY_COLUMNS = ["run_key", "method", "change_kind", "change_start", "change_duration", "seed",
-                   "episode", "steps", "detections", "truncated"]
+                   "episode", "steps", "detections", "truncated", "plan_updates"]
 
 
 def _num(v: Any) -> Any:
@@ -65,13 +65,14 @@ def run_summary(outcome: RunOutcome, json_out: bool) -> None:
     t = Table(title=f"mean steps per episode over runs, in windows of {WINDOW} episodes",
               title_justify="left")
     for name in ("method", "change", "start", "runs", "before", "after start", "after end",
-                 "last", "det/run", "trunc", "agent steps"):
+                 "last", "det/run", "trunc", "agent steps", "plan updates"):
         t.add_column(name, justify="left" if name in ("method", "change") else "right")
     for r in rows:
         t.add_row(r["method"], r["change_kind"], str(r["change_start"]), str(r["runs"]),
                   _fmt(r["steps_before"]), _fmt(r["steps_after_start"]),
                   _fmt(r["steps_after_end"]), _fmt(r["steps_last"]),
-                  _fmt(r["detections_per_run"]), str(r["truncated"]), f"{r['total_steps']:,}")
+                  _fmt(r["detections_per_run"]), str(r["truncated"]), f"{r['total_steps']:,}",
+                  f"{r['plan_updates']:,}")
     _print_table(t)
     if outcome.steps:
         typer.echo(f"{outcome.steps:,} agent steps in {outcome.seconds:.1f} s ({rate:,.0f}/s); "
