@@ -222,6 +222,8 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
     row["area_window_episodes"] = p.area_window
     row["detected_runs"] = int(np.isfinite(sc.delay).sum())
     row["truncated_total"] = int(g.truncated.sum())
+    row["real_steps"] = int(g.steps.sum())
+    row["plan_updates"] = plan_updates_total(res, g)
     row["window_end"] = change_window(g, p)[1] if changed else math.nan
     row["affected_states"] = int(res.affected(g.kind, g.layout_path).sum()) if changed else 0
     row["delay_source"] = sc.source
@@ -230,6 +232,18 @@ def summary_row(res: Results, g: Group, p: MetricParams, varying: Sequence[str],
                          "snapshots at the window's ends" if sc.null_exact else
                          "snapshots around the window (a superset of its visits)")
     return row
+
+
+def plan_updates_total(res: Results, g: Group) -> float:
+    """The planning updates of all runs of ``g`` (the ``plan_updates`` column summed over
+    runs and episodes); NaN when a run file predates the column."""
+    import pyarrow as pa
+
+    try:
+        got = res.curves(g.run_keys, g.episodes, ("plan_updates",))
+    except (KeyError, pa.ArrowException):
+        return math.nan
+    return float(got["plan_updates"].sum())
 
 
 def summarize(res: Results, groups: Sequence[Group], p: MetricParams,
