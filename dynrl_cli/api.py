@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import difflib
 import json
+import math
 import re
 import tempfile
 import time
@@ -41,13 +42,54 @@ def _quiet_echo(_msg: str) -> None:
     return None
 
 
+def plain_value(value: Any, where: str) -> Any:
+    """``value`` as the plain YAML value it stands for: a numpy scalar as its number, a
+    ``Path`` as its text, a tuple or numpy array as a list; a set is refused (it has no
+    order), as is any other object.
+
+    Raises:
+        ConfigError: naming ``where``.
+    """
+    from dynrl_cli.config import ConfigError
+    from dynrl_cli.yamlio import show
+
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, Mapping):
+        return {str(k): plain_value(v, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, set | frozenset):
+        raise ConfigError(f"{where}: a set has no order; give a list (got {show(value)})")
+    if isinstance(value, list | tuple):
+        return [plain_value(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover - a core dependency
+        np = None  # type: ignore[assignment]
+    if np is not None and isinstance(value, np.generic):
+        return plain_value(value.item(), where)
+    if np is not None and isinstance(value, np.ndarray):
+        return plain_value(value.tolist(), where)
+    raise ConfigError(f"{where}: {type(value).__name__} is not a config value; give a number, "
+                      f"text, a flag or a list (got {show(value)})")
+
+
+def _yaml_text(value: Any) -> str:
+    """A plain value as YAML text that reads back as the same value (JSON, with the
+    non-finite floats in YAML's words so that they are refused as such)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
+    return json.dumps(value)
+
+
 def override_strings(overrides: Overrides) -> list[str]:
-    """``overrides`` as ``--set`` strings: a mapping's values are written as JSON, which
-    YAML reads back as the same value."""
+    """``overrides`` as ``--set`` strings: a mapping's values (made plain by
+    :func:`plain_value`) are written as JSON, which YAML reads back as the same value."""
     if overrides is None:
         return []
     if isinstance(overrides, Mapping):
-        return [f"{k}={json.dumps(v)}" for k, v in overrides.items()]
+        return [f"{k}={_yaml_text(plain_value(v, f'overrides[{k!r}]'))}" for k, v in overrides.items()]
     if isinstance(overrides, str):
         return [overrides]
     return [str(o) for o in overrides]
@@ -116,7 +158,9 @@ def _validate(data: dict[str, Any], where: str, sets: list[str]) -> RunConfig:
         if len(lines) == len(errors):
             for i, e in enumerate(errors):
                 loc = ".".join(str(x) for x in e["loc"])
-                key = next((k for k in reversed(keys) if loc == k or loc.startswith(k + ".")), None)
+                # the --set names this field, a key in it, or goes through it (an unknown section)
+                key = next((k for k in reversed(keys) if loc == k or loc.startswith(k + ".")
+                            or k.startswith(loc + ".")), None)
                 if key is not None and lines[i].startswith(where + ": "):
                     rest = lines[i][len(where) + 2:]
                     if rest.startswith(key + ": "):  # the key is the field: name it once
@@ -136,7 +180,7 @@ def load_config(config: str | Path | Mapping[str, Any], overrides: Overrides = N
 
     sets = override_strings(overrides)
     if isinstance(config, Mapping):
-        data, where, base = dict(config), "config", Path.cwd()
+        data, where, base = plain_value(dict(config), "config"), "config", Path.cwd()
     else:
         p = Path(config)
         data, where, base = read_yaml(p), str(p), p.resolve().parent
@@ -178,7 +222,7 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
         RunInterrupted: on Ctrl-C (or SIGTERM in the CLI), with what is saved.
     """
     from dynrl_cli import __version__
-    from dynrl_cli.config import config_warnings
+    from dynrl_cli.config import checked_path, config_warnings
     from dynrl_cli.experiment import runner, store
     from dynrl_cli.experiment.parallel import write_run
     from dynrl_cli.progress import EpisodeProgress
@@ -188,7 +232,7 @@ def run_to_dir(config: str | Path | Mapping[str, Any], *, overrides: Overrides =
     prep = runner.prepare(cfg, base)
     for w in config_warnings(cfg) + layout_warnings(prep.layout, f"layout {prep.layout_path.name}"):
         echo(f"warning: {w}")
-    out_p = Path(out) if out is not None else Path("results") / f"{cfg.name}-{prep.hash}"
+    out_p = checked_path(out) if out is not None else Path("results") / f"{cfg.name}-{prep.hash}"
     saved = {"dynrl_version": __version__, "config_hash": prep.hash, "config": prep.resolved()}
     store.check_results_dir(out_p, saved, force)  # before the runs are built, nothing created
     runs = prep.runs()
@@ -276,11 +320,12 @@ def _sweep_file(config: str | Path | Mapping[str, Any]) -> Iterator[Path]:
         return
     import yaml
 
-    data = dict(config)
+    data = plain_value(dict(config), "config")
     if isinstance(data.get("base"), str) and not Path(data["base"]).is_absolute():
         data["base"] = str((Path.cwd() / data["base"]).resolve())
     with tempfile.TemporaryDirectory(prefix="dynrl-sweep-") as d:
-        p = Path(d) / f"{data.get('name') or 'sweep'}.yaml"
+        # a fixed file name: the sweep's name is checked by the loader, never used as a path
+        p = Path(d) / "sweep.yaml"
         p.write_text(yaml.safe_dump(data, sort_keys=False))
         yield p
 
@@ -307,7 +352,8 @@ def _name_sets(message: str, sets: list[str]) -> str:
     for line in message.split("\n"):
         m = re.match(r"^.+ with --set: (?P<loc>[A-Za-z0-9_.]+): (?P<rest>.*)$", line)
         key = None if m is None else next(
-            (k for k in reversed(keys) if m["loc"] == k or m["loc"].startswith(k + ".")), None)
+            (k for k in reversed(keys) if m["loc"] == k or m["loc"].startswith(k + ".")
+             or k.startswith(m["loc"] + ".")), None)
         if m is not None and key is not None:
             line = f"--set {key}: " + (m["rest"] if m["loc"] == key else f"{m['loc']}: {m['rest']}")
         out.append(line)
@@ -324,7 +370,7 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
         ConfigError, LayoutError, ResultsDirError, SweepError: bad input, a folder that
             holds other results, a failed worker or cluster.
     """
-    from dynrl_cli.config import config_warnings
+    from dynrl_cli.config import checked_path, config_warnings
     from dynrl_cli.experiment import parallel, runner, store
     from dynrl_cli.experiment import sweep as sweep_mod
     from dynrl_cli.progress import EpisodeProgress
@@ -339,7 +385,7 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
                 warned.add(w)
                 echo(f"warning: grid point ({p.label() or 'base'}): {w}" if p.values and
                      w.startswith("change") else f"warning: {w}")
-    out_p = Path(out) if out is not None else Path("results") / sw.name
+    out_p = checked_path(out) if out is not None else Path("results") / sw.name
     sweep_mod.check_dir(out_p, sw, force)
     client: Any = None
     if scheduler is not None:

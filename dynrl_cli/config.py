@@ -23,6 +23,10 @@ from dynrl_cli.yamlio import YamlError, parse_yaml, read_yaml_file, show
 MAX_SEED = 2**63 - 1
 #: Largest episode number or step count a config may name.
 MAX_COUNT = 1_000_000_000
+#: Most snapshot episodes a config may list (``record.snapshot_episodes``).
+MAX_SNAPSHOTS = 10_000
+#: Most memory the snapshots of the runs computed at once may take, in bytes.
+MAX_SNAPSHOT_BYTES = 2**30
 
 
 class ConfigError(ValueError):
@@ -199,8 +203,10 @@ class RecordConfig(_Model):
     """What a run saves besides the per-episode table."""
 
     snapshot_episodes: list[int] | None = Field(
-        None, description="Episodes after which Q-table and per-state detections are saved; "
-                          "default: before the change, at its end, and the last episode.")
+        None, max_length=MAX_SNAPSHOTS,
+        description="Episodes after which Q-table and per-state detections are saved; "
+                    "default: before the change, at its end, and the last episode. At most "
+                    "10,000, and their Q-tables must fit in 1 GB for the runs computed at once.")
 
 
 class RunConfig(_Model):
@@ -262,6 +268,46 @@ def name_problem(name: str) -> str | None:
     return None
 
 
+#: Longest file or folder name (one path component) most file systems take, in bytes.
+MAX_NAME_BYTES = 255
+#: Longest path the package writes to, in bytes.
+MAX_PATH_BYTES = 4000
+
+
+def path_problem(raw: str) -> str | None:
+    """Why ``raw`` cannot name a file or folder to write, or None when it can.
+
+    Refused before anything is written: an empty path (it would be the working
+    directory), a NUL character, a leading ``~`` (a quoted tilde is not expanded by the
+    shell, so it would make a folder named ``~`` here), and names longer than the file
+    system takes.
+    """
+    if not raw.strip():
+        return "is empty; name a folder or file (use . for the working directory)"
+    if "\0" in raw:
+        return "holds a NUL character"
+    if raw.startswith("~"):
+        return ("starts with '~', which is not expanded here (a quoted ~ reaches dynrl as it "
+                "is); write the full path, e.g. $HOME/...")
+    if len(raw.encode(errors="surrogateescape")) > MAX_PATH_BYTES:
+        return f"is longer than {MAX_PATH_BYTES} bytes"
+    for part in Path(raw).parts:
+        if len(part.encode(errors="surrogateescape")) > MAX_NAME_BYTES:
+            return f"has a name longer than {MAX_NAME_BYTES} bytes ({show(part)})"
+    return None
+
+
+def checked_path(raw: str | Path, what: str = "--out") -> Path:
+    """``raw`` as a Path, after :func:`path_problem`; ConfigError naming ``what``."""
+    text = str(raw) if isinstance(raw, Path) else raw
+    if not isinstance(text, str):
+        raise ConfigError(f"{what}: needs a path (got {show(raw)})")
+    problem = path_problem(text)
+    if problem:
+        raise ConfigError(f"{what} {show(text)}: {problem}")
+    return Path(text)
+
+
 def format_validation_error(exc: ValidationError, where: str, key: str | None = None) -> str:
     """Pydantic errors as one line each: ``WHERE: FIELD: PROBLEM (got VALUE)``.
 
@@ -284,7 +330,7 @@ def format_validation_error(exc: ValidationError, where: str, key: str | None = 
 def read_yaml(path: Path) -> dict[str, Any]:
     """Read a YAML mapping, raising ConfigError with the file name on any problem
     (an empty file gives an empty mapping)."""
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"config file not found: {path}")
     try:
         data = read_yaml_file(path)

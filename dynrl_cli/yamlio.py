@@ -15,7 +15,10 @@ Problems raise :class:`YamlError` with one message wording for the whole package
 
 from __future__ import annotations
 
+import os
+import re
 import reprlib
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -56,12 +59,44 @@ def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dic
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
+# YAML 1.1 (PyYAML) reads a float only with a dot and a signed exponent: 1e-3, 1.0e300 and
+# 1e-05 (what json.dumps and repr write) would be strings. Read them as YAML 1.2 does.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 
 
-def _expanded_size(root: yaml.Node) -> int:
-    """Nodes of the document with every alias expanded (capped just above MAX_NODES),
+def _distinct_nodes(root: yaml.Node) -> int:
+    """Nodes of the document as written (an alias counts once, as the node it names)."""
+    seen: set[int] = set()
+    todo = [root]
+    while todo:
+        node = todo.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.SequenceNode):
+            todo.extend(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                todo += [k, v]
+    return len(seen)
+
+
+def _alias_growth(root: yaml.Node) -> int:
+    """How many values the aliases add when expanded (capped just above MAX_NODES): the
+    expanded size less the nodes as written, so a large plain file is not mistaken for
+    one whose aliases explode."""
+    written = _distinct_nodes(root)
+    return _expanded_size(root, MAX_NODES + written) - written
+
+
+def _expanded_size(root: yaml.Node, cap: int = MAX_NODES) -> int:
+    """Nodes of the document with every alias expanded (capped just above ``cap``),
     computed on the node graph in linear time (an alias is the same node object)."""
     memo: dict[int, int] = {}
+    MAX_NODES = cap  # noqa: N806 - the cap, under the module constant's name
 
     def size(node: yaml.Node, depth: int) -> int:
         if depth > MAX_DEPTH:
@@ -99,7 +134,7 @@ def parse_yaml(text: str, what: str) -> Any:
         node = loader.get_single_node()
         if node is None:
             return None
-        too_big = _expanded_size(node) > MAX_NODES
+        too_big = _alias_growth(node) > MAX_NODES
         if not too_big:
             return loader.construct_document(node)
     except yaml.YAMLError as exc:
@@ -118,13 +153,31 @@ def parse_yaml(text: str, what: str) -> Any:
                     f"{MAX_NODES:,} values")
 
 
+#: Largest YAML file read, in bytes.
+MAX_FILE_BYTES = 64 * 2**20
+
+
 def read_text(path: Path, what: str | None = None) -> str:
     """The text of ``path``; YamlError when it is not a readable text file."""
     what = what or str(path)
     try:
-        raw = path.read_bytes()
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; only regular files are read
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError as exc:
         raise YamlError(f"cannot read {what}: {exc.strerror or exc}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket")
+        raise YamlError(f"{what} is not a regular file ({kind}); give a YAML file")
+    with os.fdopen(fd, "rb") as fh:
+        if st.st_size > MAX_FILE_BYTES:
+            raise YamlError(f"{what} is larger than {MAX_FILE_BYTES // 2**20} MB; not a config file")
+        try:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+        except OSError as exc:
+            raise YamlError(f"cannot read {what}: {exc.strerror or exc}") from None
     if b"\0" in raw:
         raise YamlError(f"{what} is not a text file")
     try:

@@ -241,8 +241,10 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
                    ["n.yaml is not valid YAML: nested too deeply"]),
     "`FILE is not a text file`": lambda c: (c.cli("config", "show", c.file("bin.yaml", b"\0\1\2\xff")),
                                             ["bin.yaml is not a text file"]),
-    "`cannot read FILE: ...`": lambda c: (_raised(lambda: __import__("dynrl_cli.yamlio").yamlio.read_text(c.tmp)),
-                                          ["cannot read "]),
+    "`cannot read FILE: ...`": lambda c: (_raised(lambda: __import__("dynrl_cli.yamlio").yamlio.read_text(
+        c.file("plain", "x") / "under-a-file.yaml")), ["cannot read ", "Not a directory"]),
+    "`FILE is not a regular file (a FIFO); give a YAML file`": lambda c: (c.cli("config", "show", "/dev/zero"),
+                                                                       ["/dev/zero is not a regular file (a device)"]),
     "`FILE must hold a mapping of keys to values`":
         lambda c: (c.cli("config", "show", c.file("list.yaml", "- 1\n")), ["must hold a mapping of keys to values"]),
     "`FILE is empty; write at least one key ...`":

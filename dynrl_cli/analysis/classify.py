@@ -15,6 +15,7 @@ the curve's own noise. Definitions and defaults: ``docs/metrics.md``. Pure numpy
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -59,6 +60,10 @@ class ClassifyParams:
     """Largest gap (episodes) between snapshots for the entropy over a fixed set of states."""
 
     def __post_init__(self) -> None:
+        bad = [f.name for f in fields(self) if isinstance(getattr(self, f.name), float)
+               and not math.isfinite(getattr(self, f.name))]
+        if bad:
+            raise ValueError(f"{', '.join(bad)} must be finite numbers")
         if self.smooth < 1 or self.phase_smooth < 1 or self.phase_tail < 1 or self.post < 0:
             raise ValueError("smooth, phase_smooth and phase_tail must be >= 1, post >= 0")
         if not 0 < self.metaphase_at < self.anaphase_at < 1:

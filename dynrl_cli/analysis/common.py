@@ -3,6 +3,7 @@ detectors and change kinds, the metric parameters and the error for the user."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -31,6 +32,10 @@ class ResultsError(ValueError):
     """A results directory that cannot be analysed; the message is for the user."""
 
 
+#: Most bootstrap resamples a parameter may ask for (their weights are held in memory).
+MAX_RESAMPLES = 1_000_000
+
+
 @dataclass(frozen=True)
 class MetricParams:
     """Parameters of the summary metrics and figures (docs/metrics.md)."""
@@ -57,12 +62,20 @@ class MetricParams:
     """Step limit of a greedy trajectory in fig1."""
 
     def __post_init__(self) -> None:
+        bad = [f.name for f in fields(self) if isinstance(getattr(self, f.name), float)
+               and not math.isfinite(getattr(self, f.name))]
+        if bad:
+            raise ValueError(f"{', '.join(bad)} must be finite numbers")
         if self.smooth < 1 or self.pre_window < 1 or self.tail < 1 or self.greedy_steps < 1:
             raise ValueError("smooth, pre_window, tail and greedy_steps must be >= 1")
         if self.tol < 0 or self.window_post < 0:
             raise ValueError("tol and window_post must be >= 0")
         if self.n_boot < 1 or self.band_boot < 1 or not 0 < self.level < 1:
             raise ValueError("n_boot and band_boot must be >= 1, level in (0, 1)")
+        if max(self.n_boot, self.band_boot) > MAX_RESAMPLES:
+            raise ValueError(f"n_boot and band_boot must be <= {MAX_RESAMPLES:,}")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError("seed must be in [0, 2**63 - 1]")
 
 
 def parse_params(items: Sequence[str], metric: MetricParams, cls: ClassifyParams
@@ -84,13 +97,17 @@ def parse_params(items: Sequence[str], metric: MetricParams, cls: ClassifyParams
             raise ResultsError(f"--param {key}: unknown; known: "
                                + ", ".join(f"{prefix}.{n}" for n in types))
         try:
-            upd[prefix][name] = types[name](raw.strip())
+            value = types[name](raw.strip())
         except ValueError:
             raise ResultsError(f"--param {key}: {raw!r} is not a {types[name].__name__}") from None
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ResultsError(f"--param {key}: must be a finite number (got {raw.strip()!r})")
+        upd[prefix][name] = value
     try:
         return replace(metric, **upd["metric"]), replace(cls, **upd["classify"])
     except ValueError as exc:
-        raise ResultsError(f"--param: {exc}") from None
+        given = ", ".join(i.strip() for i in items)
+        raise ResultsError(f"--param {given}: {exc}") from None
 
 
 

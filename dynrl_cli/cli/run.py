@@ -12,8 +12,9 @@ from dynrl_cli.cli.common import ForceOpt, JsonOpt, QuietOpt, SetOpt, echo_err, 
 
 def run(
     config: Annotated[Path, typer.Option("--config", "-c", help="Run config YAML file.")],
-    out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Results folder (default: results/NAME-HASH, from the config name and hash).")] = None,
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", metavar="DIR",
+        help="Results folder (default: results/NAME-HASH, from the config name and hash).")] = None,
     set_: SetOpt = None,
     quiet: QuietOpt = False,
     force: ForceOpt = False,
@@ -33,5 +34,5 @@ def run(
     from dynrl_cli.cli.output import run_summary
 
     outcome = library_call(lambda: run_to_dir(config, overrides=set_ or [], out=out, force=force,
-                                              quiet=quiet, echo=echo_err), out)
+                                              quiet=quiet, echo=echo_err), Path(out) if out else None)
     run_summary(outcome, json_out)

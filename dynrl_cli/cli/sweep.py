@@ -22,8 +22,8 @@ BaseSetOpt = Annotated[list[str] | None, typer.Option(
 
 def sweep(
     config: Annotated[Path, typer.Option("--config", "-c", help="Sweep YAML file.")],
-    out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Results folder (default: results/<sweep name>).")] = None,
+    out: Annotated[str | None, typer.Option(
+        "--out", "-o", metavar="DIR", help="Results folder (default: results/<sweep name>).")] = None,
     workers: Annotated[int | None, typer.Option(
         "--workers", "-w", min=1,
         help="Worker processes (default: the number of CPUs; 1 runs in this process). "
@@ -58,5 +58,5 @@ def sweep(
 
     outcome = library_call(lambda: sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
                                                 overrides=set_ or [], force=force, quiet=quiet,
-                                                echo=echo_err), out)
+                                                echo=echo_err), Path(out) if out else None)
     sweep_summary(outcome, json_out)

@@ -88,8 +88,29 @@ def prepare(cfg: RunConfig, base_dir: Path, columns: Sequence[tuple[str, Any]] =
     validate_layout(layout, cfg.world.agent_radius_mm, where=f"layout {lp.name}")
     if cfg.change.kind == "goal" and layout.goal_after is None:
         raise LayoutError(f"layout {lp.name}: change.kind goal needs a goal_after area in the layout")
+    check_snapshot_memory(cfg, layout)
     text = lp.read_text()
     return PreparedConfig(cfg, lp, text, layout, config_hash(cfg, text), tuple(columns))
+
+
+def check_snapshot_memory(cfg: RunConfig, layout: Layout) -> None:
+    """Refuse snapshots whose Q-tables would not fit in memory, before anything allocates
+    them: the engine holds every snapshot of the runs it steps at once.
+
+    Raises:
+        ConfigError: naming ``record.snapshot_episodes``.
+    """
+    from dynrl_cli.config import MAX_SNAPSHOT_BYTES, ConfigError
+    from dynrl_cli.world.groundtruth import N_ACTIONS
+
+    k = len(cfg.snapshot_episodes())
+    slots = min(MAX_SLOTS, len(cfg.seeds))
+    need = slots * k * layout.n_states * (N_ACTIONS + 1) * 8
+    if need > MAX_SNAPSHOT_BYTES:
+        raise ConfigError(
+            f"record.snapshot_episodes: {k:,} snapshots of {layout.n_states} states for "
+            f"{slots} runs at once need {need / 2**30:.1f} GB of memory (at most "
+            f"{MAX_SNAPSHOT_BYTES / 2**30:.0f} GB); save fewer snapshots")
 
 
 def result_table(res: RunResult, config_hash: str,

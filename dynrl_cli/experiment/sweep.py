@@ -84,6 +84,32 @@ class SweepFile(_Model):
                     "table's `variant` column. For axes that are not a cross product, e.g. "
                     "`none: {agent.method: QL}` next to `adwin: {detector.kind: adwin}`.")
 
+    @field_validator("variants")
+    @classmethod
+    def _variant_names(cls, v: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        for name in v:
+            problem = variant_problem(name)
+            if problem:
+                raise ValueError(f"variant {show(name)}: {problem}")
+        return v
+
+
+#: Longest variant name (it enters figure file names).
+MAX_VARIANT = 100
+
+
+def variant_problem(name: Any) -> str | None:
+    """Why ``name`` cannot name a variant (a table value and part of figure file names)."""
+    if not isinstance(name, str):
+        return "a variant name must be text"
+    if not name.strip():
+        return "a variant name must not be empty or blank"
+    if len(name) > MAX_VARIANT:
+        return f"a variant name must be at most {MAX_VARIANT} characters (it names figure files)"
+    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+        return "a variant name must not hold control characters"
+    return None
+
 
 @dataclass(frozen=True)
 class SweepPoint:
@@ -185,6 +211,9 @@ def load_sweep(path: str | Path, overrides: Sequence[str] = ()) -> Sweep:
     """
     p = Path(path)
     raw = read_yaml(p)
+    if stem_problem := (raw.get("name") is None and name_problem(p.stem)):
+        raise ConfigError(f"{p}: the sweep is named by its file's stem {show(p.stem)}, which "
+                          f"{stem_problem}; give the sweep a name: key")
     try:
         spec = SweepFile.model_validate(raw)
     except ValidationError as exc:

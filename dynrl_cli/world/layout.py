@@ -10,11 +10,18 @@ calls before any run.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
 
-Point = tuple[float, float]
+# Strict types, as in run configs: "450" is not a number, true not a count (an int is a
+# valid float). Per field rather than the whole model, so that a YAML list still reads as
+# a point (a strict model takes only tuples for tuple fields).
+Num = Annotated[float, Strict()]
+Count = Annotated[int, Strict()]
+Text = Annotated[str, Strict()]
+Point = tuple[Num, Num]
 Segment = tuple[Point, Point]
 
 
@@ -32,24 +39,24 @@ class _Frozen(BaseModel):
 class Room(_Frozen):
     """Size of the rectangular room, in mm."""
 
-    width: float = Field(500.0, gt=0, le=MAX_ROOM_MM, description="Room width in mm, in (0, 5000].")
-    height: float = Field(500.0, gt=0, le=MAX_ROOM_MM, description="Room height in mm, in (0, 5000].")
+    width: Num = Field(500.0, gt=0, le=MAX_ROOM_MM, description="Room width in mm, in (0, 5000].")
+    height: Num = Field(500.0, gt=0, le=MAX_ROOM_MM, description="Room height in mm, in (0, 5000].")
 
 
 class Grid(_Frozen):
     """The state grid: equal cells over the room."""
 
-    nx: int = Field(20, ge=1, le=200, description="Cells along x.")
-    ny: int = Field(20, ge=1, le=200, description="Cells along y.")
+    nx: Count = Field(20, ge=1, le=200, description="Cells along x.")
+    ny: Count = Field(20, ge=1, le=200, description="Cells along y.")
 
 
 class GoalArea(_Frozen):
     """Axis-aligned goal rectangle; the episode ends when the agent centre is inside."""
 
-    x_min: float
-    y_min: float
-    x_max: float
-    y_max: float
+    x_min: Num
+    y_min: Num
+    x_max: Num
+    y_max: Num
 
     @model_validator(mode="after")
     def _ordered(self) -> GoalArea:
@@ -69,7 +76,7 @@ class ChangingWall(_Frozen):
 class Layout(_Frozen):
     """A room: outer walls from ``room``, internal ``walls``, and one changing wall."""
 
-    name: str = "room"
+    name: Text = "room"
     room: Room = Room()
     grid: Grid = Grid()
     start: Point
@@ -118,7 +125,7 @@ def load_layout(path: str | Path) -> Layout:
     from dynrl_cli.yamlio import YamlError, read_yaml_file, show
 
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise LayoutError(f"layout file not found: {p}")
     try:
         data = read_yaml_file(p, f"layout file {p}")
