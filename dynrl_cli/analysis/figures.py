@@ -68,11 +68,13 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    from dynrl_cli.experiment.store import atomic_write
+
     FigureCanvasAgg(fig)
-    if path.suffix.lower() == ".png":
-        fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS})
-    else:
-        fig.savefig(path, dpi=dpi)
+    fmt = path.suffix.lower().lstrip(".")
+    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS}} if fmt == "png" else {}
+    # to a temporary name, then renamed: a killed plot never leaves half a figure
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt, **extra))
     # a figure's reference cycles wait for the collector: run it now, cheap once the
     # libraries' objects are frozen (gc.freeze, in the CLI). Not fig.clear(): it clears
     # every axes first, which costs as much as creating them.
@@ -392,7 +394,7 @@ def _split(groups: Sequence[Group]) -> dict[tuple[tuple[str, str], ...], list[Gr
 
 def _suffix(cond: tuple[tuple[str, str], ...], varying: Sequence[str]) -> str:
     parts = [f"{n.rsplit('.', 1)[-1]}-{v}" for n, v in cond if n in varying]
-    return ("__" + "_".join(re.sub(r"[^A-Za-z0-9._+-]+", "", x) for x in parts)) if parts else ""
+    return ("__" + "_".join(_slug(x) for x in parts)) if parts else ""
 
 
 def paper_only(groups: Sequence[Group]) -> bool:
@@ -409,7 +411,15 @@ def paper_view(groups: Sequence[Group]) -> list[Group]:
 
 
 def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._+-]+", "", text)
+    """``text`` as part of a file name: the characters ``[A-Za-z0-9._+-]`` kept; when any
+    other is dropped, a short hash of the whole text is added, so that two values never
+    share a name (``α`` and ``β``, ``a b`` and ``ab``)."""
+    import hashlib
+
+    kept = re.sub(r"[^A-Za-z0-9._+-]+", "", text)
+    if kept == text:
+        return text
+    return f"{kept}~{hashlib.sha256(text.encode()).hexdigest()[:6]}"
 
 
 #: A figure to draw: its file stem and the call that builds it (None: nothing to draw).

@@ -268,12 +268,24 @@ def read_folders(dirs: Sequence[str | Path], by: str | None, window: int, refere
     from dynrl_cli.experiment import store
 
     names: set[str] = set()
+    seen: dict[str, Path] = {}  # run key -> the folder it was first found in
+    folders: dict[Path, Path] = {}
     for d in map(Path, dirs):
         if not d.is_dir():
             raise ResultsInputError(f"results folder not found: {d}")
+        real = d.resolve()
+        if real in folders:
+            raise ResultsInputError(f"results folder {d} is given twice (as {folders[real]} and {d}); "
+                                    "give each folder once")
+        folders[real] = d
         files = store.run_files(d)
         if not files:
             raise ResultsInputError(f"no results under {d / store.RUNS}")
+        for f in files:  # a copy of a folder would count its runs twice
+            if f.stem in seen:
+                raise ResultsInputError(f"the same run {f.stem} is in more than one of {seen[f.stem]}, "
+                                        f"{d}: each run must be read once (is one folder a copy of the other?)")
+            seen[f.stem] = d
         for f in files:  # footers only: name a damaged file before reading any data
             try:
                 pq.read_metadata(f)

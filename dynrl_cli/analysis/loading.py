@@ -142,25 +142,27 @@ class Results:
     _snap_path = snapshot_path
 
     def snapshot(self, run_key: str) -> dict[str, np.ndarray] | None:
+        from dynrl_cli.experiment import store
+
         p = self._snap_path(run_key)
         if not p.is_file():
             return None
-        with np.load(p) as z:
-            if not {"episodes", "q", "detections"} <= set(z.files):
-                return None
-            return {k: np.asarray(z[k]) for k in ("episodes", "q", "detections")}
+        return store.read_snapshot(p, ("episodes", "q", "detections"))
 
     def events(self, run_key: str) -> tuple[np.ndarray, int] | None:
         """The run's detection log: (events (n, 2) as (episode, state), events dropped
         beyond the log's capacity); None when its snapshot file has no log (older runs)."""
+        from dynrl_cli.experiment import store
+
         p = self._snap_path(run_key)
         if not p.is_file():
             return None
-        with np.load(p) as z:
-            if "events" not in z.files:
-                return None
-            ev = np.asarray(z["events"], dtype=np.int64).reshape(-1, 2)
-            dropped = int(np.asarray(z["events_dropped"])) if "events_dropped" in z.files else 0
+        got = store.read_snapshot(p, ("events",))
+        if got is None:
+            return None
+        ev = np.asarray(got["events"], dtype=np.int64).reshape(-1, 2)
+        extra = store.read_snapshot(p, ("events_dropped",))
+        dropped = int(np.asarray(extra["events_dropped"])) if extra is not None else 0
         return ev, dropped
 
 

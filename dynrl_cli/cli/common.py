@@ -63,12 +63,36 @@ def echo_err(msg: str) -> None:
     typer.echo(msg, err=True)
 
 
-def os_error(exc: OSError, doing: str = "write") -> str:
+def os_error(exc: OSError, doing: str = "write", runs: bool = True) -> str:
     """One line for a failed file operation: which file, and what the OS said
     (:func:`dynrl_cli.experiment.store.os_error`)."""
     from dynrl_cli.experiment.store import os_error as message
 
-    return message(exc, doing)
+    return message(exc, doing, runs)
+
+
+def file_problem(path: str | Path, example: str) -> str | None:
+    """Why a file to write, ``path`` (an ``--out``), cannot be written; checked before
+    any work: an empty, ``~`` or overlong path, a folder, a parent that is a file, or a
+    folder that cannot be written (permissions, a read-only file system). None if it can."""
+    import os
+
+    from dynrl_cli.config import path_problem
+
+    problem = path_problem(str(path))
+    if problem:
+        return problem
+    p = Path(path)
+    if p.is_dir():
+        return f"is a folder; give a file name such as {example}"
+    anc = p.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        return f"{anc} is a file, not a folder"
+    if not os.access(anc, os.W_OK | os.X_OK):
+        return f"cannot write in {anc} (permission denied or a read-only file system)"
+    return None
 
 
 # ---------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ def findings(
         "--reference", metavar="VARIANT",
         help="Variant whose QL runs serve the variants without QL runs of their own (same change "
              "kind, start and duration); '' for none.")] = "ql",
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
+    out: Annotated[str | None, typer.Option("--out", "-o", metavar="CSV", help="Write the matrix as CSV.")] = None,
     window: Annotated[int, typer.Option("--window", min=1,
                                         help="Episodes after the change start that measure influence.")] = 1000,
     holm: Annotated[bool, typer.Option("--holm", help="Holm-adjust the p-values over every comparison "
@@ -47,16 +47,24 @@ def findings(
 
     from dynrl_cli.analysis.findings import matrix_rows, pd_minus_ql_rows
     from dynrl_cli.analysis.findings_runs import ResultsInputError, read_folders
-    from dynrl_cli.cli.common import fail
+    from dynrl_cli.cli.common import fail, file_problem, os_error
+    from dynrl_cli.experiment.store import write_text
 
+    out_p = None if out is None else Path(out)
+    if out is not None:  # before any work
+        problem = file_problem(out, "matrix.csv")
+        if problem:
+            fail(f"--out {out}: {problem}")
     try:
         variants, _ = read_folders(dirs, by, window, reference)
     except ResultsInputError as exc:
         fail(str(exc))
     m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm))
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        m.to_csv(out, index=False)
+        try:
+            write_text(m.to_csv(index=False), out_p)  # type: ignore[arg-type]
+        except OSError as exc:
+            fail(os_error(exc, runs=False))
     with pd.option_context("display.max_colwidth", 80, "display.width", 250):
         typer.echo(m.to_string(index=False))
     total = int(m.comparisons_total.iloc[0]) if len(m) else 0

@@ -7,13 +7,12 @@ and exit with status 1.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from dynrl_cli.cli.common import fail, warn
+from dynrl_cli.cli.common import fail, file_problem, warn
 
 if TYPE_CHECKING:
     from dynrl_cli.world.layout import GoalArea, Layout
@@ -64,7 +63,7 @@ def layout(
     if out is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        problem = _unwritable(out)
+        problem = file_problem(out, "room.png")
         if problem:
             fail(f"--out {out}: {problem}")
         kinds = FigureCanvasAgg.get_supported_filetypes()
@@ -129,20 +128,6 @@ def _print_closure(lay: Layout, radius: float, start: int, duration: int) -> Non
                    " mm the episode before)")
 
 
-def _unwritable(path: Path) -> str | None:
-    """Why ``path`` cannot be written (checked before any work), or None."""
-    if path.is_dir():
-        return "is a folder; give a file name such as room.png"
-    anc = path.parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        return f"{anc} is a file, not a folder"
-    if not os.access(anc, os.W_OK):
-        return f"cannot write in {anc} (permission denied)"
-    return None
-
-
 def _run_config_hint(file: Path) -> str:
     """A second line when ``file`` is a run config given where a layout belongs."""
     from dynrl_cli.yamlio import YamlError, read_yaml_file
@@ -180,5 +165,7 @@ def draw_layout(lay: Layout, radius: float, path: Path, title: str) -> None:
     ax.add_patch(Circle(lay.start, radius, facecolor="none", edgecolor="0.3", linestyle=":",
                         linewidth=1.0, zorder=5))
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    from dynrl_cli.experiment.store import atomic_write
+
+    fmt = path.suffix.lower().lstrip(".")
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))

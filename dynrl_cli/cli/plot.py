@@ -130,10 +130,14 @@ def plot(
         if helper is not None:
             helper.stop()
         fail(f"cannot write in {figdir}: permission denied (give another --out)")
+    from dynrl_cli.experiment.store import ResultsReadError
+
     try:
         _draw(res, figdir, fmt, log_y, mp, cp, dpi, helper)
+    except (ResultsReadError, report.ResultsError) as exc:  # a damaged snapshot file
+        fail(str(exc))
     except OSError as exc:
-        fail(os_error(exc))
+        fail(os_error(exc, runs=False))
 
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150,

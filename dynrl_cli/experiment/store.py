@@ -9,6 +9,14 @@ This is the only module that knows the layout of a results directory::
     DIR/manifest.d/<key>.json  the manifest row of run <key>, written before its Parquet
     DIR/manifest.jsonl         the manifest: the rows of the finished runs, rebuilt whole
     DIR/.lock                  the folder's lock (:mod:`dynrl_cli.experiment.lock`)
+    DIR/.dynrl-results         the marker: this folder was made by dynrl (see below)
+
+A folder is taken as a results folder only when it is new, empty, or marked: it holds
+the marker, or (folders of earlier versions) a ``config.yaml`` that dynrl wrote. Any
+other non-empty folder is refused, so that dynrl never writes into, nor with ``--force``
+deletes from, a folder it did not make; and ``--force`` deletes only files of the names
+dynrl gives them (``runs/<key>.parquet``, ``snapshots/<key>.npz``, ...), never a whole
+sub-folder.
 
 ``dynrl run`` and ``dynrl sweep`` open a folder the same way, with
 :func:`open_results`: refuse other results, take the lock, clear for ``--force``,
@@ -28,8 +36,9 @@ import errno
 import functools
 import json
 import os
+import re
 import tempfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +55,10 @@ SNAPSHOTS = "snapshots"
 CONFIG = "config.yaml"
 MANIFEST_ROWS = "manifest.d"  # one JSON row per finished run; not under runs/, which holds only Parquet
 MANIFEST = "manifest.jsonl"
+#: The marker file of a results folder (written by dynrl when it first opens the folder).
+MARKER = ".dynrl-results"
+#: The name of a run's files: ``<config hash>-s<seed>``.
+_RUN_KEY = re.compile(r"[0-9a-f]{12}-s[0-9]+")
 #: Key of a run's Parquet metadata that holds its resolved config, as JSON
 #: (read it with :func:`read_run_config`).
 CONFIG_METADATA_KEY = "dynrl.config"
@@ -85,6 +98,12 @@ def _umask() -> int:
 def file_mode() -> int:
     """The mode a new file gets from ``open``: 0o666 less the umask."""
     return 0o666 & ~_umask()
+
+
+def atomic_write(path: Path, write: Callable[[str], None]) -> None:
+    """Write ``path`` by ``write(tmp)`` to a hidden temporary file in the same folder,
+    then rename it: a reader never sees half a file, a killed writer leaves none."""
+    _atomic_write(path, write)
 
 
 def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
@@ -194,6 +213,50 @@ def run_problem(out: Path, key: str, episodes: int) -> str | None:
     return None
 
 
+#: The arrays every snapshot file holds.
+SNAPSHOT_ARRAYS = ("episodes", "q", "detections")
+
+
+def snapshot_problem(out: Path, key: str) -> str | None:
+    """Why the snapshot file of run ``key`` is damaged, or None when it is whole or absent
+    (folders copied without their snapshots stay usable): it must open as a zip with the
+    arrays of :data:`SNAPSHOT_ARRAYS`, each member within the file (a truncated or
+    overwritten file fails here; the contents' checksums are verified when it is read)."""
+    import zipfile
+
+    p = snapshot_path(out, key)
+    if not p.exists():
+        return None
+    try:
+        with zipfile.ZipFile(p) as z:
+            names = {n.removesuffix(".npy") for n in z.namelist()}
+            missing = [a for a in SNAPSHOT_ARRAYS if a not in names]
+            if missing:
+                return f"its snapshot file lacks {', '.join(missing)}"
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        return f"its snapshot file is damaged ({str(exc)[:60] or type(exc).__name__})"
+    return None
+
+
+def read_snapshot(path: Path, names: Sequence[str]) -> dict[str, np.ndarray] | None:
+    """The arrays ``names`` of a snapshot file (None when it lacks one of them).
+
+    Raises:
+        ResultsReadError: the file is damaged (named, with the fix).
+    """
+    import zipfile
+
+    try:
+        with np.load(path) as z:
+            if not set(names) <= set(z.files):
+                return None
+            return {k: np.asarray(z[k]) for k in names}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
+        first = str(exc).splitlines()[0][:80] if str(exc) else type(exc).__name__
+        raise ResultsReadError(f"{path} is damaged ({first}); delete it and run the same command "
+                               "again to recompute its run") from None
+
+
 def check_runs(out: Path, expected: Mapping[str, int]) -> tuple[set[str], dict[str, str]]:
     """Sort the result files of ``out`` for the runs ``expected`` (key -> episodes).
 
@@ -202,12 +265,12 @@ def check_runs(out: Path, expected: Mapping[str, int]) -> tuple[set[str], dict[s
     """
     done, bad = set(), {}
     for key in completed_keys(out) & set(expected):
-        why = run_problem(out, key, expected[key])
+        why = run_problem(out, key, expected[key]) or snapshot_problem(out, key)
         if why is None:
             done.add(key)
             continue
         bad[key] = why
-        for f in (run_path(out, key), manifest_row_path(out, key)):
+        for f in (run_path(out, key), manifest_row_path(out, key), snapshot_path(out, key)):
             with contextlib.suppress(FileNotFoundError):
                 f.unlink()
     return done, bad
@@ -287,11 +350,16 @@ def read_config(out: str | Path) -> dict[str, Any] | None:
 
 
 def _comparable(d: Any, parent: str = "") -> Any:
-    """A saved config without what may differ between machines for the same experiment:
-    the package version, and the layout's file path (its content is in the config hash)."""
+    """A saved config without what does not change the runs it describes: the package
+    version, the layout's file path (its content is in the config hash), the label
+    ``name``, the order of the seeds, and a sweep file's own text (its effect is in the
+    resolved base and the points)."""
     if isinstance(d, dict):
-        return {k: _comparable(v, k) for k, v in d.items()
-                if k != "dynrl_version" and not (parent == "world" and k == "layout")}
+        return {k: (sorted(v, key=repr) if k == "seeds" and isinstance(v, list) else _comparable(v, k))
+                for k, v in d.items()
+                if k != "dynrl_version" and not (parent == "world" and k == "layout")
+                and not (parent in ("", "config", "base") and k == "name")
+                and not (parent == "" and k == "sweep")}
     if isinstance(d, list):
         return [_comparable(v, parent) for v in d]
     return d
@@ -300,6 +368,57 @@ def _comparable(d: Any, parent: str = "") -> Any:
 def same_config(a: dict[str, Any], b: dict[str, Any]) -> bool:
     """Whether two saved configs describe the same experiment (see :func:`_comparable`)."""
     return bool(_comparable(a) == _comparable(b))
+
+
+def config_difference(old: dict[str, Any], new: dict[str, Any], most: int = 3) -> str:
+    """What differs between two saved configs, as ``KEY: OLD there, NEW asked; ...``
+    (at most ``most`` keys, the rest counted)."""
+    from dynrl_cli.config import flatten
+    from dynrl_cli.yamlio import show
+
+    a, b = flatten(_comparable(old)), flatten(_comparable(new))
+    keys = [k for k in list(a) + [k for k in b if k not in a] if a.get(k, "(none)") != b.get(k, "(none)")]
+    keys = [k for k in keys if k not in ("config_hash", "sweep_hash")] or keys
+    parts = [f"{k}: {show(a.get(k, '(none)'))} there, {show(b.get(k, '(none)'))} asked" for k in keys[:most]]
+    if len(keys) > most:
+        parts.append(f"and {len(keys) - most} more")
+    return "; ".join(parts)
+
+
+def is_marked(out: Path) -> bool:
+    """Whether ``out`` is a folder dynrl made: it has the marker, or (earlier versions) a
+    ``config.yaml`` dynrl wrote."""
+    if (out / MARKER).is_file():
+        return True
+    try:
+        old = read_config(out)
+    except DamagedConfigError:
+        return False
+    return old is not None and "dynrl_version" in old
+
+
+def foreign_problem(out: Path) -> str | None:
+    """Why ``out`` cannot be used as a results folder (a non-empty folder dynrl did not
+    make), or None."""
+    if not out.is_dir() or is_marked(out):
+        return None
+    try:
+        entries = sorted(p.name for p in out.iterdir())
+    except OSError as exc:
+        return f"cannot list it: {exc.strerror or exc}"
+    if not entries:
+        return None
+    return (f"--out {out} is not empty ({', '.join(entries[:3])}{', ...' if len(entries) > 3 else ''}) "
+            f"and is not a dynrl results folder (it has no {MARKER}); give a new or empty folder "
+            "(--force does not apply: dynrl deletes only files it wrote)")
+
+
+def mark(out: Path) -> None:
+    """Write the marker of a results folder (once)."""
+    if not (out / MARKER).is_file():
+        from dynrl_cli import __version__
+
+        write_text(json.dumps({"written_by": "dynrl", "version": __version__}) + "\n", out / MARKER)
 
 
 def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:
@@ -313,6 +432,9 @@ def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:
     """
     if out.exists() and not out.is_dir():
         raise ResultsDirError(f"--out {out} exists and is not a folder")
+    foreign = foreign_problem(out)
+    if foreign:
+        raise ResultsDirError(foreign)
     try:
         old = read_config(out)
     except DamagedConfigError as exc:
@@ -324,8 +446,22 @@ def check_results_dir(out: Path, saved: dict[str, Any], force: bool) -> None:
             raise ResultsDirError(f"{out} holds results but no config.yaml; use another --out or --force")
         return
     if not same_config(old, saved) and not force:
-        raise ResultsDirError(f"{out} holds results of a different config; use another --out, "
-                              "or --force to replace them")
+        raise ResultsDirError(f"{out} holds results of a different config "
+                              f"({config_difference(old, saved)}); use another --out, "
+                              "or --force to replace them" + _recomputed(old, saved))
+
+
+def _recomputed(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """A note when ``--force`` would delete runs identical to runs asked for: the same
+    config hash with other seeds."""
+    h_old, h_new = old.get("config_hash"), new.get("config_hash")
+    if h_old is None or h_old != h_new:
+        return ""
+    s_old = set((old.get("config") or {}).get("seeds") or [])
+    s_new = set((new.get("config") or {}).get("seeds") or [])
+    same = len(s_old & s_new)
+    return (f" (--force would also recompute the {same} runs of the seeds both share, "
+            "which are identical)") if same else ""
 
 
 def config_or_damaged(out: Path) -> dict[str, Any] | None:
@@ -336,14 +472,27 @@ def config_or_damaged(out: Path) -> dict[str, Any] | None:
         return None
 
 
-def clear_results(out: Path) -> None:
-    """Remove the runs and snapshots of a results folder (for ``--force``)."""
-    import shutil
-
-    for sub in (RUNS, SNAPSHOTS, MANIFEST_ROWS):
-        shutil.rmtree(out / sub, ignore_errors=True)
+def clear_results(out: Path) -> int:
+    """Remove the runs and snapshots of a results folder (for ``--force``): only files
+    of the names dynrl gives them (and their temporary files), never anything else in
+    those folders; a sub-folder left empty is removed. Returns the files deleted."""
+    n = 0
+    for sub, suffix in ((RUNS, ".parquet"), (SNAPSHOTS, ".npz"), (MANIFEST_ROWS, ".json")):
+        d = out / sub
+        if not d.is_dir() or d.is_symlink():
+            continue
+        for f in d.iterdir():
+            ours = f.name.endswith(suffix) and _RUN_KEY.fullmatch(f.name[: -len(suffix)])
+            temp = f.name.startswith(".") and f.name.endswith(".tmp")
+            if (ours or temp) and f.is_file() and not f.is_symlink():
+                with contextlib.suppress(FileNotFoundError):
+                    f.unlink()
+                    n += 1
+        with contextlib.suppress(OSError):
+            d.rmdir()  # only when empty
     with contextlib.suppress(FileNotFoundError):
         (out / MANIFEST).unlink()
+    return n
 
 
 def remove_stale_temp_files(out: Path) -> int:
@@ -441,15 +590,21 @@ def open_results(out: Path, saved: dict[str, Any], force: bool, expected: Mappin
         if force and (old is None or not same_config(old, saved)):
             clear_results(out)
         remove_stale_temp_files(out)
+        mark(out)
         write_yaml(saved, config_path(out))
         done, damaged = check_runs(out, expected)
         yield OpenedResults(out, done, damaged)
 
 
-def os_error(exc: OSError, doing: str = "write") -> str:
-    """One line for a failed file operation: which file, and what the OS said."""
+def os_error(exc: OSError, doing: str = "write", runs: bool = True) -> str:
+    """One line for a failed file operation: which file, and what the OS said. ``runs``:
+    the command writes runs (``run``, ``sweep``), which a rerun resumes; else (``plot``,
+    ``findings``) a rerun starts again."""
     name = exc.filename if exc.filename is not None else "a file"
     if exc.errno == errno.ENOSPC:
+        if not runs:
+            return (f"no space left on the device while writing {name}: free some space and "
+                    "run the same command again")
         return (f"no space left on the device while writing {name}; finished runs are saved: "
                 "free some space and run the same command to resume")
     if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):

@@ -149,8 +149,8 @@ class Sweep:
 
     @property
     def hash(self) -> str:
-        """A short hash of the set of runs (point configs and seeds)."""
-        blob = json.dumps(sorted((p.prepared.hash, p.prepared.cfg.seeds) for p in self.points))
+        """A short hash of the set of runs (point configs and seeds, in any order)."""
+        blob = json.dumps(sorted((p.prepared.hash, sorted(p.prepared.cfg.seeds)) for p in self.points))
         return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
     def saved(self) -> dict[str, Any]:
