@@ -12,6 +12,12 @@ So, unless the user chose a folder with ``NUMBA_CACHE_DIR``, dynrl points numba 
 fingerprint hashes every Python source of the package and numba's version. Any edit gives
 a new folder and a fresh compile; folders unused for 30 days are removed. If the cache
 folder cannot be written, numba's default (``__pycache__`` beside the sources) is left.
+
+Numba unpickles its index files, so whoever can write the cache folder can run code in
+every dynrl process. The folders are created with mode 0700 and used only when they are
+private: every folder from ``dynrl`` down owned by this user, not a symlink, not writable
+by group or others, and every entry a regular file or such a folder. Otherwise a fresh
+private folder is used for this process, with a warning on stderr.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import functools
 import hashlib
 import os
 import shutil
+import stat
 import sys
 import time
 from importlib.metadata import PackageNotFoundError, version
@@ -57,21 +64,91 @@ def cache_root() -> Path:
     return Path(base) / "dynrl" / "numba"
 
 
+def _private_dir(path: Path) -> None:
+    """Create ``path`` (mode 0700) if it does not exist; its parents must exist."""
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(path, 0o700)
+
+
+def _not_private(path: Path) -> str | None:
+    """Why ``path`` (a folder or a file of the cache) could be written by someone else, or
+    None."""
+    st = os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        return f"{path} is a symlink"
+    if not (stat.S_ISDIR(st.st_mode) or stat.S_ISREG(st.st_mode)):
+        return f"{path} is not a regular file"
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"{path} is owned by another user (uid {st.st_uid})"
+    if st.st_mode & 0o022:
+        return f"{path} is writable by {'group' if st.st_mode & 0o020 else 'others'}"
+    return None
+
+
+def cache_problem(folder: Path, root: Path) -> str | None:
+    """Why the cache ``folder`` (under ``root``'s parent, ``.../dynrl``) is not private:
+    the folders from ``dynrl`` down to it, and every entry in it (numba makes sub-folders),
+    are checked by :func:`_not_private`. None when it is safe to load code from."""
+    for d in (root.parent, root, folder):
+        why = _not_private(d)
+        if why:
+            return why
+    for dirpath, dirnames, filenames in os.walk(folder):
+        for name in dirnames + filenames:
+            try:
+                why = _not_private(Path(dirpath) / name)
+            except FileNotFoundError:  # another process's temporary file, gone already
+                continue
+            if why:
+                return why
+    return None
+
+
+def _fresh_folder(why: str) -> str | None:
+    """A new private folder for this process's compiled code (and its worker processes',
+    which inherit it), removed when this process ends; after a warning."""
+    import atexit
+    import tempfile
+
+    try:
+        fresh = tempfile.mkdtemp(prefix="dynrl-numba-")  # mode 0700
+    except OSError:
+        return None
+    atexit.register(shutil.rmtree, fresh, ignore_errors=True)
+    sys.stderr.write(f"warning: numba's cache folder is not private ({why}): its code is not "
+                     f"loaded; compiling into a fresh private folder, {fresh}, this time\n")
+    return fresh
+
+
 def configure() -> str | None:
     """Point numba's cache at the folder of this version of the sources; return it (None
-    when the user's ``NUMBA_CACHE_DIR`` is kept or no folder could be written)."""
+    when the user's ``NUMBA_CACHE_DIR`` is kept or no folder could be written). A folder
+    that is not private (:func:`cache_problem`) is not used: a fresh private one is,
+    with a warning."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return None
     try:
         root = cache_root()
         folder = root / fingerprint()
-        folder.mkdir(parents=True, exist_ok=True)
-        os.utime(folder)  # marks it as used, for the clean-up below
-        probe = folder / f".probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        root.parent.parent.mkdir(parents=True, exist_ok=True)
+        for d in (root.parent, root, folder):
+            _private_dir(d)
+        why = cache_problem(folder, root)
+        if why is None:
+            os.utime(folder)  # marks it as used, for the clean-up below
+            probe = folder / f".probe-{os.getpid()}"
+            probe.write_bytes(b"")
+            probe.unlink()
     except (OSError, RuntimeError):  # RuntimeError: no home folder
         return None
+    if why is not None:
+        fresh = _fresh_folder(why)
+        if fresh is None:
+            return None
+        os.environ["NUMBA_CACHE_DIR"] = fresh
+        if "numba" in sys.modules:
+            sys.modules["numba"].config.CACHE_DIR = fresh
+        return fresh
     # the environment variable, not only numba.config: numba re-reads its environment
     # when it compiles, and worker processes inherit it
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
