@@ -424,6 +424,8 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
             sweep_mod.run_sweep(sw, out_p, backend, force=force, on_progress=on_progress,
                                 on_todo=on_todo, on_note=lambda m: echo(f"note: {m}"))
         except KeyboardInterrupt as exc:
+            for bar in bars:
+                bar.stopped = True  # its last line says "stopped", not "done"
             stack.close()  # stop the progress bar (and the cluster client) before the message
             n_done = len(store.completed_keys(out_p))
             raise RunInterrupted(f"{n_done} of {n_total} runs are saved in {out_p}",

@@ -64,6 +64,8 @@ class EpisodeProgress:
         self.label = label
         self.total_episodes = total_episodes
         self.total_runs = total_runs
+        #: The work was interrupted: the last line says "stopped", not "done".
+        self.stopped = False
         self.runs = 0
         self.steps = 0
         self.episodes = 0
@@ -128,6 +130,8 @@ class EpisodeProgress:
                  tb: TracebackType | None) -> None:
         if self._progress is not None:
             self._progress.stop()  # type: ignore[attr-defined]
+        if et is not None:
+            self.stopped = True
         if self._thread is not None:
             self._stop.set()
             self._thread.join()
@@ -153,8 +157,9 @@ class EpisodeProgress:
         parts = [f"{self.label}: {eps:,}/{self.total_episodes:,} episodes ({100 * eps / total:.0f}%)",
                  f"runs {runs}/{self.total_runs}", f"{steps / dt:,.0f} steps/s",
                  f"{_duration(dt)} elapsed"]
-        if final:
-            parts[0] = f"{self.label}: done, {eps:,}/{self.total_episodes:,} episodes"
+        if final:  # "stopped" after an interruption: the message that follows says why
+            word = "stopped" if self.stopped else "done"
+            parts[0] = f"{self.label}: {word}, {eps:,}/{self.total_episodes:,} episodes"
         elif eps == 0 and self.waiting:
             parts.append(self.waiting)
         elif eps:

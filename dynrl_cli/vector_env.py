@@ -129,6 +129,31 @@ def _rounds(blocked: np.ndarray, pos: np.ndarray, disp: np.ndarray, n_sub: int, 
 
 
 @nb.njit(cache=True)
+def _is_seed(s: Any) -> bool:
+    return isinstance(s, int | np.integer) and not isinstance(s, bool | np.bool_) and int(s) >= 0
+
+
+def _seeds(seed: Any, n: int) -> list[int | None]:
+    """The seed of each of ``n`` sub-envs from ``reset(seed=...)``: None, an int ``s``
+    (sub-env ``i`` gets ``s + i``) or a list of ``n`` ints or Nones.
+
+    Raises:
+        ValueError: anything else (a float, a string, a negative seed), named.
+    """
+    from dynrl_cli.yamlio import show
+
+    if seed is None:
+        return [None] * n
+    if _is_seed(seed):
+        return [int(seed) + i for i in range(n)]
+    if isinstance(seed, list | tuple) and all(s is None or _is_seed(s) for s in seed):
+        if len(seed) != n:
+            raise ValueError(f"reset: a list of seeds needs num_envs={n} entries, got {len(seed)}")
+        return [None if s is None else int(s) for s in seed]
+    raise ValueError(f"reset: seed must be an int >= 0, a list of num_envs={n} such ints (or None), "
+                     f"or None (got {show(seed)})")
+
+
 def _outcome(g: np.ndarray, pos: np.ndarray, goals: np.ndarray, moving: np.ndarray,
              steps: np.ndarray, max_steps: int, terminated: np.ndarray, truncated: np.ndarray,
              rewards: np.ndarray, state: np.ndarray) -> None:
@@ -321,14 +346,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)  # type: ignore[arg-type]
-            if len(seeds) != n:
-                raise ValueError(f"reset: a list of seeds needs num_envs={n} entries, got {len(seeds)}")
+        seeds = _seeds(seed, n)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
@@ -413,8 +431,12 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode != "rgb_array":
             return None
+        from dynrl_cli.world.layout import GoalArea
         from dynrl_cli.world.render import render_rgb
 
         r = self.physics[0].radius
-        return tuple(render_rgb(self.layout, self._walls[i], self._pos[i], r)
+        # each sub-env's goal as it is now (after a goal change: the moved one)
+        return tuple(render_rgb(self.layout, self._walls[i], self._pos[i], r,
+                                goal=GoalArea(x_min=float(self._goals[i, 0]), y_min=float(self._goals[i, 1]),
+                                              x_max=float(self._goals[i, 2]), y_max=float(self._goals[i, 3])))
                      for i in range(self.num_envs))

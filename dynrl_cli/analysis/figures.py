@@ -72,7 +72,7 @@ def save_figure(fig: Figure, path: Path, dpi: int = DPI) -> None:
 
     FigureCanvasAgg(fig)
     fmt = path.suffix.lower().lstrip(".")
-    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS}} if fmt == "png" else {}
+    extra: dict[str, Any] = {"pil_kwargs": {"compress_level": PNG_COMPRESS}} if fmt == "png" else {}
     # to a temporary name, then renamed: a killed plot never leaves half a figure
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt, **extra))
     # a figure's reference cycles wait for the collector: run it now, cheap once the

@@ -68,9 +68,11 @@ def bench(
     if json_out:
         typer.echo(json.dumps({**res.as_dict(), "ratios": ratios, "scaling": rows}, indent=2))
         return
-    ref_n = reference_runs or runs
+    ref_n = min(reference_runs or runs, runs)  # the reference runs the first of the runs
+    more = (f"; --reference-runs {reference_runs} is more than the {runs} runs"
+            if reference_runs is not None and reference_runs > runs else "")
     typer.echo(f"workload: {runs} runs x {episodes} episodes, PD, paper room "
-               f"(reference on {ref_n} runs)")
+               f"(reference on {ref_n} runs{more})")
     typer.echo(f"engine     {res.engine_rate:>12,.0f} agent steps/s  "
                f"({res.engine_steps:,} steps in {res.engine_s:.2f} s)")
     typer.echo(f"reference  {res.reference_rate:>12,.0f} agent steps/s  "

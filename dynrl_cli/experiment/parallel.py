@@ -159,11 +159,15 @@ class _Sink:
         self.last = time.monotonic()
 
 
-def run_task(out: str, runs: Task, queue_name: str | None = None) -> list[dict[str, Any]]:
+def run_task(out: str, runs: Task, queue_name: str | None = None, staging: str | None = None,
+             task: int = 0) -> list[dict[str, Any]]:
     """Execute one task in this process, writing each run as it finishes.
 
-    Progress goes to the local pool's queue, or to the Dask queue ``queue_name``.
-    Returns the manifest rows of the runs.
+    Progress goes to the local pool's queue, or to the Dask queue ``queue_name`` (each
+    report tagged with ``task`` and this attempt, so that a retried task is not counted
+    twice). With ``staging`` (a Dask sweep's), every file is written through that folder
+    (:func:`~dynrl_cli.experiment.store.staged`): once the sweep has fenced it off, this
+    task writes nothing more. Returns the manifest rows of the runs.
 
     Raises:
         SweepError: when the results folder is not visible here (on a cluster it must
@@ -176,11 +180,14 @@ def run_task(out: str, runs: Task, queue_name: str | None = None) -> list[dict[s
     if queue_name is not None:
         from distributed import Queue
 
-        sink = _Sink(Queue(queue_name).put, every_s=1.0)
+        attempt = uuid.uuid4().hex
+        put = Queue(queue_name).put
+        sink = _Sink(lambda item: put((*item, task, attempt)), every_s=1.0)
     else:
         sink = _Sink(_QUEUE.put if _QUEUE is not None else None, every_s=0.2)
     rows: list[dict[str, Any]] = []
-    runner.execute(runs, lambda r, res: rows.append(write_run(path, r, res)), on_progress=sink)
+    with store.staged(Path(staging)) if staging is not None else contextlib.nullcontext():
+        runner.execute(runs, lambda r, res: rows.append(write_run(path, r, res)), on_progress=sink)
     sink.flush()
     return rows
 
@@ -297,12 +304,37 @@ def connect(address: str, timeout_s: float | None = None) -> Any:
         raise SweepError("--scheduler needs Dask: pip install 'dynrl[dask]' "
                          "(or pip install 'dask[distributed]')") from None
     timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
-    try:
-        return distributed.Client(address, timeout=timeout_s, set_as_default=False)
-    except Exception as exc:  # OSError, TimeoutError, ValueError, or a non-Dask peer's garbage
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise SweepError(f"cannot reach the Dask scheduler at {address} "
-                         f"(waited {timeout_s:g} s): {msg}") from None
+    # in a thread, with a deadline of our own: Dask's timeout covers the connection, not a
+    # peer that accepts it and then never answers (that would wait forever)
+    box: dict[str, Any] = {}
+    gave_up = threading.Event()
+
+    def attempt() -> None:
+        try:
+            client = distributed.Client(address, timeout=timeout_s, set_as_default=False)
+        except Exception as exc:  # OSError, TimeoutError, ValueError, a non-Dask peer's garbage
+            box["error"] = exc
+            return
+        if gave_up.is_set():  # too late: nobody will use it
+            with contextlib.suppress(Exception):
+                client.close()
+        else:
+            box["client"] = client
+
+    thread = threading.Thread(target=attempt, name="dynrl-dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 1.0)
+    if thread.is_alive():
+        gave_up.set()
+        raise SweepError(f"cannot reach the Dask scheduler at {address} (waited {timeout_s:g} s): "
+                         "no answer (something accepts connections there but does not answer "
+                         "as a Dask scheduler)")
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error")
+    msg = (str(exc).splitlines()[0] if str(exc) else type(exc).__name__) if exc else "no client"
+    raise SweepError(f"cannot reach the Dask scheduler at {address} "
+                     f"(waited {timeout_s:g} s): {msg}") from None
 
 
 def run_dask(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progress,
@@ -326,14 +358,17 @@ def run_dask(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progres
     tasks = plan_tasks(runs, n)
     qname = f"dynrl-progress-{uuid.uuid4().hex}"
     q = Queue(qname, client=client)
-    futures = [client.submit(run_task, str(out), t, qname, pure=False) for t in tasks]
+    staging = store.new_staging(out)
+    futures = [client.submit(run_task, str(out), t, qname, str(staging), i, pure=False)
+               for i, t in enumerate(tasks)]
     pending = list(futures)
+    counted = _AttemptCounter(on_progress)
     clean = False
     try:
         while pending:
             time.sleep(0.2)
             for item in q.get(batch=True):
-                on_progress(*item)
+                counted(*item)
             still = []
             for f in pending:
                 if not f.done():
@@ -348,10 +383,45 @@ def run_dask(out: Path, runs: Sequence[runner.PreparedRun], on_progress: Progres
                                      "finished runs are saved, run the same command to resume") from exc
             pending = still
         for item in q.get(batch=True):
-            on_progress(*item)
+            counted(*item)
         clean = True
     finally:
         if not clean:
-            client.cancel(futures)
+            with contextlib.suppress(Exception):
+                client.cancel(futures)
+        # whatever still runs on the workers (a cancelled task does not stop at once)
+        # writes nothing from now on: the lock may be released after this line
+        store.fence(staging)
         with contextlib.suppress(Exception):  # the queue lives on the scheduler; free it
             q.close()
+
+
+class _AttemptCounter:
+    """Passes a Dask sweep's progress on, counting each task once: when a task is run
+    again (its worker died), what its earlier attempt reported is taken back, and late
+    reports of that attempt are dropped, so the bar ends at the total."""
+
+    def __init__(self, on_progress: Progress) -> None:
+        self.on_progress = on_progress
+        self.current: dict[int, str] = {}
+        self.replaced: set[tuple[int, str]] = set()
+        self.sums: dict[int, list[int]] = {}
+
+    def __call__(self, steps: int, episodes: int, runs: int, task: int = -1, attempt: str = "") -> None:
+        if task < 0:  # untagged (a local pool's report)
+            self.on_progress(steps, episodes, runs)
+            return
+        if (task, attempt) in self.replaced:
+            return
+        known = self.current.get(task)
+        if known is not None and known != attempt:
+            back = self.sums[task]
+            self.on_progress(-back[0], -back[1], -back[2])  # the task starts again from zero
+            self.replaced.add((task, known))
+            self.sums[task] = [0, 0, 0]
+        self.current[task] = attempt
+        s = self.sums.setdefault(task, [0, 0, 0])
+        s[0] += steps
+        s[1] += episodes
+        s[2] += runs
+        self.on_progress(steps, episodes, runs)

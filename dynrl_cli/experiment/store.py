@@ -32,6 +32,7 @@ with the expected number of episodes and agrees with its manifest row
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import errno
 import functools
 import json
@@ -106,10 +107,78 @@ def atomic_write(path: Path, write: Callable[[str], None]) -> None:
     _atomic_write(path, write)
 
 
+#: The staging folder of the writes of this thread (a Dask task's), or None: see :func:`staged`.
+_STAGING: contextvars.ContextVar[Path | None] = contextvars.ContextVar("dynrl_staging", default=None)
+#: Prefix of the staging folders of a Dask sweep in its results folder.
+STAGING_PREFIX = ".staging-"
+
+
+@contextlib.contextmanager
+def staged(folder: Path) -> Iterator[None]:
+    """Within the block (in this thread), every file is first written in ``folder`` and
+    then renamed into place. The sweep that made ``folder`` fences its tasks off by
+    renaming it away (:func:`fence`): from then on no write of theirs can land, whether
+    the task is still running on a cluster worker or not."""
+    token = _STAGING.set(folder)
+    try:
+        yield
+    finally:
+        _STAGING.reset(token)
+
+
+def new_staging(out: Path) -> Path:
+    """A fresh staging folder in ``out`` for one sweep's tasks (see :func:`staged`)."""
+    import uuid
+
+    d = out / f"{STAGING_PREFIX}{uuid.uuid4().hex}"
+    d.mkdir()
+    return d
+
+
+def fence(staging: Path) -> None:
+    """Fence off the tasks writing through ``staging``: rename it away (atomic: a write
+    that has not yet been renamed into place now fails), then delete it."""
+    import shutil
+
+    dead = staging.with_name(staging.name + ".fenced")
+    try:
+        os.rename(staging, dead)
+    except FileNotFoundError:
+        return
+    shutil.rmtree(dead, ignore_errors=True)
+
+
+def fence_all(out: Path) -> int:
+    """Fence off the tasks of every earlier sweep of ``out`` (a client killed with its
+    tasks still running on a cluster); returns how many staging folders there were."""
+    import shutil
+
+    n = 0
+    if out.is_dir():
+        for d in out.glob(f"{STAGING_PREFIX}*"):
+            if not d.is_dir() or d.is_symlink():
+                continue
+            if d.name.endswith(".fenced"):
+                shutil.rmtree(d, ignore_errors=True)
+            else:
+                fence(d)
+            n += 1
+    return n
+
+
 def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    staging = _STAGING.get()
+    # staged: the temporary file is made first (it fails once the staging folder is
+    # fenced off), so a fenced task creates nothing, not even a folder
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                               dir=staging if staging is not None else _made(path.parent))
     os.close(fd)
+    if staging is not None:
+        try:
+            _made(path.parent)
+        except BaseException:
+            os.unlink(tmp)
+            raise
     try:
         os.chmod(tmp, file_mode())  # mkstemp makes it 0600: readable by the owner only
         write(tmp)
@@ -122,6 +191,11 @@ def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
         if isinstance(exc, OSError) and exc.filename in (tmp, None) and exc.errno is not None:
             raise OSError(exc.errno, exc.strerror, str(path)) from None  # name the file meant
         raise
+
+
+def _made(folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 
 def write_table(table: pa.Table, path: Path) -> None:
@@ -589,6 +663,7 @@ def open_results(out: Path, saved: dict[str, Any], force: bool, expected: Mappin
         old = config_or_damaged(out)
         if force and (old is None or not same_config(old, saved)):
             clear_results(out)
+        fence_all(out)  # tasks of a killed Dask client must not write under this lock
         remove_stale_temp_files(out)
         mark(out)
         write_yaml(saved, config_path(out))
