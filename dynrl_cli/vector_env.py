@@ -128,7 +128,6 @@ def _rounds(blocked: np.ndarray, pos: np.ndarray, disp: np.ndarray, n_sub: int, 
     return True
 
 
-@nb.njit(cache=True)
 def _is_seed(s: Any) -> bool:
     return isinstance(s, int | np.integer) and not isinstance(s, bool | np.bool_) and int(s) >= 0
 
@@ -154,6 +153,7 @@ def _seeds(seed: Any, n: int) -> list[int | None]:
                      f"or None (got {show(seed)})")
 
 
+@nb.njit(cache=True)
 def _outcome(g: np.ndarray, pos: np.ndarray, goals: np.ndarray, moving: np.ndarray,
              steps: np.ndarray, max_steps: int, terminated: np.ndarray, truncated: np.ndarray,
              rewards: np.ndarray, state: np.ndarray) -> None:

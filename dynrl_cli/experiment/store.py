@@ -477,7 +477,8 @@ def foreign_problem(out: Path) -> str | None:
     if not out.is_dir() or is_marked(out):
         return None
     try:
-        entries = sorted(p.name for p in out.iterdir())
+        # the lock is taken before the marker is written: it alone is no content
+        entries = sorted(p.name for p in out.iterdir() if p.name != lock.LOCK)
     except OSError as exc:
         return f"cannot list it: {exc.strerror or exc}"
     if not entries:
