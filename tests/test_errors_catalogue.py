@@ -317,9 +317,18 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
         lambda c: (c.layout(_layout_with(walls=[[[100.0, 0.0], [100.0, -10.0]]])),
                    ["warning: ", "walls[0] (100.0, 0.0) -> (100.0, -10.0) reaches outside the room"]),
     "`--out DIR exists and is not a folder`": lambda c: (c.cli("run", "-c", c.cfg, "-o", c.cfg), ["exists and is not a folder"]),
-    "`DIR holds results of a different config; use another --out, or --force to replace them`":
+    "`DIR holds results of a different config (KEY: OLD there, NEW asked); use another --out, or --force to replace them`":
         lambda c: (c.cli("run", "-c", c.cfg, "-o", c.done, "--set", "episodes=3"),
-                   ["holds results of a different config; use another --out, or --force to replace them"]),
+                   ["holds results of a different config (config.episodes: 4 there, 3 asked); use another --out, "
+                    "or --force to replace them"]),
+    "`--out PATH: is empty; ...` / `--out PATH: starts with '~', which is not expanded here ...` / `--out PATH: has a name longer than 255 bytes (...)` / `--out PATH: holds a NUL character`":
+        lambda c: (c.cli("run", "-c", c.cfg, "-o", "") + c.cli("run", "-c", c.cfg, "-o", "~/x") +
+                   c.cli("run", "-c", c.cfg, "-o", "x" * 300) + _raised(lambda: __import__("dynrl_cli.config").config.checked_path("a\0b")),
+                   ["--out '': is empty", "--out '~/x': starts with '~', which is not expanded here",
+                    "has a name longer than 255 bytes", "holds a NUL character"]),
+    "`--out DIR is not empty (...) and is not a dynrl results folder (it has no .dynrl-results); ...`":
+        lambda c: (c.cli("run", "-c", c.cfg, "-o", c.file("tb/runs/events", "x").parents[1], "--force"),
+                   ["tb is not empty (runs) and is not a dynrl results folder (it has no .dynrl-results)"]),
     "`DIR holds results but no config.yaml; use another --out or --force`":
         lambda c: (c.cli("run", "-c", c.cfg, "-o", _no_config(c)), ["holds results but no config.yaml"]),
     "`DIR/config.yaml is not valid YAML ...; the folder's config.yaml is damaged: use another --out, or --force to replace its results` / `DIR/config.yaml is damaged (not a mapping): ...`":
@@ -344,7 +353,9 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`N of M runs already in DIR` (not an error)":
         lambda c: (c.cli("run", "-c", c.cfg, "-o", c.copy_done("again"), "-q"), ["2 of 2 runs already in "]),
     "`note: DIR/runs/KEY.parquet was damaged (WHY); it is recomputed` (not an error)":
-        lambda c: (c.cli("run", "-c", c.cfg, "-o", _damaged(c), "-q"), ["note: ", ".parquet was damaged (empty file); it is recomputed"]),
+        lambda c: (c.cli("run", "-c", c.cfg, "-o", _damaged(c), "-q") + c.cli("run", "-c", c.cfg, "-o", _damaged_npz(c), "-q"),
+                   ["note: ", ".parquet was damaged (empty file); it is recomputed",
+                    ".parquet was damaged (its snapshot file is damaged ("]),
     "`interrupted; N of M runs are saved in DIR, run the same command to resume` / `terminated; ...`":
         lambda c: (_interrupt(c), ["interrupted; 0 of 2 runs are saved in ", ", run the same command to resume"]),
     "`FILE: base: file not found: PATH`": lambda c: (c.cli("sweep", "-c", c.file("sb.yaml", {"base": "nope.yaml"})),
@@ -373,6 +384,14 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
                    c.sweep({"grid": {"detector.ema_short": [12, 20], "detector.ema_long": [26, 15]}}),
                    ["grid.agent.tau[1]: Input should be greater than 0", "grid point (detector.ema_long=15, detector.ema_short=20): "
                     "detector: ema_short (20) must be smaller than ema_long (15)"]),
+    "`FILE: the sweep is named by its file's stem 'S', which must be ...; give the sweep a name: key`":
+        lambda c: (c.cli("sweep", "-c", c.file("...yaml", {"base": "x.yaml"})),
+                   ["...yaml: the sweep is named by its file's stem '..', which must be 1 to 100", "give the sweep a name: key"]),
+    "`FILE: variants: variant 'V': a variant name must not be empty or blank` / `must be at most 100 characters (it names figure files)` / `must not hold control characters`":
+        lambda c: (c.sweep({"variants": {"": {"agent.tau": 0.2}}}) + c.sweep({"variants": {"v" * 101: {"agent.tau": 0.2}}}) +
+                   c.sweep({"variants": {"a\tb": {"agent.tau": 0.2}}}),
+                   ["variants: variant '': a variant name must not be empty or blank",
+                    "must be at most 100 characters (it names figure files)", "must not hold control characters"]),
     "`FILE: grid points (A) and (B) are the same experiment; remove the repeated value`":
         lambda c: (c.sweep({"grid": {"agent.tau": [1, 1.0]}}), ["are the same experiment; remove the repeated value"]),
     "`--scheduler ADDRESS: not a scheduler address (...), e.g. tcp://10.0.0.5:8786`":
@@ -412,6 +431,17 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
                    c.cli("plot", c.done, "-p", "metric.tol=abc"),
                    ["--param 'x': expected metric.NAME=VALUE or classify.NAME=VALUE", "--param metric.zz: unknown; known: ",
                     "--param metric.tol: 'abc' is not a "]),
+    "`--param KEY: must be a finite number (got 'nan')` / `--param ITEMS: seed must be in [0, 2**63 - 1]` / `n_boot and band_boot must be <= 1,000,000`":
+        lambda c: (c.cli("plot", c.done, "-p", "metric.tol=nan") + c.cli("plot", c.done, "-p", "metric.seed=-1") +
+                   c.cli("plot", c.done, "-p", "metric.n_boot=2000000"),
+                   ["--param metric.tol: must be a finite number (got 'nan')",
+                    "--param metric.seed=-1: seed must be in [0, 2**63 - 1]", "n_boot and band_boot must be <= 1,000,000"]),
+    "`DIR/snapshots/KEY.npz is damaged (...); delete it and run the same command again to recompute its run`":
+        lambda c: (c.cli("plot", _damaged_npz(c), "-o", c.tmp / "npzfigs", "--dpi", "20"),
+                   [".npz is damaged (", "delete it and run the same command again to recompute its run"]),
+    "`no space left on the device while writing PATH: free some space and run the same command again`":
+        lambda c: (_full_disk_plot(c), ["no space left on the device while writing ",
+                                        ": free some space and run the same command again"]),
     "`cannot create FIGDIR: ...`": lambda c: (c.cli("plot", c.done, "-o", c.cfg / "figs"), ["cannot create "]),
     "`cannot write in FIGDIR: permission denied (give another --out)`": lambda c: (_ro_figs(c), [
         "cannot write in ", ": permission denied (give another --out)"]),
@@ -425,6 +455,30 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
                                                   ["results lack the columns ['change_duration'"]),
     "`--by COL: no such column (have: ...)`": lambda c: (c.cli("findings", c.done, "--by", "zz"),
                                                          ["--by zz: no such column (have: "]),
+    "`results folder DIR is given twice (...)` / `the same run KEY is in more than one of DIR, DIR2: each run must be read once (is one folder a copy of the other?)`":
+        lambda c: (c.cli("findings", c.done, c.done) + c.cli("findings", c.done, c.copy_done("twin")),
+                   ["is given twice (as ", "is in more than one of ", "each run must be read once (is one folder a copy of the other?)"]),
+    "`--out PATH: is a folder; give a file name such as matrix.csv` / `--out PATH: P is a file, not a folder` / `--out PATH: cannot write in P (permission denied or a read-only file system)`":
+        lambda c: (c.cli("findings", c.done, "--out", c.tmp) + c.cli("findings", c.done, "--out", c.cfg / "m.csv") +
+                   _ro_findings(c),
+                   ["is a folder; give a file name such as matrix.csv", "is a file, not a folder",
+                    "cannot write in ", "(permission denied or a read-only file system)"]),
+    "`warning: numba's cache folder is not private (WHY): its code is not loaded; compiling into a fresh private folder, DIR, this time`":
+        lambda c: (_planted_cache(c), ["warning: numba's cache folder is not private (", "is writable by group): its code "
+                                       "is not loaded; compiling into a fresh private folder, "]),
+    "`overrides['KEY']: a set has no order; give a list` / `overrides['KEY']: T is not a config value; ...`":
+        lambda c: (_raised(lambda: __import__("dynrl_cli.api").api.load_config(c.cfg, {"seeds": {1}})) +
+                   _raised(lambda: __import__("dynrl_cli.api").api.load_config(c.cfg, {"agent.tau": object()})),
+                   ["overrides['seeds']: a set has no order; give a list", "overrides['agent.tau']: object is not a config value"]),
+    "`record.snapshot_episodes: List should have at most 10000 items` / `record.snapshot_episodes: N snapshots of S states for R runs at once need X GB of memory (at most 1 GB); save fewer snapshots`":
+        lambda c: (c.cli("run", "-c", c.cfg, "-o", c.tmp / "snap", "--set", f"record.snapshot_episodes={list(range(10001))}") +
+                   c.cli("run", "-c", c.cfg, "-o", c.tmp / "snap", "--set", "seeds=[0,1,2,3,4,5,6,7]", "--set", "episodes=5000",
+                         "--set", f"record.snapshot_episodes={list(range(5000))}"),
+                   ["record.snapshot_episodes: List should have at most 10000 items",
+                    "record.snapshot_episodes: 5,000 snapshots of 400 states for 8 runs at once need 1.1 GB of memory "
+                    "(at most 1 GB); save fewer snapshots"]),
+    "`--set KEY: SECTION: unknown key (did you mean S?)`":
+        lambda c: (c.show("agnet.tau=0.2"), ["--set agnet.tau: agnet: unknown key (did you mean agent?)"]),
 }
 
 
@@ -454,6 +508,59 @@ def _moved_layout(c: Ctx) -> Path:
     saved["config"]["world"]["layout"] = str(c.tmp / "gone" / "room.yaml")
     (d / "config.yaml").write_text(yaml.safe_dump(saved))
     return d
+
+
+def _damaged_npz(c: Ctx) -> Path:
+    d = c.copy_done(f"npz{len(list(c.tmp.glob('npz*')))}")
+    victim = sorted((d / "snapshots").glob("*.npz"))[0]
+    victim.write_bytes(victim.read_bytes()[:30])
+    return d
+
+
+def _full_disk_plot(c: Ctx) -> str:
+    import errno
+
+    from dynrl_cli.experiment import store as st
+
+    def write(*a: Any, **k: Any) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(st, "_atomic_write", write)
+    try:
+        return c.cli("plot", c.done, "-o", c.tmp / "fullfigs", "--dpi", "20")
+    finally:
+        mp.undo()
+
+
+def _ro_findings(c: Ctx) -> str:
+    import os
+
+    ro = c.tmp / "ro"
+    ro.mkdir()
+    real = os.access
+    mp = pytest.MonkeyPatch()
+    mp.setattr(os, "access", lambda p, mode: False if Path(p) == ro and mode & os.W_OK else real(p, mode))
+    try:
+        return c.cli("findings", c.done, "--out", ro / "m.csv")
+    finally:
+        mp.undo()
+
+
+def _planted_cache(c: Ctx) -> str:
+    import os
+    import subprocess
+    import sys
+
+    from dynrl_cli import _jitcache
+
+    fp = c.tmp / "xdg" / "dynrl" / "numba" / _jitcache.fingerprint()
+    fp.mkdir(parents=True)
+    fp.chmod(0o777)
+    env = {**os.environ, "XDG_CACHE_HOME": str(c.tmp / "xdg"), "PYTHONPATH": str(REPO)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    return subprocess.run([sys.executable, "-c", "import dynrl_cli"], env=env, capture_output=True,
+                          text=True, timeout=60).stderr
 
 
 def _ro_figs(c: Ctx) -> str:
