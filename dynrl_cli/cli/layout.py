@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 
 def layout(
     file: Annotated[Path, typer.Argument(metavar="FILE", help="Layout YAML file.", show_default=False)],
-    out: Annotated[Path | None, typer.Option(
+    out_text: Annotated[str | None, typer.Option(
         "--out", "-o", metavar="PNG", help="Also draw the room to this PNG file.")] = None,
     radius: Annotated[float, typer.Option(
         "--radius", metavar="MM", help="Agent radius in mm, in (0, 100] (the config's world.agent_radius_mm).")
@@ -56,6 +56,11 @@ def layout(
     from dynrl_cli.world.layout import LayoutError, load_layout
     from dynrl_cli.world.validate import validate_layout
 
+    out = None if out_text is None else Path(out_text)
+    if out_text is not None:
+        problem = file_problem(out_text, "room.png")
+        if problem:
+            fail(f"--out {out_text}: {problem}")
     if not 0.0 < radius <= 100.0:
         fail(f"--radius {radius}: must be in (0, 100] mm")
     if start < 0 or duration < 0:
@@ -63,9 +68,6 @@ def layout(
     if out is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        problem = file_problem(out, "room.png")
-        if problem:
-            fail(f"--out {out}: {problem}")
         kinds = FigureCanvasAgg.get_supported_filetypes()
         if out.suffix.lstrip(".").lower() not in kinds:
             fail(f"--out {out}: needs a picture file name ending in .png (or .{', .'.join(sorted(kinds))})")

@@ -71,7 +71,7 @@ def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str])
 def plot(
     results: Annotated[Path, typer.Argument(
         metavar="DIR", help="Results folder written by dynrl run or dynrl sweep.", show_default=False)],
-    out: Annotated[Path | None, typer.Option(
+    out: Annotated[str | None, typer.Option(
         "--out", "-o", metavar="FIGDIR", help="Where figures and tables go (default: DIR/figures).")] = None,
     smooth: Annotated[int, typer.Option(
         "--smooth", min=1, help="Moving-average window in episodes for curves and metrics.")] = 25,
@@ -107,9 +107,13 @@ def plot(
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
     from dynrl_cli.analysis.helper import CHILD_MIN_RUNS, Helper, run_files
+    from dynrl_cli.config import ConfigError, checked_path
 
     helper = None
-    figdir = out or results / "figures"
+    try:  # before anything is read or written
+        figdir = checked_path(out) if out is not None else results / "figures"
+    except ConfigError as exc:
+        fail(str(exc))
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
         if run_files([results, *(control or [])]) >= CHILD_MIN_RUNS:
