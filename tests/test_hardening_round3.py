@@ -239,6 +239,8 @@ def test_paths_and_names_are_checked_before_anything_is_written(tmp_path: Path,
             cli_fails([cmd, "-c", str(conf), "-o", out, "-q"], needle)
     with pytest.raises(ConfigError, match="--out '': is empty"):
         api.run_to_dir(cfg, out="")
+    cli_fails(["plot", str(tmp_path), "--out", ""], "--out '': is empty")
+    cli_fails(["layout", str(PAPER_LAYOUT), "--out", "~/room.png"], "starts with '~'")
     # a sweep file named ...yaml without name: its stem '..' would name results/..
     dots = tmp_path / "sw" / "...yaml"
     shutil.copy(write_sweep(tmp_path / "sw", grid={"agent.method": ["PD"]}, seeds=[0]), dots)

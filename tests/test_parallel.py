@@ -93,6 +93,7 @@ def test_a_task_that_raises_is_reported_and_a_resume_finishes(ref: tuple[Path, P
     # raises in a worker process, not in the sweep's
     victim = load_sweep(sw).runs()[-1].key
     store.snapshot_path(out, victim).mkdir(parents=True)
+    store.mark(out)  # a folder dynrl made, with the obstacle in it
     with pytest.raises(parallel.SweepError) as e:
         sweep_to_dir(sw, out=out, workers=2)
     assert str(e.value) == (f"cannot write {store.snapshot_path(out.resolve(), victim)}: "

@@ -103,8 +103,9 @@ def file_mode() -> int:
 
 def atomic_write(path: Path, write: Callable[[str], None]) -> None:
     """Write ``path`` by ``write(tmp)`` to a hidden temporary file in the same folder,
-    then rename it: a reader never sees half a file, a killed writer leaves none."""
-    _atomic_write(path, write)
+    then rename it: a reader never sees half a file, a killed writer leaves none. The
+    folder must exist."""
+    _atomic_write(path, write, make_parent=False)
 
 
 #: The staging folder of the writes of this thread (a Dask task's), or None: see :func:`staged`.
@@ -166,12 +167,18 @@ def fence_all(out: Path) -> int:
     return n
 
 
-def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
+def _atomic_write(path: Path, write: Callable[[str], None], make_parent: bool = True) -> None:
     staging = _STAGING.get()
     # staged: the temporary file is made first (it fails once the staging folder is
     # fenced off), so a fenced task creates nothing, not even a folder
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
-                               dir=staging if staging is not None else _made(path.parent))
+    folder = _made(path.parent) if make_parent and staging is None else path.parent
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
+                                   dir=staging if staging is not None else folder)
+    except OSError as exc:
+        if staging is not None or exc.errno is None:
+            raise
+        raise OSError(exc.errno, exc.strerror, str(path)) from None  # name the file meant
     os.close(fd)
     if staging is not None:
         try:
