@@ -104,8 +104,8 @@ def file_mode() -> int:
 def atomic_write(path: Path, write: Callable[[str], None]) -> None:
     """Write ``path`` by ``write(tmp)`` to a hidden temporary file in the same folder,
     then rename it: a reader never sees half a file, a killed writer leaves none. The
-    folder must exist."""
-    _atomic_write(path, write, make_parent=False)
+    folder must exist. Not synced to disk (a figure is drawn again, a run is not)."""
+    _atomic_write(path, write, make_parent=False, sync=False)
 
 
 #: The staging folder of the writes of this thread (a Dask task's), or None: see :func:`staged`.
@@ -167,7 +167,8 @@ def fence_all(out: Path) -> int:
     return n
 
 
-def _atomic_write(path: Path, write: Callable[[str], None], make_parent: bool = True) -> None:
+def _atomic_write(path: Path, write: Callable[[str], None], make_parent: bool = True,
+                  sync: bool = True) -> None:
     staging = _STAGING.get()
     # staged: the temporary file is made first (it fails once the staging folder is
     # fenced off), so a fenced task creates nothing, not even a folder
@@ -176,9 +177,9 @@ def _atomic_write(path: Path, write: Callable[[str], None], make_parent: bool = 
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
                                    dir=staging if staging is not None else folder)
     except OSError as exc:
-        if staging is not None or exc.errno is None:
-            raise
-        raise OSError(exc.errno, exc.strerror, str(path)) from None  # name the file meant
+        if staging is not None or exc.errno is None or (exc.filename is not None and Path(exc.filename) == folder):
+            raise  # it names the folder already
+        raise OSError(exc.errno, exc.strerror, str(path)) from None  # name the file meant, not its temporary
     os.close(fd)
     if staging is not None:
         try:
@@ -189,8 +190,9 @@ def _atomic_write(path: Path, write: Callable[[str], None], make_parent: bool = 
     try:
         os.chmod(tmp, file_mode())  # mkstemp makes it 0600: readable by the owner only
         write(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
+        if sync:
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException as exc:
         if os.path.exists(tmp):
@@ -459,7 +461,8 @@ def config_difference(old: dict[str, Any], new: dict[str, Any], most: int = 3) -
 
     a, b = flatten(_comparable(old)), flatten(_comparable(new))
     keys = [k for k in list(a) + [k for k in b if k not in a] if a.get(k, "(none)") != b.get(k, "(none)")]
-    keys = [k for k in keys if k not in ("config_hash", "sweep_hash")] or keys
+    # the hashes and a sweep's points follow from the rest: name them only when alone
+    keys = [k for k in keys if k not in ("config_hash", "sweep_hash", "points")] or keys
     parts = [f"{k}: {show(a.get(k, '(none)'))} there, {show(b.get(k, '(none)'))} asked" for k in keys[:most]]
     if len(keys) > most:
         parts.append(f"and {len(keys) - most} more")
