@@ -15,9 +15,10 @@ folder cannot be written, numba's default (``__pycache__`` beside the sources) i
 
 Numba unpickles its index files, so whoever can write the cache folder can run code in
 every dynrl process. The folders are created with mode 0700 and used only when they are
-private: every folder from ``dynrl`` down owned by this user, not a symlink, not writable
-by group or others, and every entry a regular file or such a folder. Otherwise a fresh
-private folder is used for this process, with a warning on stderr.
+private: every folder from ``dynrl`` down owned by this user, not a symlink and not
+writable by group or others (it is then closed to them, mode 0700), and every entry this
+user's regular file or folder. Otherwise a fresh private folder is used for this process,
+with a warning on stderr.
 """
 
 from __future__ import annotations
@@ -70,9 +71,10 @@ def _private_dir(path: Path) -> None:
         os.mkdir(path, 0o700)
 
 
-def _not_private(path: Path) -> str | None:
-    """Why ``path`` (a folder or a file of the cache) could be written by someone else, or
-    None."""
+def _not_private(path: Path, folder: bool) -> str | None:
+    """Why ``path`` could have been written by someone else, or None: a symlink, not a
+    regular file or folder, owned by another user, or (a folder on the way to the cache)
+    writable by group or others."""
     st = os.lstat(path)
     if stat.S_ISLNK(st.st_mode):
         return f"{path} is a symlink"
@@ -80,23 +82,30 @@ def _not_private(path: Path) -> str | None:
         return f"{path} is not a regular file"
     if hasattr(os, "getuid") and st.st_uid != os.getuid():
         return f"{path} is owned by another user (uid {st.st_uid})"
-    if st.st_mode & 0o022:
+    if folder and st.st_mode & 0o022:
         return f"{path} is writable by {'group' if st.st_mode & 0o020 else 'others'}"
     return None
 
 
 def cache_problem(folder: Path, root: Path) -> str | None:
-    """Why the cache ``folder`` (under ``root``'s parent, ``.../dynrl``) is not private:
-    the folders from ``dynrl`` down to it, and every entry in it (numba makes sub-folders),
-    are checked by :func:`_not_private`. None when it is safe to load code from."""
+    """Why the cache ``folder`` is not private, or None when it is safe to load code from.
+
+    The folders from ``dynrl`` (``root``'s parent) down to ``folder`` must be this user's
+    and writable by nobody else; they are then closed to group and others (mode 0700),
+    so that what numba writes inside, whatever the umask, is out of anyone else's reach.
+    Every entry inside must be this user's regular file or folder (no symlink, FIFO or
+    device: nothing planted before the folders were closed).
+    """
     for d in (root.parent, root, folder):
-        why = _not_private(d)
+        why = _not_private(d, folder=True)
         if why:
             return why
+        if os.lstat(d).st_mode & 0o077:
+            os.chmod(d, 0o700)  # nobody else could write it: close it
     for dirpath, dirnames, filenames in os.walk(folder):
         for name in dirnames + filenames:
             try:
-                why = _not_private(Path(dirpath) / name)
+                why = _not_private(Path(dirpath) / name, folder=False)
             except FileNotFoundError:  # another process's temporary file, gone already
                 continue
             if why:

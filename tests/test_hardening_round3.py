@@ -67,6 +67,17 @@ def test_numbas_cache_is_used_only_when_private(tmp_path: Path) -> None:
     assert folder == str(own / "dynrl" / "numba" / _jitcache.fingerprint()) and err == ""
     for d in (own / "dynrl", own / "dynrl" / "numba", Path(folder)):
         assert stat.S_IMODE(d.stat().st_mode) == 0o700  # created private
+    # an earlier version's folder, readable by all but writable by nobody else, with a file
+    # numba wrote under umask 002: used, and closed to group and others
+    old = tmp_path / "old"
+    fp = old / "dynrl" / "numba" / _jitcache.fingerprint()
+    fp.mkdir(parents=True)
+    for d in (old / "dynrl", old / "dynrl" / "numba", fp):
+        d.chmod(0o755)
+    (fp / "kernel.nbi").write_bytes(b"index")
+    (fp / "kernel.nbi").chmod(0o664)
+    got, err = _configure_in_child(old)
+    assert got == str(fp) and err == "" and stat.S_IMODE(fp.stat().st_mode) == 0o700
     # planted: a folder others can write, a FIFO among the entries, a symlinked index
     for case in ("writable", "fifo", "symlink"):
         xdg = tmp_path / case
