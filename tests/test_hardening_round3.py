@@ -106,7 +106,7 @@ def test_an_interrupted_dask_sweep_writes_nothing_after_it_ends(tmp_path: Path) 
     workers must not write into --out once run_dask has returned (the lock is free)."""
     distributed = pytest.importorskip("distributed")
     sw = api.load_sweep(write_sweep(tmp_path / "sw", grid={"agent.method": ["PD"]}, seeds=[0, 1, 2, 3],
-                                    set={"episodes": 30, "change.start_episode": 10}))
+                                    set={"episodes": 40, "change.start_episode": 10}))
     out = tmp_path / "out"
     runs = sw.runs()
     with store.open_results(out, sw.saved(), False, {r.key: r.spec.episodes for r in runs}), \
@@ -115,23 +115,26 @@ def test_an_interrupted_dask_sweep_writes_nothing_after_it_ends(tmp_path: Path) 
             distributed.Client(cluster, set_as_default=False) as client:
         at_interrupt: list[set[str]] = []
 
-        def interrupt(*_: int) -> None:  # the first report: tasks are running
+        def executing() -> int:  # tasks whose threads still run (cancelled or not)
+            return sum(len(w.state.executing) for w in cluster.workers.values())
+
+        running: list[int] = []
+
+        def interrupt(steps: int, episodes: int, runs: int) -> None:
+            if runs:  # a report at a run's end: wait for one from the middle of a run
+                return
             at_interrupt.append({p.name for p in out.rglob("*") if p.is_file()})
+            running.append(executing())
             raise KeyboardInterrupt
 
         with pytest.raises(KeyboardInterrupt):
             parallel.run_dask(out, runs, interrupt, client, workers=4)
         after = {p.name for p in out.rglob("*") if p.is_file()}
-
-        def executing() -> int:  # tasks whose threads still run (cancelled or not)
-            return sum(len(w.state.executing) for w in cluster.workers.values())
-
-        busy = executing()
         deadline = time.monotonic() + 60
         while executing() and time.monotonic() < deadline:
             time.sleep(0.1)  # the cancelled tasks run on to their end, and try to write
         final = {p.name for p in out.rglob("*") if p.is_file()}
-    assert busy > 0, "no task was still running: the test shows nothing"
+    assert running and running[0] > 0, "no task was running: the test shows nothing"
     assert final == after, sorted(final - after)  # nothing written after the client's end
     assert not list(out.glob(f"{store.STAGING_PREFIX}*"))
     # a new sweep into that folder fences off a killed client's staging folder too
