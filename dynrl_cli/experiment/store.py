@@ -435,14 +435,14 @@ def read_config(out: str | Path) -> dict[str, Any] | None:
 def _comparable(d: Any, parent: str = "") -> Any:
     """A saved config without what does not change the runs it describes: the package
     version, the layout's file path (its content is in the config hash), the label
-    ``name``, the order of the seeds, and a sweep file's own text (its effect is in the
-    resolved base and the points)."""
+    ``name``, the order of the seeds, and a sweep file's own text and hash (their effect
+    is in the resolved base and the points, whose config hashes cover the layouts)."""
     if isinstance(d, dict):
         return {k: (sorted(v, key=repr) if k == "seeds" and isinstance(v, list) else _comparable(v, k))
                 for k, v in d.items()
                 if k != "dynrl_version" and not (parent == "world" and k == "layout")
                 and not (parent in ("", "config", "base") and k == "name")
-                and not (parent == "" and k == "sweep")}
+                and not (parent == "" and k in ("sweep", "sweep_hash"))}
     if isinstance(d, list):
         return [_comparable(v, parent) for v in d]
     return d
