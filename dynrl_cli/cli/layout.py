@@ -170,4 +170,5 @@ def draw_layout(lay: Layout, radius: float, path: Path, title: str) -> None:
     from dynrl_cli.experiment.store import atomic_write
 
     fmt = path.suffix.lower().lstrip(".")
+    path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))
