@@ -105,7 +105,7 @@ def test_an_interrupted_dask_sweep_writes_nothing_after_it_ends(tmp_path: Path) 
     """SIGTERM arrives as a KeyboardInterrupt in the client; tasks still running on the
     workers must not write into --out once run_dask has returned (the lock is free)."""
     distributed = pytest.importorskip("distributed")
-    sw = api.load_sweep(write_sweep(tmp_path / "sw", grid={"agent.method": ["PD"]}, seeds=[0, 1, 2, 3],
+    sw = api.load_sweep(write_sweep(tmp_path / "sw", grid={"agent.method": ["PD"]}, seeds=list(range(8)),
                                     set={"episodes": 40, "change.start_episode": 10}))
     out = tmp_path / "out"
     runs = sw.runs()
@@ -121,14 +121,13 @@ def test_an_interrupted_dask_sweep_writes_nothing_after_it_ends(tmp_path: Path) 
         running: list[int] = []
 
         def interrupt(steps: int, episodes: int, runs: int) -> None:
-            if runs:  # a report at a run's end: wait for one from the middle of a run
-                return
+            # the first report (8 tasks on 2 workers: the others run, or wait to)
             at_interrupt.append({p.name for p in out.rglob("*") if p.is_file()})
             running.append(executing())
             raise KeyboardInterrupt
 
         with pytest.raises(KeyboardInterrupt):
-            parallel.run_dask(out, runs, interrupt, client, workers=4)
+            parallel.run_dask(out, runs, interrupt, client, workers=8)
         after = {p.name for p in out.rglob("*") if p.is_file()}
         deadline = time.monotonic() + 60
         while executing() and time.monotonic() < deadline:

@@ -159,6 +159,10 @@ class _Sink:
         self.last = time.monotonic()
 
 
+#: Seconds between a Dask task's progress reports (each goes through the scheduler).
+DASK_REPORT_S = 1.0
+
+
 def run_task(out: str, runs: Task, queue_name: str | None = None, staging: str | None = None,
              task: int = 0) -> list[dict[str, Any]]:
     """Execute one task in this process, writing each run as it finishes.
@@ -182,7 +186,7 @@ def run_task(out: str, runs: Task, queue_name: str | None = None, staging: str |
 
         attempt = uuid.uuid4().hex
         put = Queue(queue_name).put
-        sink = _Sink(lambda item: put((*item, task, attempt)), every_s=1.0)
+        sink = _Sink(lambda item: put((*item, task, attempt)), every_s=DASK_REPORT_S)
     else:
         sink = _Sink(_QUEUE.put if _QUEUE is not None else None, every_s=0.2)
     rows: list[dict[str, Any]] = []
