@@ -17,7 +17,7 @@ def findings(
         "--reference", metavar="VARIANT",
         help="Variant whose QL runs serve the variants without QL runs of their own (same change "
              "kind, start and duration); '' for none.")] = "ql",
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the matrix as CSV.")] = None,
+    out: Annotated[str | None, typer.Option("--out", "-o", metavar="CSV", help="Write the matrix as CSV.")] = None,
     window: Annotated[int, typer.Option("--window", min=1,
                                         help="Episodes after the change start that measure influence.")] = 1000,
     holm: Annotated[bool, typer.Option("--holm/--no-holm", help="Holm-adjust the p-values over every "
@@ -56,8 +56,14 @@ def findings(
 
     from dynrl_cli.analysis.findings import matrix_rows, pd_minus_ql_rows
     from dynrl_cli.analysis.findings_runs import END, ResultsInputError, read_folders, window_name
-    from dynrl_cli.cli.common import fail
+    from dynrl_cli.cli.common import fail, file_problem, os_error
+    from dynrl_cli.experiment.store import write_text
 
+    out_p = None if out is None else Path(out)
+    if out is not None:  # before any work
+        problem = file_problem(out, "matrix.csv")
+        if problem:
+            fail(f"--out {out}: {problem}")
     ws: list[int] = []
     for w in (x.strip() for x in windows.split(",")):
         if not w:
@@ -76,10 +82,14 @@ def findings(
     m = pd.DataFrame(matrix_rows(variants, window, alpha=alpha, holm_adjust=holm, windows=ws,
                                  windowed=per_window))
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        m.to_csv(out, index=False)
-        if per_window:
-            pd.DataFrame(per_window).to_csv(out.with_name(out.stem + "_windows.csv"), index=False)
+        try:
+            write_text(m.to_csv(index=False), out_p)  # type: ignore[arg-type]
+            if per_window:
+                assert out_p is not None
+                write_text(pd.DataFrame(per_window).to_csv(index=False),
+                           out_p.with_name(out_p.stem + "_windows.csv"))
+        except OSError as exc:
+            fail(os_error(exc, runs=False))
     with pd.option_context("display.max_colwidth", 80, "display.width", 250):
         typer.echo(m.to_string(index=False))
     total = int(m.comparisons_total.iloc[0]) if len(m) else 0

@@ -7,20 +7,19 @@ and exit with status 1.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from dynrl_cli.cli.common import fail, warn
+from dynrl_cli.cli.common import fail, file_problem, warn
 
 if TYPE_CHECKING:
     from dynrl_cli.world.layout import GoalArea, Layout
 
 def layout(
     file: Annotated[Path, typer.Argument(metavar="FILE", help="Layout YAML file.", show_default=False)],
-    out: Annotated[Path | None, typer.Option(
+    out_text: Annotated[str | None, typer.Option(
         "--out", "-o", metavar="PNG", help="Also draw the room to this PNG file.")] = None,
     radius: Annotated[float, typer.Option(
         "--radius", metavar="MM", help="Agent radius in mm, in (0, 100] (the config's world.agent_radius_mm).")
@@ -57,6 +56,11 @@ def layout(
     from dynrl_cli.world.layout import LayoutError, load_layout
     from dynrl_cli.world.validate import validate_layout
 
+    out = None if out_text is None else Path(out_text)
+    if out_text is not None:
+        problem = file_problem(out_text, "room.png")
+        if problem:
+            fail(f"--out {out_text}: {problem}")
     if not 0.0 < radius <= 100.0:
         fail(f"--radius {radius}: must be in (0, 100] mm")
     if start < 0 or duration < 0:
@@ -64,9 +68,6 @@ def layout(
     if out is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        problem = _unwritable(out)
-        if problem:
-            fail(f"--out {out}: {problem}")
         kinds = FigureCanvasAgg.get_supported_filetypes()
         if out.suffix.lstrip(".").lower() not in kinds:
             fail(f"--out {out}: needs a picture file name ending in .png (or .{', .'.join(sorted(kinds))})")
@@ -129,20 +130,6 @@ def _print_closure(lay: Layout, radius: float, start: int, duration: int) -> Non
                    " mm the episode before)")
 
 
-def _unwritable(path: Path) -> str | None:
-    """Why ``path`` cannot be written (checked before any work), or None."""
-    if path.is_dir():
-        return "is a folder; give a file name such as room.png"
-    anc = path.parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        return f"{anc} is a file, not a folder"
-    if not os.access(anc, os.W_OK):
-        return f"cannot write in {anc} (permission denied)"
-    return None
-
-
 def _run_config_hint(file: Path) -> str:
     """A second line when ``file`` is a run config given where a layout belongs."""
     from dynrl_cli.yamlio import YamlError, read_yaml_file
@@ -180,5 +167,8 @@ def draw_layout(lay: Layout, radius: float, path: Path, title: str) -> None:
     ax.add_patch(Circle(lay.start, radius, facecolor="none", edgecolor="0.3", linestyle=":",
                         linewidth=1.0, zorder=5))
     fig.tight_layout()
+    from dynrl_cli.experiment.store import atomic_write
+
+    fmt = path.suffix.lower().lstrip(".")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))

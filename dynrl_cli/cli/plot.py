@@ -71,7 +71,7 @@ def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str])
 def plot(
     results: Annotated[Path, typer.Argument(
         metavar="DIR", help="Results folder written by dynrl run or dynrl sweep.", show_default=False)],
-    out: Annotated[Path | None, typer.Option(
+    out: Annotated[str | None, typer.Option(
         "--out", "-o", metavar="FIGDIR", help="Where figures and tables go (default: DIR/figures).")] = None,
     smooth: Annotated[int, typer.Option(
         "--smooth", min=1, help="Moving-average window in episodes for curves and metrics.")] = 25,
@@ -106,8 +106,12 @@ def plot(
     """
     from dynrl_cli.analysis import report
     from dynrl_cli.analysis.classify import ClassifyParams
+    from dynrl_cli.config import ConfigError, checked_path
 
-    figdir = out or results / "figures"
+    try:  # before anything is read or written
+        figdir = checked_path(out) if out is not None else results / "figures"
+    except ConfigError as exc:
+        fail(str(exc))
     try:
         mp, cp = report.parse_params(param or [], report.MetricParams(smooth=smooth), ClassifyParams())
         res = report.load_results(results, control or [])
@@ -119,10 +123,14 @@ def plot(
         fail(f"cannot create {figdir}: {exc.strerror or exc}")
     if not os.access(figdir, os.W_OK | os.X_OK):
         fail(f"cannot write in {figdir}: permission denied (give another --out)")
+    from dynrl_cli.experiment.store import ResultsReadError
+
     try:
         _draw(res, figdir, fmt, log_y, mp, cp, dpi)
+    except (ResultsReadError, report.ResultsError) as exc:  # a damaged snapshot file
+        fail(str(exc))
     except OSError as exc:
-        fail(os_error(exc))
+        fail(os_error(exc, runs=False))
 
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150) -> None:
