@@ -505,7 +505,7 @@ def foreign_problem(out: Path) -> str | None:
 def mark(out: Path) -> None:
     """Write the marker of a results folder (once)."""
     if not (out / MARKER).is_file():
-        from dynrl_cli import __version__
+        from dynrl_cli._version import __version__
 
         write_text(json.dumps({"written_by": "dynrl", "version": __version__}) + "\n", out / MARKER)
 
