@@ -37,12 +37,10 @@ def __getattr__(name: str) -> Any:
 def _register() -> None:
     import gymnasium
 
-    if "dynrl/DynamicPathPlanning-v0" not in gymnasium.registry:
-        gymnasium.register(
-            id="dynrl/DynamicPathPlanning-v0",
-            entry_point="dynrl_cli.env:DynamicPathPlanningEnv",
-            vector_entry_point="dynrl_cli.vector_env:DynamicPathPlanningVectorEnv",
-        )
+    from dynrl_cli._envspec import ENV_ID, REGISTER_KWARGS
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(**REGISTER_KWARGS)
 
 
 # registers the env now if gymnasium is loaded, else as soon as it is imported: importing

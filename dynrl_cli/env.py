@@ -3,7 +3,8 @@
 It uses the same pieces as the batch engine: the free-move test and exact integration
 of :mod:`dynrl_cli.world.motion`, and Pymunk through
 :class:`dynrl_cli.world.physics.BatchPhysics` for moves that touch a wall. The changing
-wall follows its schedule over the episodes counted across ``reset`` calls.
+wall follows its schedule (:class:`~dynrl_cli.world.schedule.ChangeSchedule`,
+``env.unwrapped.schedule``) over the episodes counted across ``reset`` calls.
 
 The arguments are checked against the same ranges as the configuration schema
 (:mod:`dynrl_cli.config`): :func:`check_env_args` builds the config models from them.
@@ -20,11 +21,24 @@ import numpy as np
 from gymnasium import spaces
 from pydantic import ValidationError
 
+# ENV_ID and REGISTER_KWARGS (the arguments of the env's ``gymnasium.register``) live in a
+# leaf module, so that registering loads nothing; they are re-exported here
+from dynrl_cli._envspec import ENV_ID, REGISTER_KWARGS  # noqa: F401
 from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
 from dynrl_cli.world.motion import cell_of, free_move, geometry_array, move_is_free
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, BatchPhysics
-from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
+from dynrl_cli.world.schedule import ChangeSchedule
 from dynrl_cli.world.validate import validate_layout
+
+#: ``obs_scale`` values: the agent centre in mm (float64), or in [0, 1] / [-1, 1] (float32).
+OBS_SCALES = ("mm", "unit", "symmetric")
+
+#: The prefix of the env's own ``info`` keys (no library uses it).
+INFO_PREFIX = "dynrl/"
+
+#: The change arguments' defaults: a ``schedule=`` object replaces them.
+CHANGE_DEFAULTS = {"change_start_episode": 1500, "change_duration_episodes": 175,
+                   "change_kind": "extend", "change_hold_episodes": 500}
 
 #: The config field (section, name) behind each env argument: the env takes the ranges
 #: of the configuration schema, so both accept exactly the same values.
@@ -78,6 +92,57 @@ def check_env_args(who: str, **args: Any) -> Any:
         raise ValueError("\n".join(lines)) from None
 
 
+def make_schedule(who: str, schedule: ChangeSchedule | None, cfg: Any,
+                  given: dict[str, Any]) -> ChangeSchedule:
+    """The env's schedule: ``schedule`` if given (then no ``change_*`` argument may differ
+    from its default), else a new one from the validated change arguments ``cfg.change``."""
+    if schedule is None:
+        ch = cfg.change
+        return ChangeSchedule(ch.kind, int(ch.start_episode), int(ch.duration_episodes),
+                              int(ch.hold_episodes))
+    if not isinstance(schedule, ChangeSchedule):
+        raise ValueError(f"{who}: schedule must be a ChangeSchedule, got {type(schedule).__name__}")
+    clash = [k for k, v in given.items() if v != CHANGE_DEFAULTS[k]]
+    if clash:
+        raise ValueError(f"{who}: give the change either as a schedule or as change_* arguments, "
+                         f"not both (got schedule= and {', '.join(clash)})")
+    check_env_args(who, change_start_episode=schedule.start_episode,
+                   change_duration_episodes=schedule.duration_episodes,
+                   change_kind=schedule.kind, change_hold_episodes=schedule.hold_episodes)
+    return schedule
+
+
+def check_obs_options(who: str, obs_scale: Any, obs_wall: Any, change_signal: Any) -> None:
+    """``obs_scale`` is one of :data:`OBS_SCALES`; the two flags are bools."""
+    if obs_scale not in OBS_SCALES:
+        raise ValueError(f"{who}: obs_scale must be one of {', '.join(OBS_SCALES)}, got {obs_scale!r}")
+    for name, v in (("obs_wall", obs_wall), ("change_signal", change_signal)):
+        if not isinstance(v, bool | np.bool_):
+            raise ValueError(f"{who}: {name} must be True or False, got {v!r}")
+
+
+def observation_box(width: float, height: float, obs_scale: str, obs_wall: bool) -> spaces.Box:
+    """The observation space of one env: the centre (x, y), then the change's progress
+    if ``obs_wall``; in mm (float64) or scaled to [0, 1] or [-1, 1] (float32)."""
+    dtype: type[np.floating[Any]] = np.float64 if obs_scale == "mm" else np.float32
+    if obs_scale == "mm":
+        low, high = [0.0, 0.0], [width, height]
+    else:
+        lo = 0.0 if obs_scale == "unit" else -1.0
+        low, high = [lo, lo], [1.0, 1.0]
+    if obs_wall:
+        low, high = low + [0.0], high + [1.0]
+    return spaces.Box(low=np.array(low, dtype=dtype), high=np.array(high, dtype=dtype), dtype=dtype)
+
+
+def scale_obs(pos: np.ndarray, width: float, height: float, obs_scale: str) -> np.ndarray:
+    """Centres ``pos`` (..., 2) in mm as the observation of ``obs_scale``."""
+    if obs_scale == "mm":
+        return pos.copy()
+    u = pos / np.array([width, height])
+    return (u if obs_scale == "unit" else 2.0 * u - 1.0).astype(np.float32)
+
+
 def check_episode(who: str, value: Any) -> int:
     """``options["episode"]`` of ``reset``: an episode number, in the range of
     ``change.start_episode``."""
@@ -98,7 +163,12 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     counter-clockwise), plus Gaussian heading noise of std ``heading_noise_rad``.
 
     ## Observation space
-    ``Box(0, [width, height], (2,), float64)``: the agent centre (x, y) in mm.
+    ``Box(0, [width, height], (2,), float64)``: the agent centre (x, y) in mm. With
+    ``obs_scale="unit"`` (or ``"symmetric"``) the centre divided by the room's size, in
+    [0, 1] (or mapped to [-1, 1]), float32. With ``obs_wall=True`` a third entry: the
+    change's progress in [0, 1] (:attr:`ChangeSchedule.progress
+    <dynrl_cli.world.schedule.ChangeSchedule.progress>`: the changing wall's fraction of
+    its move; for ``change_kind="goal"`` 1 once the goal area has moved).
 
     ## Reward
     ``10`` (:data:`~dynrl_cli.world.layout.GOAL_REWARD`, as in the engine) on the step
@@ -109,14 +179,28 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
 
     ## Episode end
     Terminated when the agent centre is inside the goal area; truncated after
-    ``max_steps`` steps.
+    ``max_steps`` steps. ``gym.make`` also wraps the env in ``TimeLimit`` with the
+    registered ``max_episode_steps`` (20000, the default ``max_steps``), or the one given
+    to ``gym.make``; whichever limit is reached first truncates.
+
+    ## The schedule
+    ``schedule`` (:class:`~dynrl_cli.world.schedule.ChangeSchedule`) counts the episodes
+    across ``reset`` calls and says where the change is (``schedule.episode``,
+    ``.progress``, ``.phase``); ``schedule.set_episode(n)`` makes the next ``reset()``
+    start episode ``n``. ``reset(seed=...)`` seeds the heading noise and does not rewind
+    the count; ``reset(options={"rewind": True})`` starts at episode 0 again,
+    ``reset(options={"episode": e})`` at episode ``e``. Pass one schedule to several envs
+    (``schedule=``) and they share the count.
 
     ## Arguments
     ``layout`` (path to a layout YAML; default: the paper room),
     ``change_start_episode`` (1500), ``change_duration_episodes`` (175),
     ``change_kind`` ("extend", "abrupt", "retract", "goal" or "none"),
     ``change_hold_episodes`` (500, for "retract"), ``heading_noise_rad`` (0.1),
-    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (20).
+    ``max_steps`` (20000), ``step_mm`` (25), ``agent_radius_mm`` (25), ``substeps`` (20),
+    ``schedule`` (a :class:`~dynrl_cli.world.schedule.ChangeSchedule` instead of the
+    ``change_*`` arguments; shared by every env it is given to), ``obs_scale`` ("mm",
+    "unit" or "symmetric"), ``obs_wall`` (False), ``change_signal`` (False).
 
     Each is checked against the range of its configuration field (``change.*``,
     ``world.*``, ``max_steps``; see :func:`check_env_args`); a bad value raises
@@ -126,7 +210,12 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ``info`` holds ``change_episode`` (the schedule's episode, 0-based, counted across
     resets; not ``episode``, the key where Gymnasium's and Stable-Baselines3's wrappers
     put their episode statistics), ``wall_end_x``, ``state`` (the 20 x 20 grid cell of
-    the centre) and ``steps`` (in this episode).
+    the centre), ``steps`` (in this episode), and under the ``dynrl/`` prefix
+    ``dynrl/episode`` (the same episode), ``dynrl/progress`` and ``dynrl/phase`` (of
+    this episode, see :class:`~dynrl_cli.world.schedule.ChangeSchedule`). With
+    ``change_signal=True`` also ``dynrl/changed``: True in the info of the reset and of
+    the first step of an episode whose wall or goal differs from this env's previous
+    episode's, else False.
 
     After an episode has ended, ``step`` raises ``RuntimeError`` until ``reset``.
     """
@@ -138,24 +227,31 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
                  change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
                  step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = DEFAULT_SUBSTEPS,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, schedule: ChangeSchedule | None = None,
+                 obs_scale: str = "mm", obs_wall: bool = False,
+                 change_signal: bool = False) -> None:
+        who = "DynamicPathPlanningEnv"
+        check_obs_options(who, obs_scale, obs_wall, change_signal)
         cfg = check_env_args(
             "DynamicPathPlanningEnv", change_start_episode=change_start_episode,
             change_duration_episodes=change_duration_episodes, change_kind=change_kind,
             change_hold_episodes=change_hold_episodes, heading_noise_rad=heading_noise_rad,
             max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm,
             substeps=substeps)
-        ch, w = cfg.change, cfg.world
+        w = cfg.world
+        self.schedule = make_schedule(who, schedule, cfg, {
+            "change_start_episode": change_start_episode,
+            "change_duration_episodes": change_duration_episodes,
+            "change_kind": change_kind, "change_hold_episodes": change_hold_episodes})
         agent_radius_mm = float(w.agent_radius_mm)
         self.layout = load_layout(layout or DEFAULT_LAYOUT)
         validate_layout(self.layout, agent_radius_mm)
-        if ch.kind == "goal" and self.layout.goal_after is None:
+        if self.schedule.kind == "goal" and self.layout.goal_after is None:
             raise ValueError("DynamicPathPlanningEnv: change_kind 'goal' needs a layout with a "
                              "goal_after area")
-        self.change_start = int(ch.start_episode)
-        self.change_duration = int(ch.duration_episodes)
-        self.change_hold = int(ch.hold_episodes)
-        self.change_kind = KINDS[ch.kind]
+        self.obs_scale = obs_scale
+        self.obs_wall = bool(obs_wall)
+        self.change_signal = bool(change_signal)
         self.sigma = float(w.heading_noise_rad)
         self.max_steps = int(cfg.max_steps)
         self.step_mm = float(w.step_mm)
@@ -166,35 +262,49 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._g = geometry_array(lay, self.step_mm, agent_radius_mm, self.substeps)
         self._segs = lay.fixed_segments()
         self.action_space = spaces.Discrete(8)
-        self.observation_space = spaces.Box(
-            low=np.zeros(2), high=np.array([lay.room.width, lay.room.height]), dtype=np.float64)
+        self.observation_space = observation_box(lay.room.width, lay.room.height, obs_scale,
+                                                 self.obs_wall)
         self._episode = -1
+        self._world: tuple[float, bool] | None = None  # this env's last episode's wall, goal
+        self._changed_left = 0  # infos that still say dynrl/changed
         self._pos = np.array(lay.start, dtype=np.float64)
         self._steps = 0
         self._over = False
         self._wall = lay.changing_segment(0.0)
         self._goal = lay.goal
 
-    def _wall_at(self, episode: int) -> np.ndarray:
-        p = wall_progress(self.change_kind, episode, self.change_start, self.change_duration,
-                          self.change_hold)
-        return self.layout.changing_segment(float(p))
+    def _obs(self) -> np.ndarray:
+        room = self.layout.room
+        xy = scale_obs(self._pos, room.width, room.height, self.obs_scale)
+        if not self.obs_wall:
+            return xy
+        return np.append(xy, np.array(self.schedule.progress_at(self._episode), dtype=xy.dtype))
 
     def _info(self) -> dict[str, Any]:
-        return {"change_episode": self._episode, "wall_end_x": float(self._wall[2]),
+        e, sch = self._episode, self.schedule
+        info = {"change_episode": e, "wall_end_x": float(self._wall[2]),
                 "state": int(cell_of(self._g, self._pos[0], self._pos[1])),
-                "steps": self._steps}
+                "steps": self._steps, "dynrl/episode": e,
+                "dynrl/progress": sch.progress_at(e), "dynrl/phase": sch.phase_at(e)}
+        if self.change_signal:
+            info["dynrl/changed"] = self._changed_left > 0
+            self._changed_left = max(self._changed_left - 1, 0)
+        return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        if seed is not None:
-            self._episode = -1
-        self._episode += 1
+        sch = self.schedule
+        if options and options.get("rewind"):
+            sch.rewind()
         if options and "episode" in options:
-            self._episode = check_episode("reset", options["episode"])
-        self._wall = self._wall_at(self._episode)
-        moved = goal_moved(self.change_kind, self._episode, self.change_start)
+            sch.set_episode(check_episode("reset", options["episode"]))
+        self._episode = sch.begin()
+        world = (sch.wall_progress_at(self._episode), sch.goal_moved_at(self._episode))
+        self._changed_left = 2 if self._world is not None and world != self._world else 0
+        self._world = world
+        self._wall = self.layout.changing_segment(world[0])
+        moved = world[1]
         self._goal = (self.layout.goal_after if moved and self.layout.goal_after is not None
                       else self.layout.goal)
         self.physics.set_changing_wall(0, self._wall)
@@ -202,7 +312,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._pos = np.array(self.layout.start, dtype=np.float64)
         self._steps = 0
         self._over = False
-        return self._pos.copy(), self._info()
+        return self._obs(), self._info()
 
     def step(self, action: np.int64 | int) -> tuple[np.ndarray, SupportsFloat, bool, bool,
                                                    dict[str, Any]]:
@@ -226,7 +336,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
                           and gl.y_min <= self._pos[1] <= gl.y_max)
         truncated = (not terminated) and self._steps >= self.max_steps
         self._over = terminated or truncated
-        return self._pos.copy(), GOAL_REWARD if terminated else 0.0, terminated, truncated, self._info()
+        return self._obs(), GOAL_REWARD if terminated else 0.0, terminated, truncated, self._info()
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -38,11 +38,18 @@ from gymnasium.vector.utils import batch_space
 from numba.core import types
 from numba.extending import intrinsic
 
-from dynrl_cli.env import check_env_args, check_episode
+from dynrl_cli.env import (
+    check_env_args,
+    check_episode,
+    check_obs_options,
+    make_schedule,
+    observation_box,
+    scale_obs,
+)
 from dynrl_cli.world import motion as M
 from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
 from dynrl_cli.world.physics import DEFAULT_SUBSTEPS, N_H, BatchPhysics, native_round
-from dynrl_cli.world.schedule import KINDS, goal_moved, wall_progress
+from dynrl_cli.world.schedule import ChangeSchedule
 from dynrl_cli.world.validate import validate_layout
 
 NOISE_BLOCK = 1024  # heading-noise draws taken from each sub-env's generator at a time
@@ -181,12 +188,26 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
     """``num_envs`` copies of :class:`~dynrl_cli.env.DynamicPathPlanningEnv`, stepped together.
 
     Takes the single env's arguments (checked the same way) plus ``num_envs`` (>= 1,
-    any size; each sub-env has its own Pymunk space). ``reset(seed=s)`` seeds sub-env
-    ``i`` with ``s + i`` (a list gives one seed each), as ``SyncVectorEnv`` does;
-    ``options={"episode": e}`` sets every reset sub-env's schedule episode and
+    any size; each sub-env has its own Pymunk space) and ``max_episode_steps`` (what
+    ``gym.make_vec`` passes from the registration: a sub-env is truncated after
+    ``min(max_steps, max_episode_steps)`` steps). ``reset(seed=s)`` seeds sub-env
+    ``i`` with ``s + i`` (a list gives one seed each), as ``SyncVectorEnv`` does, and
+    leaves the schedules alone; ``options={"episode": e}`` makes every reset sub-env
+    start episode ``e`` (with a shared schedule: the reset sub-envs take ``e``, ``e +
+    1``, ... in order), ``options={"rewind": True}`` episode 0, and
     ``options={"reset_mask": mask}`` resets only some. ``info`` holds the single env's
-    keys as arrays (``change_episode``, ``wall_end_x``, ``state``, ``steps``), each with
-    its ``_key`` mask (all True, one read-only array shared by the four keys).
+    keys as arrays (``change_episode``, ``wall_end_x``, ``state``, ``steps``,
+    ``dynrl/episode``, ``dynrl/progress``, ``dynrl/phase`` and with ``change_signal``
+    ``dynrl/changed``), each with its ``_key`` mask (all True, one read-only array
+    shared by the keys).
+
+    ``schedule``: ``"own"`` (the default: each sub-env counts its own episodes, as
+    ``SyncVectorEnv`` of single envs does), ``"shared"`` (one count for all: every
+    sub-env's reset takes the next episode, so the change comes after that many
+    episodes of all sub-envs together) or a
+    :class:`~dynrl_cli.world.schedule.ChangeSchedule` (shared, also with any other env
+    it is given to). ``self.schedules`` holds each sub-env's schedule (the same object
+    ``n`` times when shared), ``self.schedule`` the shared one.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10,
@@ -197,8 +218,11 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
                  change_kind: str = "extend", change_hold_episodes: int = 500,
                  heading_noise_rad: float = 0.1, max_steps: int = 20_000,
                  step_mm: float = 25.0, agent_radius_mm: float = 25.0, substeps: int = DEFAULT_SUBSTEPS,
-                 render_mode: str | None = None) -> None:
+                 render_mode: str | None = None, schedule: str | ChangeSchedule = "own",
+                 obs_scale: str = "mm", obs_wall: bool = False, change_signal: bool = False,
+                 max_episode_steps: int | None = None) -> None:
         who = "DynamicPathPlanningVectorEnv"
+        check_obs_options(who, obs_scale, obs_wall, change_signal)
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) \
                 or not 1 <= num_envs <= 1_000_000:
             raise ValueError(f"{who}: num_envs must be an integer in 1..1000000, got {num_envs!r}")
@@ -208,20 +232,37 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             change_hold_episodes=change_hold_episodes, heading_noise_rad=heading_noise_rad,
             max_steps=max_steps, step_mm=step_mm, agent_radius_mm=agent_radius_mm,
             substeps=substeps)
-        ch, w = cfg.change, cfg.world
+        w = cfg.world
+        n = int(num_envs)
+        given = {"change_start_episode": change_start_episode,
+                 "change_duration_episodes": change_duration_episodes,
+                 "change_kind": change_kind, "change_hold_episodes": change_hold_episodes}
+        if isinstance(schedule, ChangeSchedule):
+            self.schedules = (make_schedule(who, schedule, cfg, given),) * n
+        elif schedule in ("own", "shared"):
+            shared = schedule == "shared"
+            one = make_schedule(who, None, cfg, given)
+            self.schedules = (one,) * n if shared else (one,) + tuple(
+                make_schedule(who, None, cfg, given) for _ in range(n - 1))
+        else:
+            raise ValueError(f"{who}: schedule must be 'own', 'shared' or a ChangeSchedule, "
+                             f"got {schedule!r}")
+        if max_episode_steps is not None and (
+                isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int | np.integer)
+                or max_episode_steps < 1):
+            raise ValueError(f"{who}: max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
         lay = load_layout(layout or DEFAULT_LAYOUT)
         validate_layout(lay, w.agent_radius_mm)
-        if ch.kind == "goal" and lay.goal_after is None:
+        if self.schedules[0].kind == "goal" and lay.goal_after is None:
             raise ValueError(f"{who}: change_kind 'goal' needs a layout with a goal_after area")
-        n = int(num_envs)
         self.num_envs = n
         self.layout = lay
-        self.change_kind = KINDS[ch.kind]
-        self.change_start = int(ch.start_episode)
-        self.change_duration = int(ch.duration_episodes)
-        self.change_hold = int(ch.hold_episodes)
+        self.obs_scale = obs_scale
+        self.obs_wall = bool(obs_wall)
+        self.change_signal = bool(change_signal)
         self.sigma = float(w.heading_noise_rad)
-        self.max_steps = int(cfg.max_steps)
+        self.max_steps = int(cfg.max_steps) if max_episode_steps is None else min(
+            int(cfg.max_steps), int(max_episode_steps))
         self.step_mm = float(w.step_mm)
         self.substeps = int(w.substeps)
         self.render_mode = render_mode
@@ -230,8 +271,8 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
 
         self.single_action_space = spaces.Discrete(8)
         self.action_space = batch_space(self.single_action_space, n)
-        self.single_observation_space = spaces.Box(
-            low=np.zeros(2), high=np.array([lay.room.width, lay.room.height]), dtype=np.float64)
+        self.single_observation_space = observation_box(lay.room.width, lay.room.height,
+                                                        obs_scale, self.obs_wall)
         self.observation_space = batch_space(self.single_observation_space, n)
 
         self._g = M.geometry_array(lay, self.step_mm, w.agent_radius_mm, self.substeps)
@@ -249,7 +290,11 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._walls = np.tile(lay.changing_segment(0.0), (n, 1))
         g0 = lay.goal
         self._goals = np.tile([g0.x_min, g0.y_min, g0.x_max, g0.y_max], (n, 1)).astype(np.float64)
-        self._episode = np.full(n, -1, dtype=np.int64)
+        self._episode = np.full(n, -1, dtype=np.int64)  # each sub-env's episode in progress
+        self._progress = np.zeros(n)  # ... its change progress
+        self._phase = np.full(n, "", dtype="<U9")  # ... and phase
+        self._world = np.full((n, 2), np.nan)  # each sub-env's last (wall progress, goal moved)
+        self._changed_left = np.zeros(n, dtype=np.int64)  # infos that still say dynrl/changed
         self._steps = np.zeros(n, dtype=np.int64)
         self._state = np.zeros(n, dtype=np.int64)
         self._rewards = np.zeros(n, dtype=np.float64)
@@ -279,14 +324,19 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         return rng
 
     def _reset_one(self, i: int) -> None:
-        e = int(self._episode[i])
-        p = wall_progress(self.change_kind, e, self.change_start, self.change_duration,
-                          self.change_hold)
-        wall = self.layout.changing_segment(float(p))
+        sch = self.schedules[i]
+        e = sch.begin()
+        self._episode[i] = e
+        p, moved = sch.wall_progress_at(e), sch.goal_moved_at(e)
+        self._progress[i] = sch.progress_at(e)
+        self._phase[i] = sch.phase_at(e)
+        prev = self._world[i]
+        self._changed_left[i] = 2 if not np.isnan(prev[0]) and (prev[0] != p or prev[1] != moved) else 0
+        self._world[i] = (p, moved)
+        wall = self.layout.changing_segment(p)
         self._walls[i] = wall
         lay = self.layout
-        gl = lay.goal_after if (goal_moved(self.change_kind, e, self.change_start)
-                                and lay.goal_after is not None) else lay.goal
+        gl = lay.goal_after if (moved and lay.goal_after is not None) else lay.goal
         self._goals[i] = (gl.x_min, gl.y_min, gl.x_max, gl.y_max)
         phys = self.physics[i]
         phys.set_changing_wall(0, wall)
@@ -311,12 +361,35 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._mem[i] = (pv[r].ctypes.data, got[r].ctypes.data, n_pv.ctypes.data,
                         n_v.ctypes.data, n_p.ctypes.data)
 
+    @property
+    def schedule(self) -> ChangeSchedule:
+        """The schedule the sub-envs share (``ValueError`` if each owns one: see
+        ``schedules``)."""
+        if any(s is not self.schedules[0] for s in self.schedules):
+            raise ValueError("the sub-envs own their schedules (schedule='own'): see .schedules")
+        return self.schedules[0]
+
+    def _obs(self) -> np.ndarray:
+        room = self.layout.room
+        xy = scale_obs(self._pos, room.width, room.height, self.obs_scale)
+        if not self.obs_wall:
+            return xy
+        return np.concatenate([xy, self._progress.astype(xy.dtype)[:, None]], axis=1)
+
     def _infos(self) -> dict[str, Any]:
         mask = self._info_mask  # every key is set for every sub-env: one read-only mask
-        return {"change_episode": self._episode.copy(), "_change_episode": mask,
+        info = {"change_episode": self._episode.copy(), "_change_episode": mask,
                 "wall_end_x": self._walls[:, 2].copy(), "_wall_end_x": mask,
                 "state": self._state.copy(), "_state": mask,
-                "steps": self._steps.copy(), "_steps": mask}
+                "steps": self._steps.copy(), "_steps": mask,
+                "dynrl/episode": self._episode.copy(), "_dynrl/episode": mask,
+                "dynrl/progress": self._progress.copy(), "_dynrl/progress": mask,
+                "dynrl/phase": self._phase.copy(), "_dynrl/phase": mask}
+        if self.change_signal:
+            info["dynrl/changed"] = self._changed_left > 0
+            info["_dynrl/changed"] = mask
+            np.maximum(self._changed_left - 1, 0, out=self._changed_left)
+        return info
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -336,14 +409,21 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,)):
             raise ValueError(f"reset: options['reset_mask'] must be a bool array of shape ({n},)")
         episode = check_episode("reset", options["episode"]) if "episode" in options else None
+        rewind = bool(options.get("rewind"))
+        first = True
         for i in (int(j) for j in np.flatnonzero(mask)):
             s = seeds[i]
             if s is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(s)
                 self._cursor[i] = NOISE_BLOCK
-                self._episode[i] = -1
             self._rng(i)
-            self._episode[i] = episode if episode is not None else self._episode[i] + 1
+            sch = self.schedules[i]
+            if first or sch is not self.schedules[0]:  # a shared schedule: set it once
+                if rewind:
+                    sch.rewind()
+                if episode is not None:
+                    sch.set_episode(episode)
+            first = False
             self._reset_one(i)
         self._terminated[mask] = False
         self._truncated[mask] = False
@@ -351,7 +431,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._any_done = bool(self._autoreset.any())
         self._need_noise = True
         self._started = True
-        return self._pos.copy(), self._infos()
+        return self._obs(), self._infos()
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
@@ -366,7 +446,6 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             resetting = self._autoreset.copy()
             moving = ~resetting
             for i in np.flatnonzero(resetting):
-                self._episode[i] += 1
                 self._reset_one(int(i))
             self._rewards[resetting] = 0.0
             self._terminated[resetting] = False
@@ -402,7 +481,7 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
         self._need_noise = bool(flags & NEED_NOISE)
         if self._any_done or any_reset:
             np.logical_or(self._terminated, self._truncated, out=self._autoreset)
-        return (self._pos.copy(), self._rewards.copy(), self._terminated.copy(),
+        return (self._obs(), self._rewards.copy(), self._terminated.copy(),
                 self._truncated.copy(), self._infos())
 
     @property

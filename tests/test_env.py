@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -11,9 +13,28 @@ from gymnasium.utils.env_checker import check_env
 import dynrl_cli  # noqa: F401  (registers the env)
 
 
-def test_check_env() -> None:
-    env = gym.make("dynrl/DynamicPathPlanning-v0", change_start_episode=1, change_duration_episodes=2)
-    check_env(env.unwrapped)
+class _RewindOnSeed(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """reset(seed=...) also rewinds the schedule: Gymnasium's checker wants a seeded reset
+    to repeat everything, the episode count in ``info`` included."""
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    def reset(self, *, seed=None, options=None):  # type: ignore[no-untyped-def]
+        if seed is not None:
+            options = {**(options or {}), "rewind": True}
+        return self.env.reset(seed=seed, options=options)
+
+
+@pytest.mark.parametrize("kw", [{}, {"obs_scale": "unit", "obs_wall": True},
+                                {"obs_scale": "symmetric"}])
+def test_check_env(kw: dict) -> None:
+    env = gym.make("dynrl/DynamicPathPlanning-v0", change_start_episode=1, change_duration_episodes=2,
+                   **kw)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped")
+        check_env(_RewindOnSeed(env.unwrapped), skip_render_check=True)
 
 
 def test_make_accepts_the_documented_kwargs_and_info() -> None:
