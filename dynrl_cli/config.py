@@ -115,6 +115,17 @@ class DetectorConfig(_Model):
     page_hinkley: PageHinkleyConfig = PageHinkleyConfig()
     adwin: AdwinConfig = AdwinConfig()
 
+    @field_validator("kind", mode="before")
+    @classmethod
+    def _compiled_only(cls, v: Any) -> Any:
+        if isinstance(v, str):  # a detector registered in Python runs only through the env
+            from dynrl_cli.agents.registry import compiled_only_error
+
+            msg = compiled_only_error(v)
+            if msg:
+                raise ValueError(msg)
+        return v
+
     @model_validator(mode="after")
     def _spans(self) -> DetectorConfig:
         if self.ema_short >= self.ema_long:
