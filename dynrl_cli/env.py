@@ -273,6 +273,11 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         self._wall = lay.changing_segment(0.0)
         self._goal = lay.goal
 
+    @property
+    def start_state(self) -> int:
+        """The grid cell of the start point (``info["state"]`` at a reset)."""
+        return int(cell_of(self._g, self.layout.start[0], self.layout.start[1]))
+
     def _obs(self) -> np.ndarray:
         room = self.layout.room
         xy = scale_obs(self._pos, room.width, room.height, self.obs_scale)

@@ -369,6 +369,11 @@ class DynamicPathPlanningVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]
             raise ValueError("the sub-envs own their schedules (schedule='own'): see .schedules")
         return self.schedules[0]
 
+    @property
+    def start_state(self) -> int:
+        """The grid cell of the start point (``info["state"]`` at a reset)."""
+        return int(M.cell_of(self._g, self._start[0], self._start[1]))
+
     def _obs(self) -> np.ndarray:
         room = self.layout.room
         xy = scale_obs(self._pos, room.width, room.height, self.obs_scale)

@@ -60,7 +60,7 @@ def _register(table: dict[str, Factory], what: str, name: str, factory: Factory,
 def _resolve(factory: Factory) -> Callable[..., Any]:
     if isinstance(factory, str):
         module, _, attr = factory.partition(":")
-        return getattr(importlib.import_module(module), attr)  # type: ignore[no-any-return]
+        return getattr(importlib.import_module(module), attr)
     return factory
 
 
@@ -103,7 +103,7 @@ def make_reaction(name: str, **kwargs: Any) -> Callable[[Any], Any]:
     r = _resolve(_REACTIONS[name])(**kwargs)
     if not callable(r):
         raise ValueError(f"reaction {name!r}: the factory must return a callable")
-    return r  # type: ignore[no-any-return]
+    return r
 
 
 def compiled_only_error(kind: str) -> str | None:

@@ -174,7 +174,7 @@ def normalised_entropy(probs: np.ndarray) -> np.ndarray:
     p = np.asarray(probs, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         h = -np.where(p > 0, p * np.log(p), 0.0).sum(axis=-1)
-    return h / math.log(p.shape[-1])  # type: ignore[no-any-return]
+    return h / math.log(p.shape[-1])
 
 
 def boltzmann(q: np.ndarray, temperature: float) -> np.ndarray:
@@ -182,7 +182,7 @@ def boltzmann(q: np.ndarray, temperature: float) -> np.ndarray:
     z = np.asarray(q, dtype=np.float64) / temperature
     z = z - z.max(axis=-1, keepdims=True)
     e = np.exp(z)
-    return e / e.sum(axis=-1, keepdims=True)  # type: ignore[no-any-return]
+    return e / e.sum(axis=-1, keepdims=True)
 
 
 @dataclass
