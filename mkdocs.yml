@@ -94,6 +94,7 @@ nav:
       - Add a detector: howto/add-detector.md
       - Sweeps on Dask and Slurm: howto/dask.md
       - Use the Gymnasium env: howto/gymnasium.md
+      - "Deep RL: recipes and the detector": howto/deep-rl.md
       - Analyse results in Python: howto/analyse-python.md
   - Architecture: architecture.md
   - Sweeps: sweep.md
@@ -102,6 +103,7 @@ nav:
   - Results: results.md
   - Fidelity study: fidelity.md
   - Beyond the paper: beyond.md
+  - The detector on a deep agent: sb3-detection.md
   - Errors: errors.md
   - API reference:
       - dynrl_cli.config: api/config.md
@@ -116,6 +118,10 @@ nav:
       - dynrl_cli.vector_env: api/vector_env.md
       - dynrl_cli.agents.qlearning: api/qlearning.md
       - dynrl_cli.agents.detector: api/detector.md
+      - dynrl_cli.agents.streaming: api/streaming.md
+      - dynrl_cli.agents.registry: api/registry.md
+      - dynrl_cli.sb3: api/sb3.md
+      - dynrl_cli.wrappers: api/wrappers.md
       - dynrl_cli.experiment.spec: api/spec.md
       - dynrl_cli.experiment.engine: api/engine.md
       - dynrl_cli.experiment.runner: api/runner.md

@@ -136,10 +136,22 @@ def relearn_steps(rec: dict[str, Any], closure_ep: int, limit: float) -> tuple[i
     return int(sum(lengths[closure_ep:])), False
 
 
+def _at(xs: list[int], i: int) -> float:
+    return float(xs[i]) if i < len(xs) else math.nan
+
+
 def _write_json(path: Path, data: Any) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data))
     os.replace(tmp, path)
+
+
+def _run_and_write(seed: int, cond: str, path: Path, args: argparse.Namespace) -> str:
+    t = time.time()
+    rec = run_one(seed, cond, args.change, args.episodes, args.max_steps, args.cap)
+    _write_json(path, rec)
+    return (f"seed {seed} {cond}: {rec['episodes']} episodes, {rec['steps']} steps, "
+            f"{len(rec['detections'])} detections, {time.time() - t:.0f} s")
 
 
 def summarise(recs: list[dict[str, Any]], args: argparse.Namespace, command: str) -> None:
@@ -189,7 +201,7 @@ def summarise(recs: list[dict[str, Any]], args: argparse.Namespace, command: str
     ax = axes[2]
     span = range(-min(20, c_ep), args.episodes - c_ep)
     for cond, col in (("nochange", "0.5"), ("change", "C1"), ("react", "C2")):
-        m = np.array([[by[(s, cond)]["lengths"][c_ep + k] for k in span] for s in seeds], dtype=float)
+        m = np.array([[_at(by[(s, cond)]["lengths"], c_ep + k) for k in span] for s in seeds], dtype=float)
         ax.plot(list(span), np.nanmedian(m, axis=0), color=col, label=cond, lw=1)
     ax.axvline(0, color="k", lw=0.5)
     ax.axhline(limit, color="k", lw=0.5, ls=":")
@@ -292,30 +304,47 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true", help="2 seeds, short runs: a check")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--change", type=int, default=150, help="episode of the abrupt change")
-    ap.add_argument("--episodes", type=int, default=300, help="episodes per run")
+    ap.add_argument("--episodes", type=int, default=250, help="episodes per run")
     ap.add_argument("--max-steps", type=int, default=200)
-    ap.add_argument("--cap", type=int, default=60_000, help="most steps per run")
+    ap.add_argument("--cap", type=int, default=40_000, help="most steps per run")
+    ap.add_argument("--jobs", type=int, default=1, help="runs at once (processes)")
+    ap.add_argument("--summarise-only", action="store_true",
+                    help="draw the page from the seeds whose three runs are done; run nothing")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "dqn_detection")
     args = ap.parse_args(argv)
     if args.quick:
-        args.seeds, args.change, args.episodes = 2, 100, 160
+        args.seeds, args.change, args.episodes, args.cap = 2, 100, 160, 40_000
     if not 0 < args.change < args.episodes:
         sys.exit("error: --change must lie between 0 and --episodes")
     args.out.mkdir(parents=True, exist_ok=True)
-    recs = []
+    todo = []
     for seed in range(args.seeds):
         for cond in CONDITIONS:
             path = args.out / f"{cond}-{seed}-{args.change}-{args.episodes}-{args.max_steps}-{args.cap}.json"
-            if path.exists():
-                recs.append(json.loads(path.read_text()))
-                continue
-            t = time.time()
-            rec = run_one(seed, cond, args.change, args.episodes, args.max_steps, args.cap)
-            _write_json(path, rec)
-            recs.append(rec)
-            print(f"seed {seed} {cond}: {rec['episodes']} episodes, {len(rec['detections'])} detections, "
-                  f"{time.time() - t:.0f} s", flush=True)
+            if not path.exists():
+                todo.append((seed, cond, path))
+    if args.summarise_only:
+        todo = []
+    if args.jobs > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(args.jobs) as pool:
+            futs = [pool.submit(_run_and_write, s, c, p, args) for s, c, p in todo]
+            for f in futs:
+                print(f.result(), flush=True)
+    else:
+        for s, c, p in todo:
+            print(_run_and_write(s, c, p, args), flush=True)
+    paths = {(s, c): args.out / f"{c}-{s}-{args.change}-{args.episodes}-{args.max_steps}-{args.cap}.json"
+             for s in range(args.seeds) for c in CONDITIONS}
+    done = [s for s in range(args.seeds) if all(paths[(s, c)].exists() for c in CONDITIONS)]
+    if not done:
+        sys.exit("error: no seed has its three runs yet")
+    recs = [json.loads(paths[(s, c)].read_text()) for s in done for c in CONDITIONS]
     cmd = "python docs/scripts/dqn_detection.py" + (" --quick" if args.quick else "")
+    if not args.quick:
+        cmd += (f" --seeds {args.seeds} --change {args.change} --episodes {args.episodes}"
+                f" --max-steps {args.max_steps} --cap {args.cap} --jobs {args.jobs}")
     summarise(recs, args, cmd)
 
 
