@@ -166,9 +166,9 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     ``Box(0, [width, height], (2,), float64)``: the agent centre (x, y) in mm. With
     ``obs_scale="unit"`` (or ``"symmetric"``) the centre divided by the room's size, in
     [0, 1] (or mapped to [-1, 1]), float32. With ``obs_wall=True`` a third entry: the
-    change's progress in [0, 1] (:attr:`ChangeSchedule.progress
-    <dynrl_cli.world.schedule.ChangeSchedule.progress>`: the changing wall's fraction of
-    its move; for ``change_kind="goal"`` 1 once the goal area has moved).
+    change's progress in [0, 1]
+    (:attr:`~dynrl_cli.world.schedule.ChangeSchedule.progress`: the changing wall's
+    fraction of its move; for ``change_kind="goal"`` 1 once the goal area has moved).
 
     ## Reward
     ``10`` (:data:`~dynrl_cli.world.layout.GOAL_REWARD`, as in the engine) on the step
