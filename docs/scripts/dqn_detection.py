@@ -176,7 +176,18 @@ def summarise(recs: list[dict[str, Any]], args: argparse.Namespace, command: str
     pre_rate = [1000 * sum(d[0] < c_ep for d in r["detections"]) / c_ep for r in pre]
     rel = {cond: [relearn_steps(by[(s, cond)], c_ep, limit) for s in seeds] for cond in ("change", "react")}
     diff = [a[0] - b[0] for a, b in zip(rel["change"], rel["react"], strict=True)]
-    faster = sum(d > 0 for d in diff)
+    both = [k for k in range(len(seeds)) if rel["change"][k][1] and rel["react"][k][1]]
+    faster = sum(diff[k] > 0 for k in both)
+    if both:
+        verdict = (f"in the {len(both)} seeds where both runs relearned, the reaction was faster in "
+                   f"{faster}; over all seeds the paired difference (no reaction minus reaction) is "
+                   "{mean_diff} steps on average (95 % bootstrap interval {lo} to {hi}; a censored run "
+                   "counts as its lower bound)")
+    else:
+        verdict = ("no pair of runs relearned within the run (every relearning time is censored, "
+                   "marked +): the comparison is between lower bounds and does not say whether the "
+                   "reaction helps. The paired difference of those lower bounds (no reaction minus "
+                   "reaction) is {mean_diff} steps on average (95 % bootstrap interval {lo} to {hi})")
     rng = np.random.default_rng(0)
     boot = [float(np.mean(rng.choice(diff, len(diff)))) for _ in range(10_000)]
     lo, hi = np.percentile(boot, [2.5, 97.5])
@@ -231,6 +242,9 @@ def summarise(recs: list[dict[str, Any]], args: argparse.Namespace, command: str
         pre=f"{np.mean(pre_rate):.0f}", faster=faster, mean_diff=f"{np.mean(diff):.0f}",
         lo=f"{lo:.0f}", hi=f"{hi:.0f}", rows=rows, command=command, cpu=f"{cpu / 60:.0f}",
         quick=QUICK_NOTE if args.quick else "",
+        verdict=verdict.format(mean_diff=f"{np.mean(diff):.0f}", lo=f"{lo:.0f}", hi=f"{hi:.0f}"),
+        capped=", ".join(f"seed {r['seed']} {r['condition']} ({r['episodes']} episodes)"
+                         for r in recs if r["episodes"] < args.episodes) or "none",
         samples=f"{np.mean([r['samples'] for r in recs]):.0f}")
     tmp_page = PAGE.with_suffix(".tmp")
     tmp_page.write_text(text)
@@ -278,10 +292,8 @@ detector of that state's 20 x 20 cell, with the paper's defaults (theta_t 5, the
 - **False alarms:** {fa} detections per 1000 episodes on the no-change runs (per seed
   {fa_lo} to {fa_hi}); before the closure in the change runs, {pre} per 1000 episodes.
   About {samples} entropy samples per run feed the detectors.
-- **The reaction:** relearning with the reaction was faster in {faster} of {seeds}
-  seeds; the paired difference (no reaction minus reaction) is {mean_diff} steps on
-  average (95 % bootstrap interval {lo} to {hi}; censored runs count as their lower
-  bound).
+- **The reaction:** {verdict}.
+- Runs that stopped at the step cap before their last episode: {capped}.
 
 | seed | delay | false alarms / episodes (no change) | relearning, no reaction | with reaction | difference |
 |---:|---:|---:|---:|---:|---:|
@@ -293,7 +305,8 @@ detector of that state's 20 x 20 cell, with the paper's defaults (theta_t 5, the
 {command}
 ```
 
-About {cpu} min of CPU for all runs. Each run's record is kept in the output folder
+About {cpu} min of CPU in the training loops of all runs (the runs took 30 min on a
+shared 2-core machine with `--jobs 3`). Each run's record is kept in the output folder
 (`--out`), so an interrupted run goes on where it stopped.
 """
 
