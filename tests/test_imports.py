@@ -34,7 +34,11 @@ PKG = Path(__file__).resolve().parents[1] / "dynrl_cli"
 RANK = {"base": 0, "world": 1, "agents": 1, "experiment": 2, "env": 2, "analysis": 3, "front": 4,
         "cli": 5}
 #: Top-level modules everything may import: the schema, the YAML reader, lazy helpers.
-BASE = {"dynrl_cli.config", "dynrl_cli.yamlio", "dynrl_cli._jitcache", "dynrl_cli._lazygym"}
+#: ``_envspec`` (the env's registration arguments) and ``agents.registry`` (the names of
+#: the Python detectors, which the config checks) are leaves: they import nothing of the
+#: package at import time (the registry imports its factories when one is made).
+BASE = {"dynrl_cli.config", "dynrl_cli.yamlio", "dynrl_cli._jitcache", "dynrl_cli._lazygym",
+        "dynrl_cli._envspec", "dynrl_cli.agents.registry"}
 #: The Gymnasium envs: built on world and agents, used by analysis (its rollouts).
 ENV = {"dynrl_cli.env", "dynrl_cli.vector_env"}
 
