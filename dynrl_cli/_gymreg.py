@@ -13,7 +13,7 @@ always does.
 
 from __future__ import annotations
 
-ENV_ID = "dynrl/DynamicPathPlanning-v0"
+from dynrl_cli._envspec import ENV_ID, REGISTER_KWARGS
 
 
 def register() -> None:
@@ -21,8 +21,4 @@ def register() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(
-            id=ENV_ID,
-            entry_point="dynrl_cli.env:DynamicPathPlanningEnv",
-            vector_entry_point="dynrl_cli.vector_env:DynamicPathPlanningVectorEnv",
-        )
+        gymnasium.register(**REGISTER_KWARGS)
