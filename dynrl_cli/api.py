@@ -138,7 +138,11 @@ def load_config(config: str | Path | Mapping[str, Any], overrides: Overrides = N
     if isinstance(config, Mapping):
         data, where, base = dict(config), "config", Path.cwd()
     else:
-        p = Path(config)
+        from dynrl_cli import packaged
+
+        p = packaged.find(config)
+        if not p.is_file() and not p.exists():
+            raise ConfigError(f"config file not found: {p}{packaged.hint()}")
         data, where, base = read_yaml(p), str(p), p.resolve().parent
         if not data and not allow_empty:
             raise ConfigError(f"{p} is empty; write at least one key (e.g. name: my-run; every "
@@ -272,7 +276,13 @@ def _sweep_file(config: str | Path | Mapping[str, Any]) -> Iterator[Path]:
     """A sweep given as a mapping is written to a temporary file (its ``base`` taken
     from the working directory)."""
     if not isinstance(config, Mapping):
-        yield Path(config)
+        from dynrl_cli import packaged
+        from dynrl_cli.config import ConfigError
+
+        p = packaged.find(config)
+        if not p.exists():
+            raise ConfigError(f"sweep file not found: {p}{packaged.hint()}")
+        yield p
         return
     import yaml
 
@@ -317,8 +327,12 @@ def _name_sets(message: str, sets: list[str]) -> str:
 def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | None,
                  workers: int | None = None, scheduler: str | None = None,
                  overrides: Overrides = None, force: bool = False, quiet: bool = True,
-                 echo: Echo = _quiet_echo) -> SweepOutcome:
+                 echo: Echo = _quiet_echo, default_out: str = "name") -> SweepOutcome:
     """Run the runs of a sweep not yet in ``out`` (see ``dynrl sweep``).
+
+    Without ``out`` the folder is ``results/NAME`` (``default_out="name"``, as ``dynrl
+    sweep``) or ``results/NAME-HASH`` (``"hash"``, as ``dynrl run`` of a sweep, so that a
+    trial with other settings never lands in the folder of the full sweep).
 
     Raises:
         ConfigError, LayoutError, ResultsDirError, SweepError: bad input, a folder that
@@ -339,7 +353,8 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
                 warned.add(w)
                 echo(f"warning: grid point ({p.label() or 'base'}): {w}" if p.values and
                      w.startswith("change") else f"warning: {w}")
-    out_p = Path(out) if out is not None else Path("results") / sw.name
+    out_p = (Path(out) if out is not None else
+             Path("results") / (f"{sw.name}-{sw.hash}" if default_out == "hash" else sw.name))
     sweep_mod.check_dir(out_p, sw, force)
     client: Any = None
     if scheduler is not None:

@@ -170,7 +170,8 @@ class WorldConfig(_Model):
     """The room and the agent's body."""
 
     layout: str = Field("layouts/paper.yaml",
-                        description="Layout YAML file, relative to the config file's folder.")
+                        description="Layout YAML file, relative to the config file's folder, or the "
+                                    "name of a layout that ships with dynrl (e.g. `paper`).")
     heading_noise_rad: float = Field(0.1, ge=0.0, le=3.2,
                                      description="Std. dev. of Gaussian heading noise, radians.")
     step_mm: float = Field(25.0, gt=0.0, le=100.0, description="Length of one move, mm.")
@@ -390,6 +391,11 @@ def resolve_layout_path(cfg: RunConfig, base_dir: Path) -> Path:
     for cand in (base_dir / lp, Path.cwd() / lp):
         if cand.is_file():
             return cand.resolve()
+    from dynrl_cli import packaged
+
+    shipped = packaged.find(cfg.world.layout, layout=True)  # a layout that ships, by name
+    if shipped.is_file():
+        return shipped.resolve()
     return (base_dir / lp).resolve()
 
 

@@ -32,6 +32,14 @@ T = TypeVar("T")
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
 ForceOpt = Annotated[bool, typer.Option("--force", help="Replace results of a different config in --out.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+#: The config of ``run``, ``sweep``, ``config show`` and ``animate``: a positional argument,
+#: with ``--config`` / ``-c`` kept as an alias (:func:`config_arg` picks the one given).
+ConfigArg = Annotated[str | None, typer.Argument(
+    metavar="CONFIG", show_default=False,
+    help="A config or sweep YAML file, or the name of one that ships with dynrl (e.g. paper, pd, "
+         "no_change; dynrl config list shows them).")]
+ConfigOpt = Annotated[str | None, typer.Option(
+    "--config", "-c", metavar="CONFIG", show_default=False, help="The same as the CONFIG argument.")]
 #: ``--set`` of ``run`` and ``config show``.
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", metavar="KEY=VALUE",
@@ -47,6 +55,17 @@ def fail(msg: str) -> NoReturn:
     for line in msg.splitlines() or [""]:
         typer.echo(f"error: {line}", err=True)
     raise typer.Exit(1)
+
+
+def config_arg(positional: str | None, option: str | None) -> str:
+    """The config a command was given, as its argument or with ``--config``; exactly one."""
+    if positional is not None and option is not None and positional != option:
+        fail(f"two configs given ({positional} and --config {option}); give one")
+    given = positional if positional is not None else option
+    if given is None:
+        fail("no config given: name one, e.g. dynrl run paper or dynrl run my.yaml "
+             "(dynrl config list shows the configs that ship)")
+    return given
 
 
 def warn(msg: str) -> None:

@@ -5,35 +5,33 @@ Registered on the app in :mod:`dynrl_cli.cli` (as the ``config`` group).
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Annotated
-
 import typer
 
-from dynrl_cli.cli.common import SetOpt, fail, warn
+from dynrl_cli.cli.common import ConfigArg, ConfigOpt, SetOpt, config_arg, fail, warn
 
 config_app = typer.Typer(
     name="config",
     help="Inspect run configs.\n\n"
-         "Example: dynrl config show configs/pd.yaml --set agent.tau=0.2",
+         "Example: dynrl config show pd --set agent.tau=0.2",
     no_args_is_help=True,
 )
 
 
 @config_app.command("show")
 def show(
-    file: Annotated[Path, typer.Argument(metavar="FILE", help="Run config YAML file.", show_default=False)],
+    file: ConfigArg = None,
     set_: SetOpt = None,
+    config_opt: ConfigOpt = None,
 ) -> None:
     """Print the resolved config as YAML: the file, every --set, the defaults.
 
     The output is a complete run config (every key, defaults filled in)
-    that `dynrl run --config` accepts; the layout path stays as written,
+    that `dynrl run` accepts; the layout path stays as written,
     relative to the config file's folder. Nothing is run.
 
     Example:
 
-        dynrl config show configs/pd.yaml --set episodes=300
+        dynrl config show pd --set episodes=300
     """
     import yaml
 
@@ -47,9 +45,30 @@ def show(
         list, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
 
     try:
-        cfg, _ = load_config(file, set_ or [])
+        cfg, _ = load_config(config_arg(file, config_opt), set_ or [])
     except ConfigError as exc:
         fail(str(exc))
     for w in config_warnings(cfg):
         warn(w)
     typer.echo(yaml.dump(cfg.model_dump(mode="json"), Dumper=_Dumper, sort_keys=False), nl=False)
+
+
+@config_app.command("list")
+def list_() -> None:
+    """List the configs, sweeps and layouts that ship with dynrl, by the name that finds them.
+
+    Any command that takes a config (run, sweep, config show, animate) or a layout
+    (layout, world.layout in a config) accepts these names as well as paths.
+
+    Example:
+
+        dynrl config list
+    """
+    from dynrl_cli import packaged
+
+    for name in packaged.names():
+        p = packaged.find(name)
+        kind = "sweep" if packaged.is_sweep(p) else "run config"
+        typer.echo(f"{name:<22} {kind:<11} {p.relative_to(packaged.CONFIGS).as_posix()}")
+    for name in packaged.names(layout=True):
+        typer.echo(f"{name:<22} {'layout':<11} layouts/{name}.yaml")

@@ -19,7 +19,9 @@ if TYPE_CHECKING:
     from dynrl_cli.world.layout import GoalArea, Layout
 
 def layout(
-    file: Annotated[Path, typer.Argument(metavar="FILE", help="Layout YAML file.", show_default=False)],
+    file: Annotated[Path, typer.Argument(
+        metavar="FILE", help="Layout YAML file, or the name of one that ships with dynrl (e.g. paper).",
+        show_default=False)],
     out: Annotated[Path | None, typer.Option(
         "--out", "-o", metavar="PNG", help="Also draw the room to this PNG file.")] = None,
     radius: Annotated[float, typer.Option(
@@ -51,8 +53,11 @@ def layout(
 
     Example:
 
-        dynrl layout configs/layouts/paper.yaml --out room.png
+        dynrl layout paper --out room.png
     """
+    from dynrl_cli import packaged
+
+    file = packaged.find(file, layout=True)
     from dynrl_cli.world.geometry import shortest_path_length
     from dynrl_cli.world.layout import LayoutError, load_layout
     from dynrl_cli.world.validate import validate_layout

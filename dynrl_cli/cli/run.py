@@ -1,4 +1,4 @@
-"""``dynrl run``: every seed of one config into a results folder."""
+"""``dynrl run``: every seed of one config (or every run of a sweep) into a results folder."""
 
 from __future__ import annotations
 
@@ -7,19 +7,38 @@ from typing import Annotated
 
 import typer
 
-from dynrl_cli.cli.common import ForceOpt, JsonOpt, QuietOpt, SetOpt, echo_err, library_call
+from dynrl_cli.cli.common import (
+    ConfigArg,
+    ConfigOpt,
+    ForceOpt,
+    JsonOpt,
+    QuietOpt,
+    SetOpt,
+    config_arg,
+    echo_err,
+    library_call,
+)
 
 
 def run(
-    config: Annotated[Path, typer.Option("--config", "-c", help="Run config YAML file.")],
+    config: ConfigArg = None,
     out: Annotated[Path | None, typer.Option(
         "--out", "-o", help="Results folder (default: results/NAME-HASH, from the config name and hash).")] = None,
     set_: SetOpt = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", "-w", min=1,
+        help="For a sweep: worker processes (default: the number of CPUs; 1 runs in this process).")] = None,
     quiet: QuietOpt = False,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
+    config_opt: ConfigOpt = None,
 ) -> None:
     """Run one experiment: every seed of a config; write the per-episode table.
+
+    CONFIG is a run config, or a sweep (then every run of its grid, as dynrl sweep
+    does, into results/NAME-HASH by default), given as a file or by the name of one
+    that ships with dynrl: paper (QL and PD, the wall extending early, midway and
+    late in learning), pd, ql, no_change, ...
 
     Writes DIR/config.yaml (the resolved config and the package version), one Parquet
     file per seed under DIR/runs/ (with the resolved config in its metadata) and
@@ -27,11 +46,26 @@ def run(
 
     Example:
 
-        dynrl run --config configs/pd.yaml --set episodes=300 --set change.start_episode=100
+        dynrl run paper --set episodes=600
+
+        dynrl run my.yaml --set episodes=300 --set change.start_episode=100
     """
+    from dynrl_cli import packaged
+
+    given = config_arg(config, config_opt)
+    path = packaged.find(given)
+    if path.is_file() and packaged.is_sweep(path):
+        from dynrl_cli.api import sweep_to_dir
+        from dynrl_cli.cli.output import sweep_summary
+
+        sweep_outcome = library_call(
+            lambda: sweep_to_dir(path, out=out, workers=workers, overrides=set_ or [], force=force,
+                                 quiet=quiet, echo=echo_err, default_out="hash"), out)
+        sweep_summary(sweep_outcome, json_out)
+        return
     from dynrl_cli.api import run_to_dir
     from dynrl_cli.cli.output import run_summary
 
-    outcome = library_call(lambda: run_to_dir(config, overrides=set_ or [], out=out, force=force,
+    outcome = library_call(lambda: run_to_dir(given, overrides=set_ or [], out=out, force=force,
                                               quiet=quiet, echo=echo_err), out)
     run_summary(outcome, json_out)

@@ -12,7 +12,16 @@ from typing import Annotated
 
 import typer
 
-from dynrl_cli.cli.common import ForceOpt, JsonOpt, QuietOpt, echo_err, library_call
+from dynrl_cli.cli.common import (
+    ConfigArg,
+    ConfigOpt,
+    ForceOpt,
+    JsonOpt,
+    QuietOpt,
+    config_arg,
+    echo_err,
+    library_call,
+)
 
 BaseSetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", metavar="KEY=VALUE",
@@ -21,7 +30,7 @@ BaseSetOpt = Annotated[list[str] | None, typer.Option(
 
 
 def sweep(
-    config: Annotated[Path, typer.Option("--config", "-c", help="Sweep YAML file.")],
+    config: ConfigArg = None,
     out: Annotated[Path | None, typer.Option(
         "--out", "-o", help="Results folder (default: results/<sweep name>).")] = None,
     workers: Annotated[int | None, typer.Option(
@@ -36,10 +45,12 @@ def sweep(
     quiet: QuietOpt = False,
     force: ForceOpt = False,
     json_out: JsonOpt = False,
+    config_opt: ConfigOpt = None,
 ) -> None:
     """Run a sweep: every point of a grid of config values, times every seed.
 
-    A sweep file names a base run config (relative to the sweep file) and the
+    CONFIG is a sweep file, or the name of one that ships with dynrl (paper,
+    no_change, sensitivity, ...). A sweep file names a base run config (relative to the sweep file) and the
     keys to vary, e.g. base: pd.yaml, grid: {agent.method: [QL, PD],
     change.start_episode: [50, 500, 1500]}, seeds: [0, 1, 2]. See docs/sweep.md.
 
@@ -51,12 +62,13 @@ def sweep(
 
     Example:
 
-        dynrl sweep --config configs/paper.yaml --workers 8 --set episodes=1000
+        dynrl sweep paper --workers 8 --set episodes=1000
     """
     from dynrl_cli.api import sweep_to_dir
     from dynrl_cli.cli.output import sweep_summary
 
-    outcome = library_call(lambda: sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
+    given = config_arg(config, config_opt)
+    outcome = library_call(lambda: sweep_to_dir(given, out=out, workers=workers, scheduler=scheduler,
                                                 overrides=set_ or [], force=force, quiet=quiet,
                                                 echo=echo_err), out)
     sweep_summary(outcome, json_out)
