@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 OUT    ?= results/paper
 NO_CHANGE ?= results/no_change
 
-.PHONY: paper test setup clean
+.PHONY: paper test setup clean wheel-check
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "dynrl needs Python >= 3.11")'
@@ -36,6 +36,21 @@ test: $(STAMP)
 	$(BIN)/mypy
 	$(BIN)/pytest
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site -q
+	$(MAKE) --no-print-directory wheel-check
+
+## The wheel as a user gets it: built from this clone, installed into a fresh virtualenv in a
+## temporary folder outside the clone (dependencies from pip's cache when it has them), then
+## the README's quick command run by name from an empty folder there. Removed afterwards.
+wheel-check:
+	@set -e; tmp=$$(mktemp -d "$${TMPDIR:-/tmp}/dynrl-wheel.XXXXXX"); trap 'rm -rf "$$tmp"' EXIT; \
+	t0=$$(date +%s); \
+	$(BIN)/python -m pip wheel -q --no-deps -w "$$tmp/dist" . ; \
+	$(PYTHON) -m venv "$$tmp/venv"; \
+	"$$tmp/venv/bin/python" -m pip install -q --no-compile --disable-pip-version-check "$$tmp"/dist/dynrl-*.whl; \
+	t1=$$(date +%s); mkdir "$$tmp/empty"; cd "$$tmp/empty"; \
+	"$$tmp/venv/bin/dynrl" run paper --set episodes=20 --quiet > "$$tmp/out.txt"; \
+	test -z "$$(ls -A "$$tmp/empty" | grep -v '^results$$')"; ls "$$tmp"/empty/results/paper-*/runs/*.parquet > /dev/null; \
+	echo "wheel-check: built and installed in $$((t1 - t0)) s, dynrl run paper --set episodes=20 in $$(( $$(date +%s) - t1 )) s, outside the clone: ok"
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -260,6 +260,11 @@ def format_ranking(rows: Sequence[dict[str, Any]]) -> str:
     """Ranking rows as aligned text: ``estimate (#rank)`` per criterion."""
     if not rows:
         return "(no changes to rank)"
+    return _align(*ranking_cells(rows))
+
+
+def ranking_cells(rows: Sequence[dict[str, Any]]) -> tuple[list[list[str]], int]:
+    """The cells of :func:`format_ranking` (header row first) and how many columns are labels."""
     ids = [k for k in rows[0] if k not in {"method", "runs", "detected_runs", "precision", "recall",
                                            "detection_delay", "false_alarm_rate"}
            and k not in {m for m, _ in RANKED} and not k.endswith("_rank")]
@@ -274,13 +279,18 @@ def format_ranking(rows: Sequence[dict[str, Any]]) -> str:
 
     table = [[head.get(k, k) for k in ids] + [head[m] for m, _ in RANKED]]
     table += [[str(r[k]) for k in ids] + [cell(r, m) for m, _ in RANKED] for r in rows]
-    return _align(table, len(ids))
+    return table, len(ids)
 
 
 def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
     """Summary rows as aligned text: the group columns, then ``estimate [lo, hi]`` per metric."""
     if not rows:
         return "(no groups)"
+    return _align(*table_cells(rows, metrics))
+
+
+def table_cells(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> tuple[list[list[str]], int]:
+    """The cells of :func:`format_table` (header row first) and how many columns are labels."""
     skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
             "recovery_reference", "recovery_basis", "optimal_before", "optimal_after", "closure_episode",
             "control_runs", "window_end", "affected_states", "delay_source"}
@@ -303,7 +313,7 @@ def format_table(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> str:
             "detection_delay": "delay (episodes)", "detected_runs": "detected",
             "recovery": "recovery (episodes)", "area": "area (steps x ep.)", "f1": "F1"}
     table = [[head.get(k, k) for k in keys]] + [[cell(r, k) for k in keys] for r in rows]
-    return _align(table, len(ids))
+    return table, len(ids)
 
 
 def _num(v: float) -> str:

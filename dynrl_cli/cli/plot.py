@@ -51,23 +51,6 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
     write_text(buf.getvalue(), path)
 
 
-def _classification_text(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> str:
-    paper = all((r["method"], r["detector"]) in (("QL", "none"), ("PD", "macd")) for r in rows)
-
-    def who(r: dict[str, Any]) -> str:
-        return str(r["method"]) if paper or r["detector"] == "none" else f"{r['method']} {r['detector']}"
-
-    width = max((len(who(r)) for r in rows), default=3)
-    lines = []
-    for r in rows:
-        t_ec = "" if math.isnan(r["t_ec"]) else f", first rise at episode {r['t_ec']:.0f}"
-        cond = "".join(f", {k}={r[k]}" for k in varying if k in r)
-        lines.append(f"  {who(r):<{width}} {r['change_kind']:<7} start {r['change_start']:>6}{cond}: "
-                     f"{r['type']}{t_ec} (entropy over {r['entropy_basis']} states; "
-                     f"phases from {r['phase_reference']})")
-    return "\n".join(lines)
-
-
 def plot(
     results: Annotated[Path, typer.Argument(
         metavar="DIR", help="Results folder written by dynrl run or dynrl sweep.", show_default=False)],
@@ -85,6 +68,7 @@ def plot(
         help="Override a metric or classification parameter (see docs/metrics.md), "
              "e.g. metric.tol=0.2 or classify.rise_k=8.")] = None,
     dpi: Annotated[int, typer.Option("--dpi", min=10, max=1200, help="Resolution of the figures.")] = 150,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the tables as JSON instead.")] = False,
 ) -> None:
     """Draw the paper's figures, the adaptation metrics and the classification.
 
@@ -131,15 +115,13 @@ def plot(
             helper.stop()
         fail(f"cannot write in {figdir}: permission denied (give another --out)")
     try:
-        _draw(res, figdir, fmt, log_y, mp, cp, dpi, helper)
+        _draw(res, figdir, fmt, log_y, mp, cp, dpi, helper, json_out)
     except OSError as exc:
         fail(os_error(exc))
 
 
 def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dpi: int = 150,
-          helper: Any = None) -> None:
-    from dynrl_cli.analysis import report
-    from dynrl_cli.analysis.paired import format_paired
+          helper: Any = None, json_out: bool = False) -> None:
     from dynrl_cli.analysis.pipeline import Saver, plot_all
 
     notes = list(res.notes)
@@ -160,27 +142,74 @@ def _draw(res: Any, figdir: Path, fmt: Format, log_y: bool, mp: Any, cp: Any, dp
     for method in ("QL", "PD"):
         if not any(g.method == method for g in groups):
             notes.append(f"no {method} runs: its steps figure is not drawn")
+    from dynrl_cli.cli.output import say
+
     for n in notes:
-        typer.echo(f"note: {n}", err=True)
+        say(f"note: {n}", err=True)
     few = [r for r in rows if isinstance(r.get("runs"), int) and r["runs"] < 5]
     if few:
-        typer.echo(f"warning: {len(few)} of {len(rows)} groups have fewer than 5 runs (down to "
-                   f"{min(r['runs'] for r in few)}): their bootstrap intervals say little; "
-                   "use more seeds", err=True)
-    typer.echo(f"adaptation metrics (mean over runs, {mp.level:.0%} bootstrap interval over runs, "
-               f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
-    typer.echo(report.format_table(rows, ("steps_before", "peak", "recovery", "area", "area_vs_control",
-                                          "final_level", "truncated")))
-    typer.echo("")
-    typer.echo(report.format_table(rows, ("false_detections", "false_alarm_rate", "detection_delay",
-                                          "detected_runs")))
-    typer.echo("")
-    typer.echo(report.format_table(rows, ("precision", "recall", "f1")))
-    typer.echo("\npaired differences from QL (mean over common seeds, "
-               f"{mp.level:.0%} interval; area against the optimum, recovery against one level per change):")
-    typer.echo(format_paired(prows))
-    typer.echo("\nranking per change (#1 = best; recovery and area: lower is better, F1: higher):")
-    typer.echo(report.format_ranking(ranking))
-    typer.echo("\nclassification (the paper's section 4):")
-    typer.echo(_classification_text(crows, varying))
-    typer.echo(f"\n{len(written)} files in {figdir}: {', '.join(written)}")
+        say(f"warning: {len(few)} of {len(rows)} groups have fewer than 5 runs (down to "
+            f"{min(r['runs'] for r in few)}): their bootstrap intervals say little; use more seeds", err=True)
+    if json_out:
+        from dynrl_cli.cli.output import print_json
+
+        print_json({"summary": rows, "ranking": ranking, "paired": prows, "classification": crows,
+                    "files": [str(figdir / w) for w in written]})
+        return
+    _print_report(rows, ranking, prows, crows, varying, mp)
+    say(f"{len(written)} files in {figdir}: {', '.join(written)}")
+
+
+def _print_report(rows: Sequence[dict[str, Any]], ranking: Sequence[dict[str, Any]],
+                  prows: Sequence[dict[str, Any]], crows: Sequence[dict[str, Any]],
+                  varying: Sequence[str], mp: Any) -> None:
+    """The tables ``dynrl plot`` prints, as rich tables as wide as the terminal."""
+    from dynrl_cli.analysis.tables import ranking_cells, table_cells
+    from dynrl_cli.cli.output import print_cells, say
+
+    if rows:
+        say(f"adaptation metrics (mean over runs, {mp.level:.0%} bootstrap interval over runs, "
+            f"{mp.n_boot} resamples; smoothing {mp.smooth} episodes):")
+        for metrics in (("steps_before", "peak", "recovery", "area", "area_vs_control", "final_level",
+                         "truncated"),
+                        ("false_detections", "false_alarm_rate", "detection_delay", "detected_runs"),
+                        ("precision", "recall", "f1")):
+            print_cells(*table_cells(rows, metrics))
+    else:
+        say("(no groups)")
+    say("paired differences from QL (mean over common seeds, "
+        f"{mp.level:.0%} interval; area against the optimum, recovery against one level per change):")
+    sel = [r for r in prows if r["metric"] in ("area", "area_vs_control", "recovery", "final_level")]
+    if sel:
+        from dynrl_cli.analysis.tables import _num
+
+        m = sel[0]["comparisons"]
+        cells = [["method", "change", "metric", "difference [interval]", "seeds", "p", "Holm p", "verdict"]]
+        for r in sel:
+            who = r["method"] if r["detector"] in ("macd", "none") else f"{r['method']} {r['detector']}"
+            cells.append([f"{who} - {r['baseline']}", f"{r['change_kind']} {r['change_start']}", r["metric"],
+                          f"{_num(r['diff'])} [{_num(r['diff_lo'])}, {_num(r['diff_hi'])}]",
+                          f"{r['pairs']}", f"{r['p']:.3g}", f"{r['p_holm']:.3g}", str(r["verdict"])])
+        print_cells(cells, 3, title=f"{m} comparisons in paired.csv; p: two-sided, paired by "
+                                              f"seed ({sel[0]['interval']}); Holm: adjusted over all {m}")
+    else:
+        say("(no paired comparisons: needs QL and another method on the same change)")
+    say("ranking per change (#1 = best; recovery and area: lower is better, F1: higher):")
+    if ranking:
+        print_cells(*ranking_cells(ranking))
+    else:
+        say("(no changes to rank)")
+    say("classification (the paper's section 4):")
+    print_cells(_classification_cells(crows, varying), 3)
+
+
+def _classification_cells(rows: Sequence[dict[str, Any]], varying: Sequence[str]) -> list[list[str]]:
+    paper = all((r["method"], r["detector"]) in (("QL", "none"), ("PD", "macd")) for r in rows)
+    conds = [k for k in varying if any(k in r for r in rows)]
+    cells = [["method", "change", "start", *conds, "type", "first rise", "entropy over", "phases from"]]
+    for r in rows:
+        who = str(r["method"]) if paper or r["detector"] == "none" else f"{r['method']} {r['detector']}"
+        cells.append([who, str(r["change_kind"]), str(r["change_start"]), *(str(r.get(k, "")) for k in conds),
+                      str(r["type"]), "" if math.isnan(r["t_ec"]) else f"{r['t_ec']:.0f}",
+                      f"{r['entropy_basis']} states", str(r["phase_reference"])])
+    return cells
