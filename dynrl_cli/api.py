@@ -384,7 +384,9 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
             eps = sum(r.spec.episodes for r in todo)
             bars.append(stack.enter_context(
                 EpisodeProgress(eps, len(todo), label=sw.name, quiet=quiet or not todo,
-                                dask=client is not None)))
+                                dask=client is not None,
+                                workers=0 if client is not None else
+                                min(len(todo), workers or sweep_mod.default_workers()))))
 
         def on_progress(steps: int, episodes: int, runs: int) -> None:
             bars[0].update(steps, episodes, runs)

@@ -22,6 +22,12 @@ DASK_WARMUP = ("waiting for the Dask workers to start (fresh workers load and co
                "kernels: under a minute)...")
 
 
+def workers_starting(n: int) -> str:
+    """The note shown until the first episode ends on ``n`` local worker processes."""
+    return (f"starting {n} worker processes (each loads the engine, a few seconds; the first on "
+            "this machine compiles it)...")
+
+
 def kernel_is_compiled() -> bool:
     """Whether numba's cache folder holds the compiled engine kernel (if not, the first
     run compiles it: 15 s for the lean kernel, 25 s for the full one)."""
@@ -54,12 +60,20 @@ class EpisodeProgress:
         label: the name shown (the experiment's or sweep's).
         quiet: show nothing.
         dask: the work runs on a Dask cluster (say so while the workers start).
+        workers: the local worker processes it runs on (say so while they start; 0: this
+            process).
+
+    The time left is estimated from agent steps, not episodes: early episodes are long
+    (the agent has not learnt the way) and late ones short, so episodes done per second
+    rise as learning goes on, and an estimate from them is far too long at first. The
+    estimate is the episodes left times the steps per episode of the most recent
+    updates, at the steps per second so far.
         stream: where to write (default ``sys.stderr``); plain lines unless it is a terminal.
     """
 
     def __init__(self, total_episodes: int, total_runs: int, label: str = "running",
                  quiet: bool = False, dask: bool = False, stream: TextIO | None = None,
-                 every_s: float | None = None) -> None:
+                 every_s: float | None = None, workers: int = 0) -> None:
         self.quiet = quiet
         self.label = label
         self.total_episodes = total_episodes
@@ -74,8 +88,11 @@ class EpisodeProgress:
         if not quiet and total_episodes:
             if dask:
                 self.waiting = DASK_WARMUP
+            elif workers > 1:
+                self.waiting = workers_starting(workers)
             elif not kernel_is_compiled():
                 self.waiting = COMPILING
+        self._recent: list[tuple[float, int, int]] = []  # (time, steps, episodes) of updates
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -93,23 +110,22 @@ class EpisodeProgress:
             Progress,
             TextColumn,
             TimeElapsedColumn,
-            TimeRemainingColumn,
         )
 
         prog = Progress(
             TextColumn("[bold]{task.description}"),
-            BarColumn(),
+            BarColumn(bar_width=20),
             MofNCompleteColumn(),
-            TextColumn("episodes · runs {task.fields[runs]} · {task.fields[rate]} steps/s"),
+            TextColumn("episodes · {task.fields[runs]} runs · {task.fields[rate]} steps/s ·"),
             TimeElapsedColumn(),
-            TextColumn("left"),
-            TimeRemainingColumn(),
+            TextColumn("elapsed · {task.fields[left]}"),
             TextColumn("{task.fields[note]}"),
             console=Console(file=self.stream),
             transient=False,
         )
         self._task = prog.add_task(self.label, total=self.total_episodes,
-                                   runs=f"0/{self.total_runs}", rate="-", note=self.waiting)
+                                   runs=f"0/{self.total_runs}", rate="-", left="-:--:-- left",
+                                   note=self.waiting)
         self._progress = prog
 
     def __enter__(self) -> EpisodeProgress:
@@ -134,6 +150,11 @@ class EpisodeProgress:
             self._write(self.line(final=True))
 
     def _write(self, text: str) -> None:
+        import shutil
+        import textwrap
+
+        width = max(40, shutil.get_terminal_size().columns)  # COLUMNS, else the terminal's, else 80
+        text = "\n".join(textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False))
         try:
             self.stream.write(text + "\n")
             self.stream.flush()
@@ -158,20 +179,46 @@ class EpisodeProgress:
         elif eps == 0 and self.waiting:
             parts.append(self.waiting)
         elif eps:
-            parts.append(f"about {_duration(dt * (self.total_episodes - eps) / eps)} left")
+            left = self.seconds_left()
+            if left is not None:
+                parts.append(f"about {_duration(left)} left")
         return ", ".join(parts)
 
+    #: Seconds of updates the steps per episode of the estimate are taken from.
+    RECENT_S = 30.0
+
+    def seconds_left(self) -> float | None:
+        """The estimated time to finish (see the class), or None before any episode ends."""
+        with self._lock:
+            eps, steps, recent = self.episodes, self.steps, list(self._recent)
+        dt = time.perf_counter() - self.t0
+        if not eps or not steps or dt <= 0:
+            return None
+        r_steps = sum(x[1] for x in recent)
+        r_eps = sum(x[2] for x in recent)
+        per_episode = r_steps / r_eps if r_eps else steps / eps
+        return (self.total_episodes - eps) * per_episode / (steps / dt)
+
     def update(self, steps: int, episodes: int, runs: int) -> None:
+        now = time.perf_counter()
         with self._lock:
             self.steps += steps
             self.runs += runs
             self.episodes += episodes
+            self._recent.append((now, steps, episodes))
+            while len(self._recent) > 1 and self._recent[0][0] < now - self.RECENT_S:
+                self._recent.pop(0)
         if self._progress is not None and self._task is not None:
             dt = max(1e-9, time.perf_counter() - self.t0)
             self._progress.update(self._task, advance=episodes,  # type: ignore[attr-defined]
                                   runs=f"{self.runs}/{self.total_runs}",
                                   rate=f"{self.steps / dt:,.0f}",
+                                  left=_left_text(self.seconds_left()),
                                   note="" if self.episodes else self.waiting)
+
+
+def _left_text(s: float | None) -> str:
+    return "-:--:-- left" if s is None else f"about {_duration(s)} left"
 
 
 def _is_terminal(stream: TextIO) -> bool:

@@ -61,3 +61,32 @@ def test_compiling_note_and_quiet() -> None:
     with EpisodeProgress(10, 1, quiet=True, stream=quiet) as q:
         q.update(1, 1, 1)
     assert quiet.getvalue() == "" and q.steps == 1
+
+
+def test_time_left_comes_from_steps_not_episodes() -> None:
+    # 100 episodes: the first 10 took 10,000 steps, the next 10 only 1,000 (the agent has
+    # learnt the way). Counting episodes, 80 left would take 4x the time so far; counting
+    # the recent episodes' steps at the steps/s so far, 80 x 100 steps is 8,000 of the
+    # 11,000 steps done so far: about 0.73 of the time so far.
+    bar = EpisodeProgress(100, 1, label="x", stream=io.StringIO())
+    bar.RECENT_S = 0.05
+    bar.t0 -= 10.0  # as if 10 s had passed
+    bar.update(10_000, 10, 0)
+    import time
+
+    time.sleep(0.1)  # the first update is no longer recent
+    bar.update(1_000, 10, 0)
+    left = bar.seconds_left()
+    assert left is not None
+    elapsed = time.perf_counter() - bar.t0
+    assert abs(left - elapsed * 8_000 / 11_000) < 0.2, (left, elapsed)
+    assert "elapsed, about 0:07 left" in bar.line()
+
+
+def test_line_while_workers_start() -> None:
+    buf = io.StringIO()
+    with EpisodeProgress(10, 4, label="x", stream=buf, every_s=60, workers=2) as bar:
+        assert "starting 2 worker processes" in bar.line()
+        bar.update(10, 1, 0)
+        assert "starting" not in bar.line()
+    assert "x: starting 2 worker processes" in buf.getvalue()

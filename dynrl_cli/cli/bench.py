@@ -42,6 +42,7 @@ def bench(
         dynrl bench --runs 31 --episodes 20 --repeat 3
     """
     import json
+    import time
 
     if vector:
         from dynrl_cli.bench_vector import print_vector_bench
@@ -57,10 +58,16 @@ def bench(
     from dynrl_cli.bench import BenchResult, median_pair, paper_world
     from dynrl_cli.bench import scaling as run_scaling
 
+    if not json_out:
+        typer.echo(_estimate(runs, episodes, reference_runs or runs, repeat, scaling), err=True)
+    t_start = time.perf_counter()
+
     def said(i: int, p: BenchResult) -> None:
         if repeat > 1 and not json_out:
+            per = (time.perf_counter() - t_start) / (i + 1)
+            left = f", about {_minutes(per * (repeat - i - 1))} left" if i + 1 < repeat else ""
             typer.echo(f"pair {i + 1}/{repeat}: engine {p.engine_rate:,.0f} steps/s, reference "
-                       f"{p.reference_rate:,.0f} steps/s, ratio {p.ratio:.1f}", err=True)
+                       f"{p.reference_rate:,.0f} steps/s, ratio {p.ratio:.1f}{left}", err=True)
 
     world = paper_world()
     res, ratios = median_pair(world, runs, episodes, reference_runs, repeat, on_pair=said)
@@ -85,6 +92,37 @@ def bench(
     for r in rows:
         typer.echo(f"scaling: {r['runs']:>4} runs  {r['steps']:>11,} steps  {r['seconds']:7.2f} s  "
                    f"{r['us_per_step']:.3f} us/step  {r['s_per_run']:.3f} s/run")
+
+
+#: What the estimate before a bench assumes (measured with `dynrl bench` on the 2-core
+#: machine of docs/performance.md): the reference loop's agent steps per second, low and
+#: high, and the engine's; and the mean steps per episode of the first 20 episodes of the
+#: paper room (about 1,500, falling to about 700 over the first 200).
+_REF_RATES = (20_000.0, 96_000.0)
+_ENGINE_RATE = 300_000.0
+
+
+def _steps_per_episode(episodes: int) -> float:
+    return 1500.0 * min(1.0, (episodes / 20.0) ** -0.33)
+
+
+def _minutes(s: float) -> str:
+    return f"{s:.0f} s" if s < 90 else f"{s / 60:.1f} min"
+
+
+def _estimate(runs: int, episodes: int, ref_runs: int, repeat: int, scaling: bool) -> str:
+    """The line bench prints before it starts: how much work, and about how long it takes."""
+    spe = _steps_per_episode(episodes)
+    ref_steps = ref_runs * episodes * spe
+    eng_s = runs * episodes * spe / _ENGINE_RATE
+    lo, hi = (repeat * (ref_steps / r + eng_s) for r in reversed(_REF_RATES))
+    if scaling:
+        extra = sum(n * episodes * spe for n in (31, 62, 124, 248)) / _ENGINE_RATE
+        lo, hi = lo + extra, hi + extra
+    return (f"bench: {repeat} pair(s) of the engine on {runs} runs and the reference loop on {ref_runs} runs, "
+            f"{episodes} episodes each (about {ref_steps:,.0f} reference steps a pair): about "
+            f"{_minutes(lo)} to {_minutes(hi)} on a machine like the one in docs/performance.md, "
+            "more on a busy one")
 
 
 def _print_process(out: dict[str, Any], json_out: bool) -> None:

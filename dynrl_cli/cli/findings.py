@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -24,6 +24,8 @@ def findings(
                                                       "of the matrix.")] = False,
     alpha: Annotated[float, typer.Option("--alpha", min=1e-6, max=0.5,
                                          help="Significance level of each comparison.")] = 0.05,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the matrix and the PD - QL rows as JSON.")]
+    = False,
 ) -> None:
     """The paper's five findings (its section 5) as verdicts, with the numbers behind them.
 
@@ -57,16 +59,48 @@ def findings(
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         m.to_csv(out, index=False)
-    with pd.option_context("display.max_colwidth", 80, "display.width", 250):
-        typer.echo(m.to_string(index=False))
+    from dynrl_cli.cli.output import console, print_json, say
+
+    diffs = [{"variant": name, **r} for name, runs in variants for r in pd_minus_ql_rows(runs, window)]
+    if json_out:
+        print_json({"matrix": m.to_dict(orient="records"), "pd_minus_ql": diffs, "window": window,
+                    "alpha": alpha, "holm": holm})
+        return
+    _print_matrix(m, console())
     total = int(m.comparisons_total.iloc[0]) if len(m) else 0
-    typer.echo(f"\n{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
-               f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
-                                                    "; --holm adjusts for their number"))
-    typer.echo(f"\nPD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
-               "95% t interval:")
-    for name, runs in variants:
-        for r in pd_minus_ql_rows(runs, window):
-            who = "" if r["method"] == "PD" else f" ({r['method']})"
-            typer.echo(f"  {name}{who}: start {r['change_start']}: {r['pd_minus_ql']:+.2f} [{r['lo']:+.2f}, "
-                       f"{r['hi']:+.2f}] ({r['pairs']} seeds, p {r['p']:.3g})")
+    say(f"{total} comparisons in the matrix, each a two-sided t-test (paired by seed where the "
+        f"seeds are shared) at p < {alpha:g}" + (", Holm-adjusted over all of them" if holm else
+                                             "; --holm adjusts for their number"))
+    say(f"PD - QL influence (excess steps per episode over {window} episodes), paired by seed, "
+        "95% t interval:")
+    from rich import box
+    from rich.table import Table
+
+    t = Table(box=box.SIMPLE_HEAD, pad_edge=False)
+    for name, right in (("variant", False), ("start", True), ("PD - QL", True), ("interval", True),
+                        ("seeds", True), ("p", True)):
+        t.add_column(name, justify="right" if right else "left", overflow="fold")
+    for r in diffs:
+        who = "" if r["method"] == "PD" else f" ({r['method']})"
+        t.add_row(f"{r['variant']}{who}", str(r["change_start"]), f"{r['pd_minus_ql']:+.2f}",
+                  f"[{r['lo']:+.2f}, {r['hi']:+.2f}]", str(r["pairs"]), f"{r['p']:.3g}")
+    console().print(t)
+
+
+def _print_matrix(m: Any, out: Any) -> None:
+    """The findings matrix as one table per variant (finding, verdict and number), so that
+    it fits any terminal; the columns the CSV has besides the findings go in its title."""
+    from rich import box
+    from rich.table import Table
+
+    meta = {"variant", "holds", "comparisons", "comparisons_total", "ql_from", "criterion"}
+    for row in m.to_dict(orient="records"):
+        extra = f"; QL runs from {row['ql_from']}" if row.get("ql_from") else ""
+        t = Table(title=f"{row['variant']}: {row['holds']} findings hold ({row['comparisons']} comparisons, "
+                        f"{row['criterion']}{extra})", title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
+        t.add_column("finding", overflow="fold")
+        t.add_column("verdict: number", overflow="fold")
+        for k, v in row.items():
+            if k not in meta:
+                t.add_row(str(k), str(v))
+        out.print(t)
