@@ -20,9 +20,9 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__", "load_results", "run", "sweep"]
+__all__ = ["DynrlWarning", "__version__", "load_results", "run", "sweep"]
 
-_API = ("run", "sweep", "load_results")
+_API = ("run", "sweep", "load_results", "DynrlWarning")
 
 
 def __getattr__(name: str) -> Any:

@@ -18,9 +18,11 @@ from __future__ import annotations
 import contextlib
 import difflib
 import json
+import logging
 import re
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,9 +38,51 @@ if TYPE_CHECKING:
 Overrides = Mapping[str, Any] | Sequence[str] | None
 Echo = Callable[[str], None]
 
+log = logging.getLogger("dynrl_cli")
+
+
+class DynrlWarning(UserWarning):
+    """A warning of the Python API: legal input that is probably not meant (a change that
+    never happens within the episodes run, say). The command line prints the same text
+    as ``warning: ...``."""
+
 
 def _quiet_echo(_msg: str) -> None:
     return None
+
+
+def _python_echo(msg: str) -> None:
+    """Where the Python API's notes and warnings go: ``warning: ...`` lines to
+    :mod:`warnings` (as :class:`DynrlWarning`), everything else to the ``dynrl_cli``
+    logger at INFO."""
+    if msg.startswith("warning: "):
+        warnings.warn(_python_terms(msg.removeprefix("warning: ")), DynrlWarning, stacklevel=4)
+    else:
+        log.info("%s", _python_terms(msg.removeprefix("note: ")))
+
+
+def _python_terms(msg: str) -> str:
+    """A message worded for the command line, in the Python API's terms: the argument
+    names instead of the flags (``--set agent.tau`` -> ``overrides['agent.tau']``)."""
+    msg = re.sub(r"--set ([A-Za-z0-9_.]+)(=\S*)?", lambda m: f"overrides[{m[1]!r}]", msg)
+    msg = re.sub(r"\bwith --set\b", "with overrides", msg)
+    msg = re.sub(r"--set\b", "overrides", msg)
+    for flag, arg in (("--out", "out"), ("--force", "force=True"), ("--workers", "workers"),
+                      ("--scheduler", "scheduler"), ("--config", "config")):
+        msg = re.sub(rf"(?<![\w-]){flag}\b", arg, msg)
+    return msg
+
+
+@contextlib.contextmanager
+def _in_python_terms() -> Iterator[None]:
+    """Re-raise a user error of the library (a ``ValueError``) with its message in
+    :func:`_python_terms`, as the same exception type."""
+    try:
+        yield
+    except ValueError as exc:
+        if exc.args and isinstance(exc.args[0], str):
+            exc.args = (_python_terms(exc.args[0]), *exc.args[1:])
+        raise
 
 
 def override_strings(overrides: Overrides) -> list[str]:
@@ -251,8 +295,14 @@ def run(config: str | Path | Mapping[str, Any], *, overrides: Overrides = None,
 
     Returns:
         The table of :func:`load_results` for ``out``.
+
+    Warnings (a change that never happens within the episodes, say) are issued as
+    :class:`DynrlWarning`; notes go to the ``dynrl_cli`` logger. Errors name this
+    function's arguments (``overrides['agent.tau']``, ``out``).
     """
-    res = run_to_dir(config, overrides=overrides, out=out, force=force, quiet=not progress)
+    with _in_python_terms():
+        res = run_to_dir(config, overrides=overrides, out=out, force=force, quiet=not progress,
+                         echo=_python_echo)
     return load_results(res.out)
 
 
@@ -418,9 +468,12 @@ def sweep(config: str | Path | Mapping[str, Any], *, out: str | Path,
         overrides: dotted keys of the base config to values.
         force: replace results of a different sweep in ``out``.
         progress: show the progress bar on stderr.
+
+    Warnings and errors as for :func:`run`.
     """
-    res = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
-                       overrides=overrides, force=force, quiet=not progress)
+    with _in_python_terms():
+        res = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
+                           overrides=overrides, force=force, quiet=not progress, echo=_python_echo)
     return load_results(res.out)
 
 
@@ -443,13 +496,18 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
     read as one table) as one pandas table, one row per episode, sorted by run and episode;
     or the part of it the filters keep.
 
-    The columns are those of ``DIR/runs/*.parquet`` (see the Results page); a swept
-    key's column is named with underscores for dots (:func:`column_name`).
+    One column per quantity: those of ``DIR/runs/*.parquet`` (their names, types and
+    units: the column dictionary of the page "Analyse results in Python"), and for a
+    sweep its swept keys that no record column already holds (a swept ``agent.method``
+    is the ``method`` column, ``change.start_episode`` is ``change_start``,
+    ``change.kind`` is ``change_kind``, ``change.duration_episodes`` is
+    ``change_duration``), named with underscores for dots (:func:`column_name`).
 
     Args:
         methods, detectors, kinds, starts: keep the runs whose ``method``, ``detector``,
             ``change_kind`` or ``change_start`` is one of these (a value or a list).
-        seeds: the seeds to keep: a list, a ``range``, or ``(first, last)`` inclusive.
+        seeds: the seeds to keep: ``(lo, hi)`` or a ``range`` (lo <= s < hi, as for
+            ``episodes``), or a list.
         episodes: ``(lo, hi)`` or a ``range``: keep the episodes lo <= e < hi.
         columns: the columns to read (their names on disk, dotted for a swept key).
 
@@ -465,4 +523,13 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
 
     df = filtered(path, methods=methods, detectors=detectors, kinds=kinds, starts=starts, seeds=seeds,
                   episodes=episodes, columns=columns)
+    for c, rec in SAME_AS_RECORD.items():
+        if c in df.columns and rec in df.columns and (df[c].astype(str) == df[rec].astype(str)).all():
+            df = df.drop(columns=c)  # (different values never come from runs dynrl wrote: kept)
     return df.rename(columns={c: column_name(c) for c in df.columns if "." in c})
+
+
+#: Swept keys whose value a record column already holds: :func:`load_results` keeps the
+#: record column only.
+SAME_AS_RECORD = {"agent.method": "method", "change.start_episode": "change_start",
+                  "change.kind": "change_kind", "change.duration_episodes": "change_duration"}

@@ -86,8 +86,11 @@ def test_sweep_equals_dynrl_sweep_and_names_need_no_quoting(tmp_path: Path) -> N
     _cli("sweep", "-c", sw, "-o", tmp_path / "cli", "-q", "-w", "1", "--set", "episodes=4",
          "--set", "max_steps=1500")
     pd.testing.assert_frame_equal(df, dynrl_cli.load_results(tmp_path / "cli"))
-    assert "agent_method" in df.columns and "agent.method" not in df.columns
-    assert sorted(df.query("agent_method == 'QL'").seed.unique()) == [0, 1]
+    # one column per quantity: the swept agent.method is the method column
+    assert "method" in df.columns and "change_start" in df.columns
+    assert not {"agent_method", "agent.method", "change_start_episode"} & set(df.columns)
+    assert len(set(df.columns)) == len(df.columns)
+    assert sorted(df.query("method == 'QL'").seed.unique()) == [0, 1]
     # on disk the column keeps its dotted name
     assert "agent.method" in pq.read_schema(next((tmp_path / "api" / "runs").glob("*.parquet"))).names
 
@@ -159,7 +162,7 @@ def test_load_results_reads_a_filtered_part_of_run_and_sweep_folders(tmp_path: P
     df = dynrl_cli.load_results(sw)
     pd.testing.assert_frame_equal(df, whole[df.columns], check_dtype=False, check_categorical=False)
     assert SETTING_KEY.replace(".", "_") in df.columns and SETTING_KEY not in df.columns
-    part = dynrl_cli.load_results(sw, methods="PD", starts=[150], seeds=(1, 2), episodes=range(100, 120),
+    part = dynrl_cli.load_results(sw, methods="PD", starts=[150], seeds=(1, 3), episodes=range(100, 120),
                                   columns=["run_key", "seed", "episode", "steps", SETTING_KEY])
     assert list(part.columns) == ["run_key", "seed", "episode", "steps", SETTING_KEY.replace(".", "_")]
     assert len(part) == 2 * 2 * 20 and sorted(part.seed.unique()) == [1, 2]  # 2 seeds x 2 settings x 20 ep.
@@ -176,3 +179,28 @@ def test_load_results_reads_a_filtered_part_of_run_and_sweep_folders(tmp_path: P
         dynrl_cli.load_results(sw)
     with pytest.raises(FileNotFoundError, match="no results"):
         dynrl_cli.load_results(tmp_path / "nothing")
+
+
+def test_python_api_warns_through_warnings_and_logging(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    import logging
+
+    cfg = REPO / "configs" / "pd.yaml"
+    sets = {"episodes": 3, "seeds": [0], "max_steps": 1500}
+    with pytest.warns(dynrl_cli.DynrlWarning, match="the environment never changes"):
+        dynrl_cli.run(cfg, overrides=sets, out=tmp_path / "w")
+    with caplog.at_level(logging.INFO, logger="dynrl_cli"), \
+            pytest.warns(dynrl_cli.DynrlWarning):
+        dynrl_cli.run(cfg, overrides=sets, out=tmp_path / "w")  # again: the run is already there
+    assert any("1 of 1 runs already in" in r.getMessage() for r in caplog.records), caplog.records
+
+
+def test_python_api_errors_name_arguments_not_flags(tmp_path: Path) -> None:
+    cfg = REPO / "configs" / "pd.yaml"
+    with pytest.raises(ConfigError) as info:
+        dynrl_cli.run(cfg, overrides={"agent.tau": -1}, out=tmp_path / "e")
+    assert str(info.value).startswith("overrides['agent.tau']: "), info.value
+    assert "--set" not in str(info.value)
+    dynrl_cli.run(cfg, overrides={"episodes": 2, "seeds": [0], "max_steps": 200}, out=tmp_path / "a")
+    with pytest.raises(store.ResultsDirError) as other:
+        dynrl_cli.run(cfg, overrides={"episodes": 3, "seeds": [0], "max_steps": 200}, out=tmp_path / "a")
+    assert "--" not in str(other.value) and "force=True" in str(other.value), other.value

@@ -62,7 +62,7 @@ def test_a_file_holding_two_runs_is_indexed_by_reading_it(tmp_path: Path) -> Non
 
 def test_load_results_returns_the_filtered_view(syn: Path) -> None:
     full = _full(syn)
-    got = load_results(syn, methods="PD", starts=[150], seeds=(1, 2), episodes=(100, 200),
+    got = load_results(syn, methods="PD", starts=[150], seeds=(1, 3), episodes=(100, 200),
                        columns=["run_key", "seed", "episode", "steps"])
     want = full[(full.method == "PD") & (full.change_start == 150)  # with the no-change runs (nominal 150)
                 & full.seed.between(1, 2) & (full.episode >= 100) & (full.episode < 200)]

@@ -45,7 +45,7 @@ def _task_pyarrow(d: Path, task: str) -> int:
     if task == "group":
         got = R.read_curves([str(store.run_path(d, k)) for k in keys], keys, CURVES[2:], 5000, {})
         return int(got["steps"].sum())
-    return len(R.load_results(d, methods="PD", starts=500, seeds=(0, 9), episodes=(0, 1000)))
+    return len(R.load_results(d, methods="PD", starts=500, seeds=(0, 10), episodes=(0, 1000)))
 
 
 def _task_duckdb(d: Path, task: str) -> int:

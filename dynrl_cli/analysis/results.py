@@ -162,7 +162,8 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
         path: a results folder (or several, read as one table).
         methods, detectors, kinds, starts: keep runs whose ``method``, ``detector``,
             ``change_kind``, ``change_start`` is one of these (a value or a list).
-        seeds: a ``range`` (or (first, last) inclusive, or a list) of seeds to keep.
+        seeds: ``(lo, hi)`` or a ``range``: keep seeds lo <= s < hi (as for episodes);
+            or a list of seeds.
         episodes: ``(lo, hi)`` or a ``range``: keep episodes lo <= e < hi.
         columns: the columns to return (default: all; a name no file has is left out).
 
@@ -189,7 +190,7 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
     if seeds is not None:
         sd = np.array([r.get("seed", -1) for r in rows])
         if isinstance(seeds, tuple) and len(seeds) == 2:
-            keep &= (sd >= seeds[0]) & (sd <= seeds[1])
+            keep &= (sd >= seeds[0]) & (sd < seeds[1])
         else:
             keep &= np.isin(sd, list(seeds))
     files = list(dict.fromkeys(r["file"] for r, k in zip(rows, keep, strict=True) if k))
