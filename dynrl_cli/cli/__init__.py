@@ -17,12 +17,12 @@ from typing import Annotated
 import typer
 
 from dynrl_cli import __version__
-from dynrl_cli.cli import bench, compile, config_show, findings, layout, plot, run, sweep
+from dynrl_cli.cli import animate, bench, compile, config_show, findings, layout, plot, run, sweep
 
 app = typer.Typer(
     name="dynrl",
     help="Reinforcement learning in environments that change while the agent learns.\n\n"
-         "Example: dynrl run --config configs/pd.yaml --set episodes=300",
+         "Example: dynrl run paper --set episodes=600",
     no_args_is_help=True,
     add_completion=True,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -51,6 +51,7 @@ app.add_typer(config_show.config_app, name="config")
 app.command(name="layout")(layout.layout)
 app.command(name="findings")(findings.findings)
 app.command(name="compile")(compile.compile_)
+app.command(name="animate")(animate.animate)
 
 
 def _reflow(doc: str) -> str:
