@@ -15,6 +15,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --upgrade pip
 	# --no-compile: Python byte-compiles each module when first imported instead of pip
 	# compiling every installed file (torch's most of all); 85 s -> 35 s here
+	# torch first, pinned to the release whose CPU build this machine's pip finds on disk:
+	# the dev extra's range (torch>=2.3) then keeps it, instead of a multi-GB CUDA build
+	$(BIN)/python -m pip install -q --no-compile "torch==2.13.0"
 	$(BIN)/python -m pip install -q --no-compile -e ".[dev]"
 	touch $(STAMP)
 

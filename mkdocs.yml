@@ -37,6 +37,9 @@ validation:
 
 plugins:
   - search
+  # search from file:// too: the index is written as a script (search/search_index.js),
+  # which a page loads without a server
+  - offline
   - autorefs
   - mkdocstrings:
       default_handler: python

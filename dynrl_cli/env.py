@@ -131,7 +131,7 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     After an episode has ended, ``step`` raises ``RuntimeError`` until ``reset``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
     def __init__(self, layout: str | Path | None = None, change_start_episode: int = 1500,
                  change_duration_episodes: int = 175, change_kind: str = "extend",
@@ -229,9 +229,25 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         return self._pos.copy(), GOAL_REWARD if terminated else 0.0, terminated, truncated, self._info()
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
+        """``rgb_array``: the room as an RGB array; ``human``: the same picture in a window
+        (needs pygame: the ``render`` extra), returning None."""
+        if self.render_mode not in ("rgb_array", "human"):
             return None
         from dynrl_cli.world.render import render_rgb
 
-        return render_rgb(self.layout, self._wall, self._pos, self.physics.radius,
-                          goal=self._goal)
+        img = render_rgb(self.layout, self._wall, self._pos, self.physics.radius, goal=self._goal)
+        if self.render_mode == "human":
+            from dynrl_cli.world.render import HumanWindow
+
+            if getattr(self, "_window", None) is None:
+                self._window = HumanWindow(int(self.metadata["render_fps"]))
+            self._window.show(img)
+            return None
+        return img
+
+    def close(self) -> None:
+        window = getattr(self, "_window", None)
+        if window is not None:
+            window.close()
+            self._window = None
+        super().close()

@@ -376,7 +376,7 @@ CASES: dict[str, Callable[[Ctx], tuple[str, list[str]]]] = {
     "`--scheduler ADDRESS: not a scheduler address (...), e.g. tcp://10.0.0.5:8786`":
         lambda c: (c.sweep({"grid": {"agent.tau": [0.1]}}, "--scheduler", "tcp://h:x"),
                    ["--scheduler 'tcp://h:x': not a scheduler address (expected [tcp://]HOST:PORT), e.g. tcp://10.0.0.5:8786"]),
-    "`--scheduler needs Dask: pip install 'dynrl[dask]'`": lambda c: (_no_dask(c), ["--scheduler needs Dask: pip install 'dynrl[dask]'"]),
+    "`--scheduler needs Dask: pip install 'dask[distributed]'`": lambda c: (_no_dask(c), ["--scheduler needs Dask: pip install 'dask[distributed]'"]),
     "`cannot reach the Dask scheduler at ADDRESS (waited 10 s): ...`":
         lambda c: (_no_scheduler(c), ["cannot reach the Dask scheduler at tcp://127.0.0.1:1 (waited 0.5 s): "]),
     "`results folder DIR is not visible on worker host H; it must be on a filesystem shared by all workers`":

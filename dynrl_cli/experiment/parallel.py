@@ -294,8 +294,8 @@ def connect(address: str, timeout_s: float | None = None) -> Any:
     try:
         import distributed
     except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'dynrl[dask]' "
-                         "(or pip install 'dask[distributed]')") from None
+        raise SweepError("--scheduler needs Dask: pip install 'dask[distributed]' "
+                         "(or, from a clone of dynrl, pip install '.[dask]')") from None
     timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
     try:
         return distributed.Client(address, timeout=timeout_s, set_as_default=False)

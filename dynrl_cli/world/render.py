@@ -89,3 +89,39 @@ def render_rgb(layout: Layout, wall: np.ndarray, pos: np.ndarray, radius: float,
     canvas.draw()
     img = np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
     return img
+
+
+class HumanWindow:
+    """A pygame window for ``render_mode="human"``: shows RGB frames at most ``fps`` a second.
+
+    Needs pygame (``pip install ".[render]"`` from a clone, or ``pip install pygame-ce``);
+    without a display, set ``SDL_VIDEODRIVER=dummy``.
+    """
+
+    def __init__(self, fps: int = 10) -> None:
+        try:
+            import pygame
+        except ImportError:
+            raise ImportError('render_mode="human" needs pygame: pip install pygame-ce '
+                              '(or, from a clone of dynrl, pip install ".[render]")') from None
+        self._pg = pygame
+        pygame.init()
+        pygame.display.init()
+        self.fps = fps
+        self.screen: Any = None
+        self.clock = pygame.time.Clock()
+
+    def show(self, img: np.ndarray) -> None:
+        pg = self._pg
+        h, w = img.shape[:2]
+        if self.screen is None:
+            self.screen = pg.display.set_mode((w, h))
+            pg.display.set_caption("dynrl")
+        surf = pg.surfarray.make_surface(np.ascontiguousarray(img.swapaxes(0, 1)))
+        self.screen.blit(surf, (0, 0))
+        pg.event.pump()
+        pg.display.flip()
+        self.clock.tick(self.fps)
+
+    def close(self) -> None:
+        self._pg.display.quit()
