@@ -338,7 +338,10 @@ def _sweep_file(config: str | Path | Mapping[str, Any]) -> Iterator[Path]:
 
     data = dict(config)
     if isinstance(data.get("base"), str) and not Path(data["base"]).is_absolute():
-        data["base"] = str((Path.cwd() / data["base"]).resolve())
+        from dynrl_cli import packaged
+
+        here = Path.cwd() / data["base"]
+        data["base"] = str((here if here.is_file() else packaged.find(data["base"])).resolve())
     with tempfile.TemporaryDirectory(prefix="dynrl-sweep-") as d:
         p = Path(d) / f"{data.get('name') or 'sweep'}.yaml"
         p.write_text(yaml.safe_dump(data, sort_keys=False))

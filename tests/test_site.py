@@ -84,8 +84,11 @@ def test_analyse_in_python_page_runs_as_written(tmp_path: Path) -> None:
     res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
                          text=True, timeout=900, env={**os.environ, "PYTHONPATH": path})
     assert res.returncode == 0, res.stderr
-    assert (tmp_path / "per_seed_curves.png").stat().st_size > 10_000
+    assert (tmp_path / "results" / "per_seed_curves.png").stat().st_size > 10_000
+    assert not list(tmp_path.glob("*.png"))  # the page writes into results/, its scratch folder
     assert "PD - QL after the change:" in res.stdout and "5 seeds" in res.stdout
+    detections = float(res.stdout.split("PD detections per run:", 1)[1].split()[0])
+    assert detections > 0, res.stdout  # the comparison shows the method, not QL twice
     assert (tmp_path / "results" / "py-compare" / "manifest.jsonl").is_file()
 
 

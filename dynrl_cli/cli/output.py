@@ -136,10 +136,11 @@ def run_summary(outcome: RunOutcome, json_out: bool) -> None:
             "steps_per_s": round(rate, 1), "window": WINDOW,
             "summary": [{k: _num(v) for k, v in r.items()} for r in rows]}, indent=2))
         return
+    from rich import box
     from rich.table import Table
 
     t = Table(title=f"mean steps per episode over runs, in windows of {WINDOW} episodes",
-              title_justify="left")
+              title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
     for name in ("method", "change", "start", "runs", "before", "after start", "after end",
                  "last", "det/run", "trunc", "agent steps"):
         t.add_column(name, justify="left" if name in ("method", "change") else "right")
@@ -193,10 +194,11 @@ def sweep_summary(outcome: SweepOutcome, json_out: bool) -> None:
             "window": WINDOW,
             "points": [{k: _num(v) for k, v in r.items()} for r in rows]}, indent=2, default=str))
         return
+    from rich import box
     from rich.table import Table
 
     t = Table(title=f"mean steps per episode over runs, in windows of {WINDOW} episodes",
-              title_justify="left")
+              title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
     t.add_column("point")
     for name in ("runs", "before", "after end", "last", "det/run", "trunc"):
         t.add_column(name, justify="right")
@@ -244,6 +246,7 @@ def _pd_minus_ql_lines(rows: list[dict[str, Any]]) -> list[str]:
             if isinstance(a, float) and isinstance(b, float) and not (math.isnan(a) or math.isnan(b)):
                 parts.append(f"{name} {a - b:+.1f}")
         if parts:
-            out.append(f"PD - QL, {label}: {', '.join(parts)} steps per episode "
+            where = "" if label == "(base)" else f", {label}"
+            out.append(f"PD - QL{where}: {', '.join(parts)} steps per episode "
                        f"({_fmt(r['detections_per_run'])} detections per PD run)")
     return out
