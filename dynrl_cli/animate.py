@@ -30,8 +30,8 @@ if TYPE_CHECKING:
 #: fraction of the figure (left, bottom, width, height): the rest is the caption.
 SIZE_PX = (400, 440)
 ROOM_BOX = (0.02, 0.02, 0.96, 0.96 * 400 / 440)
-GREEDY = {"color": "#1f5fbf", "lw": 2.0}
-BEHAVIOUR = {"color": "#f39c12", "lw": 0.8, "alpha": 0.8}
+GREEDY: dict[str, Any] = {"color": "#1f5fbf", "lw": 2.0}
+BEHAVIOUR: dict[str, Any] = {"color": "#f39c12", "lw": 0.8, "alpha": 0.8}
 #: Steps drawn of one path at most (an early episode can wander for thousands).
 PATH_STEPS = 3000
 

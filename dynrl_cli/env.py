@@ -239,9 +239,11 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
         if self.render_mode == "human":
             from dynrl_cli.world.render import HumanWindow
 
-            if getattr(self, "_window", None) is None:
-                self._window = HumanWindow(int(self.metadata["render_fps"]))
-            self._window.show(img)
+            window: HumanWindow | None = getattr(self, "_window", None)
+            if window is None:
+                window = HumanWindow(int(self.metadata["render_fps"]))
+                self._window: HumanWindow | None = window
+            window.show(img)
             return None
         return img
 

@@ -111,7 +111,7 @@ def print_cells(table: list[list[str]], n_left: int, title: str | None = None) -
         out.print(cells_table(table, n_left, title))
         return
     table = [table[0]] + [[c.replace(" [", "\n[", 1) for c in row] for row in table[1:]]
-    labels, chunks = every[:n_left], []
+    labels, chunks = every[:n_left], list[list[int]]()
     for j in every[n_left:]:
         if chunks and fits(table, labels + chunks[-1] + [j]):
             chunks[-1].append(j)
