@@ -29,8 +29,8 @@ setup: $(STAMP)
 ## the no-change control (40 runs, for `dynrl findings $(OUT) $(NO_CHANGE)`), then its
 ## figures, metrics and classification in $(OUT)/figures.
 paper: $(STAMP)
-	$(BIN)/dynrl sweep --config configs/paper.yaml --out $(OUT)
-	$(BIN)/dynrl sweep --config configs/sweeps/no_change.yaml --out $(NO_CHANGE)
+	$(BIN)/dynrl sweep paper --out $(OUT)
+	$(BIN)/dynrl sweep no_change --out $(NO_CHANGE)
 	$(BIN)/dynrl plot $(OUT) --control $(NO_CHANGE) --out $(OUT)/figures
 
 ## ruff, mypy, pytest and the documentation build.
