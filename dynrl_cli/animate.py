@@ -108,8 +108,7 @@ def _env_kwargs(cfg: RunConfig, layout_path: Path) -> dict[str, Any]:
     want = {"layout": layout_path, "change_start_episode": ch.start_episode,
             "change_duration_episodes": ch.duration_episodes, "change_kind": ch.kind,
             "change_hold_episodes": ch.hold_episodes, "max_steps": min(cfg.max_steps, PATH_STEPS),
-            "step_mm": w.step_mm, "agent_radius_mm": w.agent_radius_mm,
-            "substeps": getattr(w, "substeps", None)}
+            "step_mm": w.step_mm, "agent_radius_mm": w.agent_radius_mm}
     accepted = inspect.signature(DynamicPathPlanningEnv.__init__).parameters
     return {k: v for k, v in want.items() if k in accepted and v is not None}
 

@@ -106,25 +106,23 @@ class EpisodeProgress:
         from rich.console import Console
         from rich.progress import (
             BarColumn,
-            MofNCompleteColumn,
-            Progress,
+                    Progress,
             TextColumn,
             TimeElapsedColumn,
         )
 
         prog = Progress(
             TextColumn("[bold]{task.description}"),
-            BarColumn(bar_width=20),
-            MofNCompleteColumn(),
-            TextColumn("episodes · {task.fields[runs]} runs · {task.fields[rate]} steps/s ·"),
+            BarColumn(bar_width=10),
+            TextColumn("{task.completed:,.0f}/{task.total:,.0f} ep · {task.fields[runs]} runs · "
+                       "{task.fields[rate]}/s ·"),
             TimeElapsedColumn(),
-            TextColumn("elapsed · {task.fields[left]}"),
-            TextColumn("{task.fields[note]}"),
+            TextColumn("elapsed · {task.fields[left]} {task.fields[note]}"),
             console=Console(file=self.stream),
             transient=False,
         )
         self._task = prog.add_task(self.label, total=self.total_episodes,
-                                   runs=f"0/{self.total_runs}", rate="-", left="-:--:-- left",
+                                   runs=f"0/{self.total_runs}", rate="-", left="-:-- left",
                                    note=self.waiting)
         self._progress = prog
 
@@ -150,11 +148,12 @@ class EpisodeProgress:
             self._write(self.line(final=True))
 
     def _write(self, text: str) -> None:
-        import shutil
-        import textwrap
+        if os.environ.get("COLUMNS"):  # a log keeps whole lines; a set width is kept to
+            import shutil
+            import textwrap
 
-        width = max(40, shutil.get_terminal_size().columns)  # COLUMNS, else the terminal's, else 80
-        text = "\n".join(textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False))
+            width = max(40, shutil.get_terminal_size().columns)
+            text = "\n".join(textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False))
         try:
             self.stream.write(text + "\n")
             self.stream.flush()
@@ -218,7 +217,7 @@ class EpisodeProgress:
 
 
 def _left_text(s: float | None) -> str:
-    return "-:--:-- left" if s is None else f"about {_duration(s)} left"
+    return "-:-- left" if s is None else f"{_duration(s)} left"
 
 
 def _is_terminal(stream: TextIO) -> bool:

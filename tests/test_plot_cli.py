@@ -102,7 +102,7 @@ def test_classification_has_a_type_per_group(plotted: tuple[Path, str]) -> None:
         assert r["entropy_basis"] == "visited" and r["type_visited"] == r["type"].split(" ")[0]
         if r["change_kind"] == "none":
             assert r["type"].endswith("(control: no change)")
-    assert "classification" in out and "entropy over visited states" in out
+    assert "classification" in out and "entropy over" in out and "visited states" in out  # a table column
 
 
 def test_options_format_out_smooth(results: Path, tmp_path: Path) -> None:
@@ -265,7 +265,9 @@ def test_paired_differences_with_intervals_and_their_number(plotted: tuple[Path,
     assert {r["comparisons"] for r in rows.values()} == {str(len(finite))}
     for r in finite:
         assert float(r["p"]) <= float(r["p_holm"]) <= 1.0
-    assert f"PD - QL, extend start {START}, area:" in out and "comparisons in paired.csv" in out
+    # printed as a table: a row per comparison (who, change, metric, difference [interval], ...)
+    assert re.search(rf"^ ?PD - QL +extend {START} +area ", out, flags=re.M), out
+    assert "comparisons in paired.csv" in out
 
 
 def _library(results: Path) -> tuple[Any, list[Any]]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -78,8 +79,27 @@ def note(msg: str) -> None:
 
 
 def echo_err(msg: str) -> None:
-    """A line on stderr (the notes and warnings the library passes up)."""
-    typer.echo(msg, err=True)
+    """A line on stderr (the notes and warnings the library passes up); on a terminal, or
+    with ``COLUMNS`` set, wrapped between words at that width (a log keeps whole lines)."""
+    typer.echo(wrap_for_terminal(msg, sys.stderr), err=True)
+
+
+def wrap_for_terminal(msg: str, stream: Any) -> str:
+    """``msg`` wrapped between words at the terminal's width when ``stream`` is a
+    terminal or ``COLUMNS`` is set; otherwise as it is."""
+    import os
+    import shutil
+    import textwrap
+
+    try:
+        tty = bool(stream.isatty())
+    except (AttributeError, ValueError):
+        tty = False
+    if not tty and not os.environ.get("COLUMNS"):
+        return msg
+    width = max(40, shutil.get_terminal_size().columns)
+    return "\n".join(textwrap.wrap(msg, width, subsequent_indent="  ", break_on_hyphens=False,
+                                   break_long_words=False)) or msg
 
 
 def os_error(exc: OSError, doing: str = "write") -> str:

@@ -136,20 +136,14 @@ def run_summary(outcome: RunOutcome, json_out: bool) -> None:
             "steps_per_s": round(rate, 1), "window": WINDOW,
             "summary": [{k: _num(v) for k, v in r.items()} for r in rows]}, indent=2))
         return
-    from rich import box
-    from rich.table import Table
-
-    t = Table(title=f"mean steps per episode over runs, in windows of {WINDOW} episodes",
-              title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
-    for name in ("method", "change", "start", "runs", "before", "after start", "after end",
-                 "last", "det/run", "trunc", "agent steps"):
-        t.add_column(name, justify="left" if name in ("method", "change") else "right")
+    cells = [["method", "change", "start", "runs", "before", "after\nstart", "after\nend", "last",
+              "det/\nrun", "trunc", "agent\nsteps"]]
     for r in rows:
-        t.add_row(r["method"], r["change_kind"], str(r["change_start"]), str(r["runs"]),
-                  _fmt(r["steps_before"]), _fmt(r["steps_after_start"]),
-                  _fmt(r["steps_after_end"]), _fmt(r["steps_last"]),
-                  _fmt(r["detections_per_run"]), str(r["truncated"]), f"{r['total_steps']:,}")
-    _print_table(t)
+        cells.append([r["method"], r["change_kind"], str(r["change_start"]), str(r["runs"]),
+                      _fmt(r["steps_before"]), _fmt(r["steps_after_start"]), _fmt(r["steps_after_end"]),
+                      _fmt(r["steps_last"]), _fmt(r["detections_per_run"]), str(r["truncated"]),
+                      f"{r['total_steps']:,}"])
+    print_cells(cells, 2, title=f"mean steps per episode over runs, in windows of {WINDOW} episodes")
     for line in _no_detection_lines(rows):
         say(line)
     if outcome.steps:
