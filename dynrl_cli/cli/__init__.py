@@ -22,7 +22,7 @@ from dynrl_cli.cli import animate, bench, compile, config_show, findings, layout
 app = typer.Typer(
     name="dynrl",
     help="Reinforcement learning in environments that change while the agent learns.\n\n"
-         "Example: dynrl run paper --set episodes=600",
+         "Example: dynrl run quick",
     no_args_is_help=True,
     add_completion=True,
     context_settings={"help_option_names": ["-h", "--help"]},

@@ -37,8 +37,8 @@ def run(
 
     CONFIG is a run config, or a sweep (then every run of its grid, as dynrl sweep
     does, into results/NAME-HASH by default), given as a file or by the name of one
-    that ships with dynrl: paper (QL and PD, the wall extending early, midway and
-    late in learning), pd, ql, no_change, ...
+    that ships with dynrl: quick (QL and PD, 10 seeds, 800 episodes, about a
+    minute), paper (the paper's 120 runs), pd, ql, no_change, ...
 
     Writes DIR/config.yaml (the resolved config and the package version), one Parquet
     file per seed under DIR/runs/ (with the resolved config in its metadata) and
@@ -46,7 +46,7 @@ def run(
 
     Example:
 
-        dynrl run paper --set episodes=600
+        dynrl run quick
 
         dynrl run my.yaml --set episodes=300 --set change.start_episode=100
     """
