@@ -90,6 +90,12 @@ def check_episode(who: str, value: Any) -> int:
     return int(cfg.change.start_episode)
 
 
+def _has_pygame() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("pygame") is not None
+
+
 class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     """A 50 mm disc crosses a walled room to a goal while one wall slowly extends.
 
@@ -131,7 +137,8 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
     After an episode has ended, ``step`` raises ``RuntimeError`` until ``reset``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+    # "human" (a pygame window) where pygame is installed (the render extra)
+    metadata = {"render_modes": ["rgb_array", *(["human"] if _has_pygame() else [])], "render_fps": 10}
 
     def __init__(self, layout: str | Path | None = None, change_start_episode: int = 1500,
                  change_duration_episodes: int = 175, change_kind: str = "extend",

@@ -148,12 +148,6 @@ class EpisodeProgress:
             self._write(self.line(final=True))
 
     def _write(self, text: str) -> None:
-        if os.environ.get("COLUMNS"):  # a log keeps whole lines; a set width is kept to
-            import shutil
-            import textwrap
-
-            width = max(40, shutil.get_terminal_size().columns)
-            text = "\n".join(textwrap.wrap(text, width, subsequent_indent="  ", break_on_hyphens=False))
         try:
             self.stream.write(text + "\n")
             self.stream.flush()

@@ -79,15 +79,14 @@ def note(msg: str) -> None:
 
 
 def echo_err(msg: str) -> None:
-    """A line on stderr (the notes and warnings the library passes up); on a terminal, or
-    with ``COLUMNS`` set, wrapped between words at that width (a log keeps whole lines)."""
+    """A line on stderr (the notes and warnings the library passes up); on a terminal
+    wrapped between words at its width (a log or a pipe keeps whole lines)."""
     typer.echo(wrap_for_terminal(msg, sys.stderr), err=True)
 
 
 def wrap_for_terminal(msg: str, stream: Any) -> str:
     """``msg`` wrapped between words at the terminal's width when ``stream`` is a
-    terminal or ``COLUMNS`` is set; otherwise as it is."""
-    import os
+    terminal; otherwise as it is."""
     import shutil
     import textwrap
 
@@ -95,7 +94,7 @@ def wrap_for_terminal(msg: str, stream: Any) -> str:
         tty = bool(stream.isatty())
     except (AttributeError, ValueError):
         tty = False
-    if not tty and not os.environ.get("COLUMNS"):
+    if not tty:
         return msg
     width = max(40, shutil.get_terminal_size().columns)
     return "\n".join(textwrap.wrap(msg, width, subsequent_indent="  ", break_on_hyphens=False,
