@@ -21,6 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from pydantic import ValidationError
 
+from dynrl_cli._gymreg import register as _register_env
 from dynrl_cli.world.layout import DEFAULT_LAYOUT, GOAL_REWARD, load_layout
 from dynrl_cli.world.motion import cell_of, geometry_array, move_is_free
 from dynrl_cli.world.physics import NATIVE, ContactSpace, native_move
@@ -263,3 +264,6 @@ class DynamicPathPlanningEnv(gym.Env[np.ndarray, np.int64]):
             window.close()
             self._window = None
         super().close()
+
+
+_register_env()  # dynrl/DynamicPathPlanning-v0, in whatever order the modules were imported

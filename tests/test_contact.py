@@ -183,8 +183,8 @@ def test_a_wedge_stops_the_disc_and_it_stays() -> None:
     """Two walls meeting at 20 degrees: pushed along the bisector into the apex the disc
     comes to rest and stays put, exactly, move after move (the walls pinch: no jitter)."""
     apex = (300.0, 250.0)
-    lay = _room((apex[0] - 200.0, apex[1], *apex),
-                extra=[(apex, (apex[0] - 200 * math.cos(math.radians(20)), apex[1] - 200 * math.sin(math.radians(20))))])
+    other = (apex[0] - 200 * math.cos(math.radians(20)), apex[1] - 200 * math.sin(math.radians(20)))
+    lay = _room((apex[0] - 200.0, apex[1], *apex), extra=[(apex, other)])
     m = Mover(lay)
     bis = math.pi + math.radians(10)
     path = m.push((apex[0] + 150 * math.cos(bis), apex[1] + 150 * math.sin(bis)), [bis - math.pi] * 30)
