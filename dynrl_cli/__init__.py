@@ -15,9 +15,9 @@ from dynrl_cli._version import __version__
 
 _jitcache.configure()  # before any module with compiled code is imported
 
-__all__ = ["__version__", "load_results", "run", "sweep"]
+__all__ = ["DynrlWarning", "__version__", "load_results", "run", "sweep"]
 
-_API = ("run", "sweep", "load_results")
+_API = ("run", "sweep", "load_results", "DynrlWarning")
 
 
 def __getattr__(name: str) -> Any:

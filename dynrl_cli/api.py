@@ -18,10 +18,12 @@ from __future__ import annotations
 import contextlib
 import difflib
 import json
+import logging
 import math
 import re
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +38,14 @@ if TYPE_CHECKING:
 
 Overrides = Mapping[str, Any] | Sequence[str] | None
 Echo = Callable[[str], None]
+
+log = logging.getLogger("dynrl_cli")
+
+
+class DynrlWarning(UserWarning):
+    """A warning of the Python API: legal input that is probably not meant (a change that
+    never happens within the episodes run, say). The command line prints the same text
+    as ``warning: ...``."""
 
 
 def _quiet_echo(_msg: str) -> None:
@@ -81,6 +91,40 @@ def _yaml_text(value: Any) -> str:
     if isinstance(value, float) and not math.isfinite(value):
         return ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
     return json.dumps(value)
+
+
+def _python_echo(msg: str) -> None:
+    """Where the Python API's notes and warnings go: ``warning: ...`` lines to
+    :mod:`warnings` (as :class:`DynrlWarning`), everything else to the ``dynrl_cli``
+    logger at INFO."""
+    if msg.startswith("warning: "):
+        warnings.warn(_python_terms(msg.removeprefix("warning: ")), DynrlWarning, stacklevel=4)
+    else:
+        log.info("%s", _python_terms(msg.removeprefix("note: ")))
+
+
+def _python_terms(msg: str) -> str:
+    """A message worded for the command line, in the Python API's terms: the argument
+    names instead of the flags (``--set agent.tau`` -> ``overrides['agent.tau']``)."""
+    msg = re.sub(r"--set ([A-Za-z0-9_.]+)(=\S*)?", lambda m: f"overrides[{m[1]!r}]", msg)
+    msg = re.sub(r"\bwith --set\b", "with overrides", msg)
+    msg = re.sub(r"--set\b", "overrides", msg)
+    for flag, arg in (("--out", "out"), ("--force", "force=True"), ("--workers", "workers"),
+                      ("--scheduler", "scheduler"), ("--config", "config")):
+        msg = re.sub(rf"(?<![\w-]){flag}\b", arg, msg)
+    return msg
+
+
+@contextlib.contextmanager
+def _in_python_terms() -> Iterator[None]:
+    """Re-raise a user error of the library (a ``ValueError``) with its message in
+    :func:`_python_terms`, as the same exception type."""
+    try:
+        yield
+    except ValueError as exc:
+        if exc.args and isinstance(exc.args[0], str):
+            exc.args = (_python_terms(exc.args[0]), *exc.args[1:])
+        raise
 
 
 def override_strings(overrides: Overrides) -> list[str]:
@@ -182,7 +226,11 @@ def load_config(config: str | Path | Mapping[str, Any], overrides: Overrides = N
     if isinstance(config, Mapping):
         data, where, base = plain_value(dict(config), "config"), "config", Path.cwd()
     else:
-        p = Path(config)
+        from dynrl_cli import packaged
+
+        p = packaged.find(config)
+        if not p.is_file() and not p.exists():
+            raise ConfigError(f"config file not found: {p}{packaged.hint()}")
         data, where, base = read_yaml(p), str(p), p.resolve().parent
         if not data and not allow_empty:
             raise ConfigError(f"{p} is empty; write at least one key (e.g. name: my-run; every "
@@ -305,8 +353,14 @@ def run(config: str | Path | Mapping[str, Any], *, overrides: Overrides = None,
 
     Returns:
         The table of :func:`load_results` for ``out``.
+
+    Warnings (a change that never happens within the episodes, say) are issued as
+    :class:`DynrlWarning`; notes go to the ``dynrl_cli`` logger. Errors name this
+    function's arguments (``overrides['agent.tau']``, ``out``).
     """
-    res = run_to_dir(config, overrides=overrides, out=out, force=force, quiet=not progress)
+    with _in_python_terms():
+        res = run_to_dir(config, overrides=overrides, out=out, force=force, quiet=not progress,
+                         echo=_python_echo)
     return load_results(res.out)
 
 
@@ -330,13 +384,22 @@ def _sweep_file(config: str | Path | Mapping[str, Any]) -> Iterator[Path]:
     """A sweep given as a mapping is written to a temporary file (its ``base`` taken
     from the working directory)."""
     if not isinstance(config, Mapping):
-        yield Path(config)
+        from dynrl_cli import packaged
+        from dynrl_cli.config import ConfigError
+
+        p = packaged.find(config)
+        if not p.exists():
+            raise ConfigError(f"sweep file not found: {p}{packaged.hint()}")
+        yield p
         return
     import yaml
 
     data = plain_value(dict(config), "config")
     if isinstance(data.get("base"), str) and not Path(data["base"]).is_absolute():
-        data["base"] = str((Path.cwd() / data["base"]).resolve())
+        from dynrl_cli import packaged
+
+        here = Path.cwd() / data["base"]
+        data["base"] = str((here if here.is_file() else packaged.find(data["base"])).resolve())
     with tempfile.TemporaryDirectory(prefix="dynrl-sweep-") as d:
         # a fixed file name: the sweep's name is checked by the loader, never used as a path
         p = Path(d) / "sweep.yaml"
@@ -377,8 +440,12 @@ def _name_sets(message: str, sets: list[str]) -> str:
 def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | None,
                  workers: int | None = None, scheduler: str | None = None,
                  overrides: Overrides = None, force: bool = False, quiet: bool = True,
-                 echo: Echo = _quiet_echo) -> SweepOutcome:
+                 echo: Echo = _quiet_echo, default_out: str = "name") -> SweepOutcome:
     """Run the runs of a sweep not yet in ``out`` (see ``dynrl sweep``).
+
+    Without ``out`` the folder is ``results/NAME`` (``default_out="name"``, as ``dynrl
+    sweep``) or ``results/NAME-HASH`` (``"hash"``, as ``dynrl run`` of a sweep, so that a
+    trial with other settings never lands in the folder of the full sweep).
 
     Raises:
         ConfigError, LayoutError, ResultsDirError, SweepError: bad input, a folder that
@@ -399,7 +466,8 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
                 warned.add(w)
                 echo(f"warning: grid point ({p.label() or 'base'}): {w}" if p.values and
                      w.startswith("change") else f"warning: {w}")
-    out_p = checked_path(out) if out is not None else Path("results") / sw.name
+    out_p = (checked_path(out) if out is not None else
+             Path("results") / (f"{sw.name}-{sw.hash}" if default_out == "hash" else sw.name))
     sweep_mod.check_dir(out_p, sw, force)
     client: Any = None
     if scheduler is not None:
@@ -429,7 +497,9 @@ def sweep_to_dir(config: str | Path | Mapping[str, Any], *, out: str | Path | No
             eps = sum(r.spec.episodes for r in todo)
             bars.append(stack.enter_context(
                 EpisodeProgress(eps, len(todo), label=sw.name, quiet=quiet or not todo,
-                                dask=client is not None)))
+                                dask=client is not None,
+                                workers=0 if client is not None else
+                                min(len(todo), workers or sweep_mod.default_workers()))))
 
         def on_progress(steps: int, episodes: int, runs: int) -> None:
             bars[0].update(steps, episodes, runs)
@@ -465,9 +535,12 @@ def sweep(config: str | Path | Mapping[str, Any], *, out: str | Path,
         overrides: dotted keys of the base config to values.
         force: replace results of a different sweep in ``out``.
         progress: show the progress bar on stderr.
+
+    Warnings and errors as for :func:`run`.
     """
-    res = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
-                       overrides=overrides, force=force, quiet=not progress)
+    with _in_python_terms():
+        res = sweep_to_dir(config, out=out, workers=workers, scheduler=scheduler,
+                           overrides=overrides, force=force, quiet=not progress, echo=_python_echo)
     return load_results(res.out)
 
 
@@ -490,13 +563,18 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
     read as one table) as one pandas table, one row per episode, sorted by run and episode;
     or the part of it the filters keep.
 
-    The columns are those of ``DIR/runs/*.parquet`` (see the Results page); a swept
-    key's column is named with underscores for dots (:func:`column_name`).
+    One column per quantity: those of ``DIR/runs/*.parquet`` (their names, types and
+    units: the column dictionary of the page "Analyse results in Python"), and for a
+    sweep its swept keys that no record column already holds (a swept ``agent.method``
+    is the ``method`` column, ``change.start_episode`` is ``change_start``,
+    ``change.kind`` is ``change_kind``, ``change.duration_episodes`` is
+    ``change_duration``), named with underscores for dots (:func:`column_name`).
 
     Args:
         methods, detectors, kinds, starts: keep the runs whose ``method``, ``detector``,
             ``change_kind`` or ``change_start`` is one of these (a value or a list).
-        seeds: the seeds to keep: a list, a ``range``, or ``(first, last)`` inclusive.
+        seeds: the seeds to keep: ``(lo, hi)`` or a ``range`` (lo <= s < hi, as for
+            ``episodes``), or a list.
         episodes: ``(lo, hi)`` or a ``range``: keep the episodes lo <= e < hi.
         columns: the columns to read (their names on disk, dotted for a swept key).
 
@@ -512,4 +590,13 @@ def load_results(path: str | Path | Sequence[str | Path], *, methods: Any = None
 
     df = filtered(path, methods=methods, detectors=detectors, kinds=kinds, starts=starts, seeds=seeds,
                   episodes=episodes, columns=columns)
+    for c, rec in SAME_AS_RECORD.items():
+        if c in df.columns and rec in df.columns and (df[c].astype(str) == df[rec].astype(str)).all():
+            df = df.drop(columns=c)  # (different values never come from runs dynrl wrote: kept)
     return df.rename(columns={c: column_name(c) for c in df.columns if "." in c})
+
+
+#: Swept keys whose value a record column already holds: :func:`load_results` keeps the
+#: record column only.
+SAME_AS_RECORD = {"agent.method": "method", "change.start_episode": "change_start",
+                  "change.kind": "change_kind", "change.duration_episodes": "change_duration"}

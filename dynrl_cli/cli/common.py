@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -32,6 +33,14 @@ T = TypeVar("T")
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
 ForceOpt = Annotated[bool, typer.Option("--force", help="Replace results of a different config in --out.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+#: The config of ``run``, ``sweep``, ``config show`` and ``animate``: a positional argument,
+#: with ``--config`` / ``-c`` kept as an alias (:func:`config_arg` picks the one given).
+ConfigArg = Annotated[str | None, typer.Argument(
+    metavar="CONFIG", show_default=False,
+    help="A config or sweep YAML file, or the name of one that ships with dynrl (e.g. paper, pd, "
+         "no_change; dynrl config list shows them).")]
+ConfigOpt = Annotated[str | None, typer.Option(
+    "--config", "-c", metavar="CONFIG", show_default=False, help="The same as the CONFIG argument.")]
 #: ``--set`` of ``run`` and ``config show``.
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", "-s", metavar="KEY=VALUE",
@@ -49,6 +58,17 @@ def fail(msg: str) -> NoReturn:
     raise typer.Exit(1)
 
 
+def config_arg(positional: str | None, option: str | None) -> str:
+    """The config a command was given, as its argument or with ``--config``; exactly one."""
+    if positional is not None and option is not None and positional != option:
+        fail(f"two configs given ({positional} and --config {option}); give one")
+    given = positional if positional is not None else option
+    if given is None:
+        fail("no config given: name one, e.g. dynrl run paper or dynrl run my.yaml "
+             "(dynrl config list shows the configs that ship)")
+    return given
+
+
 def warn(msg: str) -> None:
     """Print a warning (legal but probably not meant) to stderr; nothing stops."""
     typer.echo(f"warning: {msg}", err=True)
@@ -59,8 +79,26 @@ def note(msg: str) -> None:
 
 
 def echo_err(msg: str) -> None:
-    """A line on stderr (the notes and warnings the library passes up)."""
-    typer.echo(msg, err=True)
+    """A line on stderr (the notes and warnings the library passes up); on a terminal
+    wrapped between words at its width (a log or a pipe keeps whole lines)."""
+    typer.echo(wrap_for_terminal(msg, sys.stderr), err=True)
+
+
+def wrap_for_terminal(msg: str, stream: Any) -> str:
+    """``msg`` wrapped between words at the terminal's width when ``stream`` is a
+    terminal; otherwise as it is."""
+    import shutil
+    import textwrap
+
+    try:
+        tty = bool(stream.isatty())
+    except (AttributeError, ValueError):
+        tty = False
+    if not tty:
+        return msg
+    width = max(40, shutil.get_terminal_size().columns)
+    return "\n".join(textwrap.wrap(msg, width, subsequent_indent="  ", break_on_hyphens=False,
+                                   break_long_words=False)) or msg
 
 
 def os_error(exc: OSError, doing: str = "write", runs: bool = True) -> str:

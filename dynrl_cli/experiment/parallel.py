@@ -305,8 +305,8 @@ def connect(address: str, timeout_s: float | None = None) -> Any:
     try:
         import distributed
     except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'dynrl[dask]' "
-                         "(or pip install 'dask[distributed]')") from None
+        raise SweepError("--scheduler needs Dask: pip install 'dask[distributed]' "
+                         "(or, from a clone of dynrl, pip install '.[dask]')") from None
     timeout_s = CONNECT_TIMEOUT_S if timeout_s is None else timeout_s
     # in a thread, with a deadline of our own: Dask's timeout covers the connection, not a
     # peer that accepts it and then never answers (that would wait forever)
