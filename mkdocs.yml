@@ -83,6 +83,12 @@ markdown_extensions:
 extra_css:
   - stylesheets/extra.css
 
+# the offline plugin's web-worker shim, served with the site rather than from a CDN (a
+# polyfill whose name says iframe-worker stops the plugin from adding the CDN's)
+extra:
+  polyfills:
+    - javascripts/iframe-worker-shim.js
+
 
 nav:
   - Home: index.md

@@ -78,7 +78,7 @@ def _load(source: str | Path, overrides: Sequence[str], seed: int | None
     """The run config to animate, its base folder and the stored run file (results)."""
     from dynrl_cli import packaged
     from dynrl_cli.api import load_config
-    from dynrl_cli.config import ConfigError
+    from dynrl_cli.config import ConfigError, is_sweep
 
     p = Path(source)
     if p.is_dir():
@@ -94,7 +94,7 @@ def _load(source: str | Path, overrides: Sequence[str], seed: int | None
                 return cfg, base, f
         raise AnimateError(f"{p}: no run of seed {seed} (seeds: see {p / 'runs'})")
     path = packaged.find(source)
-    if path.is_file() and packaged.is_sweep(path):
+    if path.is_file() and is_sweep(path):
         raise ConfigError(f"{path} is a sweep; animate one run config (e.g. its base) or a results folder")
     cfg, base = load_config(path, overrides, allow_empty=False)
     return cfg, base, None

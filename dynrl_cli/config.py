@@ -539,3 +539,14 @@ def config_warnings(cfg: RunConfig) -> list[str]:
         out.append(f"the change ends at episode {c.start_episode + c.duration_episodes}, after "
                    f"the last episode ({cfg.episodes - 1}): it is cut short")
     return out
+
+
+def is_sweep(path: Path) -> bool:
+    """Whether a YAML file is a sweep file (it names a ``base`` run config) rather than a
+    run config; a file that does not read is not a sweep (the run config's reader then
+    reports what is wrong with it)."""
+    try:
+        data = read_yaml(path)
+    except ConfigError:
+        return False
+    return isinstance(data, dict) and "base" in data

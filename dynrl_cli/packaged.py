@@ -10,7 +10,9 @@ folder. A command's config argument is taken, in order, as:
    and a leading ``configs/`` is ignored, so the documentation's paths work outside a
    clone too. Layouts are looked up under ``configs/layouts/`` first.
 
-Nothing here reads a file's contents: :func:`find` returns a path (the packaged file, or
+Nothing here reads a file's contents (whether a file is a sweep is
+:func:`dynrl_cli.config.is_sweep`), and nothing of the package is imported: a leaf, which
+the config's reader uses for a layout given by name. :func:`find` returns a path (the packaged file, or
 the argument unchanged when nothing matches, so the caller's "file not found" names what
 the user wrote).
 """
@@ -69,16 +71,3 @@ def hint(layout: bool = False) -> str:
         return ""
     what = "layouts" if layout else "configs"
     return f" (nor one of the {what} that ship with dynrl: {', '.join(known)})"
-
-
-def is_sweep(path: Path) -> bool:
-    """Whether a YAML file is a sweep file (it names a ``base`` run config) rather than a
-    run config; a file that does not read is not a sweep (the run config's reader then
-    reports what is wrong with it)."""
-    from dynrl_cli.config import ConfigError, read_yaml
-
-    try:
-        data = read_yaml(path)
-    except ConfigError:
-        return False
-    return isinstance(data, dict) and "base" in data

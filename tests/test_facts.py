@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -62,8 +63,9 @@ def folders(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def _plot(*args: str | Path) -> str:
+    # wide lines, so that a note naming a long path is not wrapped between words
     got = subprocess.run([sys.executable, "-c", DRIVER, "plot", *map(str, args), *PARAMS], capture_output=True,
-                         text=True, timeout=600)
+                         text=True, timeout=600, env={**os.environ, "COLUMNS": "400"})
     assert got.returncode == 0, got.stderr[-3000:]
     return got.stdout + got.stderr
 

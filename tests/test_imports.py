@@ -39,7 +39,7 @@ RANK = {"base": 0, "world": 1, "agents": 1, "experiment": 2, "env": 2, "analysis
 #: the Python detectors, which the config checks) are leaves: they import nothing of the
 #: package at import time (the registry imports its factories when one is made).
 BASE = {"dynrl_cli.config", "dynrl_cli.yamlio", "dynrl_cli._jitcache", "dynrl_cli._version", "dynrl_cli._gymreg",
-        "dynrl_cli._envspec", "dynrl_cli.agents.registry"}
+        "dynrl_cli._envspec", "dynrl_cli.agents.registry", "dynrl_cli.packaged"}
 #: The Gymnasium envs: built on world and agents, used by analysis (its rollouts).
 ENV = {"dynrl_cli.env", "dynrl_cli.vector_env"}
 

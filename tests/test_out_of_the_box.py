@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from dynrl_cli import packaged
 from dynrl_cli.cli import app
+from dynrl_cli.config import is_sweep
 
 DOCS = [REPO / "README.md", REPO / "docs" / "quickstart.md"]
 #: Appended to a documented run or sweep to make it take seconds (later --set win).
@@ -109,7 +110,7 @@ def test_configs_found_by_name_and_packaged() -> None:
     assert packaged.find("no_change") == packaged.CONFIGS / "sweeps" / "no_change.yaml"
     assert packaged.find("paper", layout=True) == packaged.CONFIGS / "layouts" / "paper.yaml"
     assert packaged.find("configs/pd.yaml").resolve() == (packaged.CONFIGS / "pd.yaml").resolve()
-    assert packaged.is_sweep(packaged.find("quick")) and not packaged.is_sweep(packaged.find("pd"))
+    assert is_sweep(packaged.find("quick")) and not is_sweep(packaged.find("pd"))
     # the packaged folder is the repository's configs/ (one copy: a link)
     assert (REPO / "dynrl_cli" / "configs").resolve() == (REPO / "configs").resolve()
     res = CliRunner().invoke(app, ["run", "nothing-of-that-name"])

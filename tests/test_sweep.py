@@ -129,14 +129,14 @@ def test_bad_sweep_is_one_line_exit_1_and_writes_nothing(
 
 def test_missing_sweep_file(tmp_path: Path) -> None:
     res = invoke("sweep", "--config", tmp_path / "nope.yaml", "--out", tmp_path / "out")
-    assert res.exit_code == 1 and "config file not found" in res.stderr
+    assert res.exit_code == 1 and "sweep file not found" in res.stderr and "nope.yaml" in res.stderr
     assert not (tmp_path / "out").exists()
 
 
 def test_help_has_an_example() -> None:
     res = invoke("sweep", "--help")
     assert res.exit_code == 0
-    assert "dynrl sweep --config configs/paper.yaml" in res.output
+    assert "dynrl sweep paper --workers 8" in res.output
 
 
 # ---------------------------------------------------------------------------------------

@@ -371,7 +371,8 @@ def table_cells(rows: Sequence[dict[str, Any]], metrics: Sequence[str]) -> tuple
     skip = {"change_duration", "episodes", "smooth", "truncated_total", "peak_episode", "detected_runs",
             "recovery_reference", "recovery_basis", "optimal_before", "optimal_after", "closure_episode",
             "control_runs", "window_end", "affected_states", "delay_source", "closed_control",
-            "closed_level", "closed_entropy", "area_window_episodes", "visited_states", "null_basis"}
+            "closed_level", "closed_entropy", "area_window_episodes", "visited_states", "null_basis",
+            "real_steps", "plan_updates"}  # compute, in summary.csv; not a label of the printed tables
     ids = [k for k in rows[0] if k not in skip and k not in INTERVAL_COLUMNS
            and not k.endswith(("_lo", "_hi"))]
     keys = ids + list(metrics)

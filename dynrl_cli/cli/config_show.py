@@ -65,10 +65,11 @@ def list_() -> None:
         dynrl config list
     """
     from dynrl_cli import packaged
+    from dynrl_cli.config import is_sweep
 
     for name in packaged.names():
         p = packaged.find(name)
-        kind = "sweep" if packaged.is_sweep(p) else "run config"
+        kind = "sweep" if is_sweep(p) else "run config"
         typer.echo(f"{name:<22} {kind:<11} {p.relative_to(packaged.CONFIGS).as_posix()}")
     for name in packaged.names(layout=True):
         typer.echo(f"{name:<22} {'layout':<11} layouts/{name}.yaml")

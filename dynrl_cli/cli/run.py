@@ -52,10 +52,11 @@ def run(
         dynrl run my.yaml --set episodes=300 --set change.start_episode=100
     """
     from dynrl_cli import packaged
+    from dynrl_cli.config import is_sweep
 
     given = config_arg(config, config_opt)
     path = packaged.find(given)
-    if path.is_file() and packaged.is_sweep(path):
+    if path.is_file() and is_sweep(path):
         from dynrl_cli.api import sweep_to_dir
         from dynrl_cli.cli.output import sweep_summary
 
