@@ -39,10 +39,12 @@ def vector_bench(num_envs: int = 31, steps: int = 2000, seed: int = 0,
                  max_steps: int = 20_000, repeat: int = 1) -> dict[str, Any]:
     """Agent steps per second of both vector envs on ``steps`` steps of ``num_envs`` envs,
     measured ``repeat`` times side by side; the median pair's rates and all ratios, in
-    wall-clock and in CPU time, and the Pymunk share that bounds the ratio."""
+    wall-clock and in CPU time."""
     import gymnasium as gym
 
-    import dynrl_cli  # noqa: F401  (registers the env)
+    from dynrl_cli._gymreg import register
+
+    register()  # dynrl_cli may have been imported before gymnasium
 
     actions = np.random.default_rng(seed).integers(0, 8, size=(steps, num_envs))
     native = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
