@@ -13,8 +13,8 @@ fingerprint hashes every Python source of the package and numba's version. Any e
 a new folder and a fresh compile; folders unused for 30 days are removed. If the cache
 folder cannot be written, numba's default (``__pycache__`` beside the sources) is left.
 
-Numba unpickles its index files, so whoever can write the cache folder can run code in
-every dynrl process. The folders are created with mode 0700 and used only when they are
+Numba deserialises Python objects from its index files, so whoever can write the cache
+folder can run code in every dynrl process. The folders are created with mode 0700 and used only when they are
 private: every folder from ``dynrl`` down owned by this user, not a symlink and not
 writable by group or others (it is then closed to them, mode 0700), and every entry this
 user's regular file or folder. Otherwise a fresh private folder is used for this process,
