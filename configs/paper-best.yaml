@@ -1,10 +1,10 @@
-# NOT the paper's defaults, and a CANDIDATE, not a confirmed best: the single departure
-# from them ranked first in the fidelity study on seeds 0-19 (docs/fidelity.md; by the
-# findings that hold, then by those partly there, a tie-break that Holm's adjustment
-# over the study's 165 comparisons removes): MACD's signal an exponential moving average
-# (trading practice) instead of our reading of "a moving average", the simple mean of
-# the last 9 MACD values. configs/confirm/ re-runs it on the fresh seeds 20-39
-# (`make confirm`); TODO-REGEN: confirmed or not (if not, drop the label "best").
+# NOT the paper's defaults, and NOT a best reading (the file keeps its old name so that
+# earlier commands still run): the single departure from them that ranked first in an
+# earlier fidelity study on seeds 0-19, by a tie-break that Holm's adjustment removes:
+# MACD's signal an exponential moving average (trading practice) instead of our reading
+# of "a moving average", the simple mean of the last 9 MACD values. Re-run on the fresh
+# seeds 20-39 (configs/confirm/, `make confirm`) it was not confirmed: only finding 4
+# holds, and findings 2 and 5 are contradicted (docs/fidelity.md).
 # Everything else is configs/pd.yaml.
 #
 #   dynrl run --config configs/paper-best.yaml
