@@ -189,6 +189,13 @@ def test_every_committed_t_row_is_reproduced_to_its_printed_digits(path: Path) -
     for r in rows:
         n = int(r["pairs"])
         m, lo, hi = float(r["diff"]), float(r["diff_lo"]), float(r["diff_hi"])
+        if lo == hi:
+            # every pair's difference the same (two identical runs over the window, e.g. a
+            # detector that never fired there): no spread to rebuild a sample from; the
+            # test of a constant sample is what the row says
+            x = S.paired_t(np.full(n, m))
+            assert (x.diff, x.lo, x.hi) == (m, m, m) and x.p == float(r["p"]) == 1.0, r
+            continue
         tq = float(sps.t.ppf(0.975, n - 1))
         z = np.r_[np.ones(n // 2), -np.ones(n - n // 2)]
         z = (z - z.mean()) / z.std(ddof=1)  # mean 0, sd 1
