@@ -161,6 +161,10 @@ def _leg(hits: np.ndarray, px: float, py: float, rx: float, ry: float, nrm: np.n
             a_min = hits[o]
     if a_min > 1.0:  # no approaching hit: the whole way
         return px + rx, py + ry, 0.0, 0.0, k, True
+    length = math.sqrt(rx * rx + ry * ry)
+    # every approaching hit at a_min is a wall of this leg; the smallest approach cosine
+    # among them sets the back-off: SKIN_MM / cosine along the motion leaves at least
+    # SKIN_MM between the disc and each of them
     cmin = 1.0
     for i in range(n):
         o = 1 + 3 * i
@@ -171,13 +175,6 @@ def _leg(hits: np.ndarray, px: float, py: float, rx: float, ry: float, nrm: np.n
             nrm[k, 0] = hits[o + 1]
             nrm[k, 1] = hits[o + 2]
             k += 1
-    length = math.sqrt(rx * rx + ry * ry)
-    # the approach cosine of the steepest wall met: backing off SKIN_MM / cosine along the
-    # motion leaves SKIN_MM between the disc and that wall (more for the others)
-    for i in range(n):
-        o = 1 + 3 * i
-        dn = rx * hits[o + 1] + ry * hits[o + 2]
-        if dn < 0.0 and hits[o] == a_min:
             c = -dn / length
             if c < cmin:
                 cmin = c
