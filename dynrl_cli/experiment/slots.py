@@ -9,16 +9,15 @@ and the spec reach them through the kernel (``K.SI_STATUS``).
 from __future__ import annotations
 
 # slot status
-RUNNING, WAIT_PHYS, NEED_RNG, DONE, EMPTY = 0, 1, 3, 4, 5
+RUNNING, NEED_RNG, DONE, EMPTY = 0, 3, 4, 5
 
 # slot int state
 (SI_STATUS, SI_EPISODE, SI_STEP, SI_DET_EP, SI_CURSOR, SI_NVIS, SI_PEND_S, SI_PEND_A,
  SI_WALL_DIRTY, SI_N_EPISODES, SI_MAX_STEPS, SI_SNAP_NEXT, SI_STEPS_TOTAL, SI_NEV) = range(14)
 N_SI = 14
-# slot float state: position, pending displacement, changing wall, current goal area
-(SF_X, SF_Y, SF_DX, SF_DY, SF_W0, SF_W1, SF_W2, SF_W3, SF_GX0, SF_GY0, SF_GX1,
- SF_GY1) = range(12)
-N_SF = 12
+# slot float state: position, changing wall, current goal area
+(SF_X, SF_Y, SF_W0, SF_W1, SF_W2, SF_W3, SF_GX0, SF_GY0, SF_GX1, SF_GY1) = range(10)
+N_SF = 10
 # per-slot float parameters
 (PF_ALPHA, PF_TAU, PF_GAMMA, PF_QINIT, PF_THETA_M, PF_KS, PF_KL, PF_SIGMA, PF_REWARD,
  PF_PH_DELTA, PF_PH_THRESH, PF_PH_ALPHA, PF_AD_DELTA) = range(13)
@@ -63,10 +62,10 @@ STATE_FIELDS = ("si", "sf", "pi", "pf", "Q", "dfl", "dint", "ring", "det_count",
 POL_Z, POL_M, POL_H = 0, 1, 2  # offsets after the A weights
 
 __all__ = [
-    'RUNNING', 'WAIT_PHYS', 'NEED_RNG', 'DONE', 'EMPTY', 'SI_STATUS', 'SI_EPISODE',
+    'RUNNING', 'NEED_RNG', 'DONE', 'EMPTY', 'SI_STATUS', 'SI_EPISODE',
     'SI_STEP', 'SI_DET_EP', 'SI_CURSOR', 'SI_NVIS', 'SI_PEND_S', 'SI_PEND_A',
     'SI_WALL_DIRTY', 'SI_N_EPISODES', 'SI_MAX_STEPS', 'SI_SNAP_NEXT', 'SI_STEPS_TOTAL',
-    'SI_NEV', 'N_SI', 'SF_X', 'SF_Y', 'SF_DX', 'SF_DY', 'SF_W0', 'SF_W1', 'SF_W2', 'SF_W3',
+    'SI_NEV', 'N_SI', 'SF_X', 'SF_Y', 'SF_W0', 'SF_W1', 'SF_W2', 'SF_W3',
     'SF_GX0', 'SF_GY0', 'SF_GX1', 'SF_GY1', 'N_SF', 'PF_ALPHA', 'PF_TAU', 'PF_GAMMA',
     'PF_QINIT', 'PF_THETA_M', 'PF_KS', 'PF_KL', 'PF_SIGMA', 'PF_REWARD', 'PF_PH_DELTA',
     'PF_PH_THRESH', 'PF_PH_ALPHA', 'PF_AD_DELTA', 'N_PF', 'PI_DET_KIND', 'PI_THETA_T',
